@@ -1,0 +1,1 @@
+"""sma_control: gain-scheduled PI force control of SMA wires (core, identification, nodes)."""

@@ -1,0 +1,1 @@
+"""Pure numpy control core: model scaling, pole-placement gains, incremental PI law."""

@@ -1,0 +1,1 @@
+"""Pure numpy/scipy identification: SRIV, YIC, R_T^2, SDP/TVP, bag reading."""

@@ -1,0 +1,1 @@
+"""Shared ROS 2 plumbing: node runner, QoS, parameters, diagnostics."""

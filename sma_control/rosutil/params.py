@@ -1,0 +1,124 @@
+"""Declarative, validated ROS parameters.
+
+A node lists its parameters once as :class:`ParamSpec` rows.  ``ParameterSet``
+declares them with descriptors (description, range, read-only), keeps the
+current values, and accepts a change (``ros2 param set``, a params file, an
+atomic set of many) only if the node's ``validate`` function accepts the
+whole candidate set: an invalid set is refused with its reason and changes
+nothing.  The node rebuilds its pure-python configuration in ``apply``.
+"""
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tuple
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,
+                                ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from sma_control.rosutil.runner import ConfigurationError
+
+Values = Dict[str, Any]
+Validator = Callable[[Values], Optional[str]]
+
+_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+}
+_ARRAY_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL_ARRAY,
+    int: ParameterType.PARAMETER_INTEGER_ARRAY,
+    float: ParameterType.PARAMETER_DOUBLE_ARRAY,
+    str: ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name, default (its type is the parameter's type), documentation."""
+
+    name: str
+    default: Any
+    description: str
+    read_only: bool = False
+    value_range: Optional[Tuple[float, float]] = None
+    constraints: str = ''
+    element_type: Optional[type] = None  # for an empty array default
+
+    def parameter_type(self) -> int:
+        """Return the rcl ParameterType of this parameter."""
+        if isinstance(self.default, (list, tuple)):
+            elem = self.element_type or type(self.default[0])
+            return _ARRAY_TYPES[elem]
+        return _TYPES[type(self.default)]
+
+    def descriptor(self) -> ParameterDescriptor:
+        """Build the ParameterDescriptor users see with ``ros2 param describe``."""
+        desc = ParameterDescriptor(
+            name=self.name,
+            type=self.parameter_type(),
+            description=self.description,
+            read_only=self.read_only,
+            additional_constraints=self.constraints,
+        )
+        if self.value_range is not None:
+            lo, hi = self.value_range
+            if isinstance(self.default, int) and not isinstance(self.default, bool):
+                desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+            elif isinstance(self.default, float):
+                desc.floating_point_range = [
+                    FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        return desc
+
+
+def _plain(value: Any) -> Any:
+    """Turn rclpy array values (array.array, tuples) into lists."""
+    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
+        return value
+    try:
+        return list(value)
+    except TypeError:
+        return value
+
+
+class ParameterSet:
+    """Declare ``specs`` on ``node`` and guard every change with ``validate``."""
+
+    def __init__(self, node: Node, specs: Sequence[ParamSpec], validate: Validator,
+                 apply: Callable[[Values], None]) -> None:
+        self._node = node
+        self._specs = {s.name: s for s in specs}
+        self._validate = validate
+        self._apply = apply
+        declared = node.declare_parameters(
+            '', [(s.name, s.default, s.descriptor()) for s in specs])
+        self.values: Values = {p.name: _plain(p.value) for p in declared}
+        reason = validate(dict(self.values))
+        if reason:
+            raise ConfigurationError(f'invalid parameters: {reason}')
+        apply(dict(self.values))
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def names(self) -> Iterable[str]:
+        """Return the declared parameter names."""
+        return self._specs.keys()
+
+    def _on_set(self, params: List[Parameter]) -> SetParametersResult:
+        candidate = dict(self.values)
+        for p in params:
+            if p.name not in self._specs:
+                continue  # use_sim_time and other rclpy-owned parameters
+            spec = self._specs[p.name]
+            if spec.read_only:
+                return SetParametersResult(
+                    successful=False, reason=f'{p.name} is read-only')
+            candidate[p.name] = _plain(p.value)
+        reason = self._validate(candidate)
+        if reason:
+            self._node.get_logger().warning(f'parameter change refused: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        self.values = candidate
+        self._apply(dict(candidate))
+        return SetParametersResult(successful=True)

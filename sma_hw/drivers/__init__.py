@@ -1,0 +1,1 @@
+"""Rig drivers behind one small interface (serial, NI-DAQmx)."""

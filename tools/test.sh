@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Set up (if needed) and run the whole test suite: colcon build, colcon test,
+# colcon test-result --verbose.  Exits non-zero on any failure.
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+"$repo/tools/setup.sh"
+# shellcheck disable=SC1091
+source "$repo/tools/env.sh"
+cd "$repo"
+# Our own DDS domain so that parallel runs on one machine do not see each other.
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 100 ))}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+rc=0
+colcon test --base-paths "$repo" --build-base "$repo/build" --install-base "$repo/install" \
+  --event-handlers console_direct+ --pytest-args "$@" || rc=$?
+colcon test-result --test-result-base "$repo/build" --verbose || rc=$?
+exit $rc
