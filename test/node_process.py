@@ -1,4 +1,5 @@
-"""Start installed executables the way ``ros2 run sma_control <exe>`` does.
+"""
+Start installed executables the way ``ros2 run sma_control <exe>`` does.
 
 ``ros2 run`` finds the package prefix through the ament index and executes
 ``<prefix>/lib/sma_control/<exe>``; ``NodeProcess`` does the same in a

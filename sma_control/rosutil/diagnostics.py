@@ -1,4 +1,5 @@
-"""A minimal diagnostic updater: diagnostic_updater is not on the package index.
+"""
+A minimal diagnostic updater: diagnostic_updater is not on the package index.
 
 The node sets a level, a message and key-value details whenever its state
 changes; the publisher sends them on ``/diagnostics`` at ``period`` and at

@@ -1,4 +1,5 @@
-"""Declarative, validated ROS parameters.
+"""
+Declarative, validated ROS parameters.
 
 A node lists its parameters once as :class:`ParamSpec` rows.  ``ParameterSet``
 declares them with descriptors (description, range, read-only), keeps the

@@ -1,4 +1,5 @@
-"""QoS profiles shared by every node of the package.
+"""
+QoS profiles shared by every node of the package.
 
 Sensor and command topics are RELIABLE / VOLATILE / KEEP_LAST: a reliable
 publisher is received by both reliable and best-effort subscribers, so a

@@ -1,4 +1,5 @@
-"""One way to run a node: init, spin, clean shutdown on SIGINT and SIGTERM.
+"""
+One way to run a node: init, spin, clean shutdown on SIGINT and SIGTERM.
 
 Every executable's ``main`` is ``run_node(SomeNode)``.  A node may define
 ``on_shutdown()``; it is called before the node is destroyed whatever ended
