@@ -14,6 +14,7 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tupl
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,
                                 ParameterDescriptor, ParameterType,
                                 SetParametersResult)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -93,8 +94,12 @@ class ParameterSet:
         self._specs = {s.name: s for s in specs}
         self._validate = validate
         self._apply = apply
-        declared = node.declare_parameters(
-            '', [(s.name, s.default, s.descriptor()) for s in specs])
+        try:
+            declared = node.declare_parameters(
+                '', [(s.name, s.default, s.descriptor()) for s in specs])
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            # e.g. '-p offset:=7' for a double: a message, not a traceback
+            raise ConfigurationError(f'invalid parameters: {exc}') from exc
         self.values: Values = {p.name: _plain(p.value) for p in declared}
         reason = validate(dict(self.values))
         if reason:
