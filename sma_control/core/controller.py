@@ -1,0 +1,180 @@
+"""
+Gain-scheduled PI: the paper's controller, one force sample in, one current out.
+
+Every sample the model is frozen at the newest measured output (chi = sqrt(y)),
+the PI gains are placed for that frozen model (``gains``), and the
+incremental law (``pi_law``) advances one step with saturation in amperes.
+A linear (fixed-gain) PI is the same class with ``model.a1`` of length one.
+"""
+import math
+from dataclasses import dataclass
+from typing import Optional, Tuple
+
+from sma_control.core.gains import validate_design
+from sma_control.core.model import ModelConfig, polyval, validate_model
+from sma_control.core.parameters import load_params_file  # noqa: F401  (agreed API)
+from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything the control law needs; the defaults are the paper's choices."""
+
+    model: ModelConfig
+    poles: Tuple[float, float] = (0.8, 0.8)             # closed-loop lambda1, lambda2
+    current_limits: Tuple[float, float] = (0.0, 0.4)    # A
+    error_deadband: float = 0.0                         # N; 0: the paper's law exactly
+    feedforward: bool = False                           # model steady-state current
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'poles', tuple(float(p) for p in self.poles))
+        object.__setattr__(self, 'current_limits',
+                           tuple(float(c) for c in self.current_limits))
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """The result of one sample (gains in model units, see ``model.py``)."""
+
+    command: float    # A, inside current_limits
+    error: float      # N, reference - force
+    chi: float        # scheduling variable sqrt(max(y, 0))
+    a1: float         # frozen-model a1(chi)
+    kp: float
+    ki: float
+    saturated: bool   # the law asked for a current outside current_limits
+
+
+def validate_config(config: ControllerConfig) -> Optional[str]:
+    """Return why ``config`` cannot be used, or None."""
+    reason = validate_model(config.model)
+    if reason:
+        return reason
+    reason = validate_design(config.model.b1, config.poles)
+    if reason:
+        return reason
+    limits = config.current_limits
+    if len(limits) != 2 or not all(math.isfinite(c) for c in limits):
+        return f'current_limits must be two finite numbers [min, max] A, got {list(limits)}'
+    if not limits[0] < limits[1]:
+        return f'current_limits must have min < max, got {list(limits)}'
+    if not math.isfinite(config.error_deadband) or config.error_deadband < 0.0:
+        return f'error_deadband must be a finite number >= 0 N, got {config.error_deadband}'
+    if not isinstance(config.feedforward, bool):
+        return f'feedforward must be true or false, got {config.feedforward!r}'
+    return None
+
+
+class GainScheduledPI:
+    """
+    The controller: ``step(force, reference)`` once per force sample.
+
+    State is kept across ``reconfigure`` (new gains, model, limits) so that a
+    change at run time is bumpless: the next command continues from the last.
+    """
+
+    def __init__(self, config: ControllerConfig) -> None:
+        reason = validate_config(config)
+        if reason:
+            raise ValueError(reason)
+        self._install(config)
+        self._pi = IncrementalPI(self._saturation, self._saturation.apply(0.0)[0])
+        self._ff_prev = 0.0                          # feedforward already in the stored u
+        self._last_reference: Optional[float] = None  # N, since the last reset
+
+    @property
+    def config(self) -> ControllerConfig:
+        """Return the configuration in force."""
+        return self._config
+
+    @property
+    def command(self) -> float:
+        """Return the last command [A] (the current the next step continues from)."""
+        return self._saturation.apply(self._pi.u)[1]
+
+    def _install(self, config: ControllerConfig) -> None:
+        # Cache everything the per-sample path needs as plain floats.
+        self._config = config
+        model = config.model
+        self._model = model
+        self._saturation = CurrentSaturation(model, config.current_limits)
+        self._force_offset = model.force_offset
+        self._force_scale = model.force_scale
+        self._a1 = model.a1
+        self._b1 = model.b1
+        l1, l2 = config.poles
+        self._l1l2 = l1 * l2
+        self._ki = (1.0 - l1) * (1.0 - l2) / model.b1
+        self._deadband = config.error_deadband
+        self._feedforward = config.feedforward
+
+    def step(self, force: float, reference: float) -> ControlStep:
+        """Compute the command [A] from a force sample and the reference [N]."""
+        if not (math.isfinite(force) and math.isfinite(reference)):
+            raise ValueError(f'force and reference must be finite, got {force}, {reference}')
+        scale = self._force_scale
+        y = (force - self._force_offset) / scale
+        error = reference - force
+        e = error / scale
+        chi = math.sqrt(y) if y > 0.0 else 0.0
+        a1 = polyval(self._a1, chi)
+        kp = -(a1 + self._l1l2) / self._b1
+        ki = self._ki
+        extra = 0.0
+        if self._feedforward:
+            ff = self._model.steady_state_u((reference - self._force_offset) / scale)
+            extra = ff - self._ff_prev
+            self._ff_prev = ff
+        self._last_reference = reference
+        _, command, saturated = self._pi.step(
+            e, kp, ki, integrate=not abs(error) < self._deadband, extra=extra)
+        return ControlStep(command, error, chi, a1, kp, ki, saturated)
+
+    def reset(self, command: float = 0.0) -> None:
+        """
+        Restart from ``command`` [A] (clamped to the limits), forgetting the error.
+
+        With feedforward on, the next step adds the full feedforward current
+        on top of ``command``.
+        """
+        u = self._model.current_to_u(self._saturation.clamp_current(float(command)))
+        self._pi.reset(self._saturation.apply(u)[0])
+        self._ff_prev = 0.0
+        self._last_reference = None
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """
+        Switch to ``config`` keeping the state: the command continues from where it is.
+
+        Raises ValueError (and changes nothing) if ``config`` is invalid.
+        """
+        reason = validate_config(config)
+        if reason:
+            raise ValueError(reason)
+        old = self._model
+        new = config.model
+        current = self.command
+        e_prev = self._pi.e_prev
+        self._install(config)
+        self._pi.saturation = self._saturation
+        if _same_scaling(old, new):
+            u = self._pi.u
+        else:
+            # Re-express the state in the new units: the same amperes and newtons.
+            u = new.current_to_u(current)
+            if e_prev is not None:
+                e_prev = e_prev * old.force_scale / new.force_scale
+        self._pi.u = self._saturation.apply(u)[0]
+        self._pi.e_prev = e_prev
+        # The stored u already holds whatever feedforward was applied; count the
+        # new feedforward at the last reference as held, so that switching it
+        # on or changing the model moves nothing and only later reference
+        # changes act through it.
+        self._ff_prev = 0.0
+        if config.feedforward and self._last_reference is not None:
+            self._ff_prev = new.steady_state_u(new.force_to_y(self._last_reference))
+
+
+def _same_scaling(a: ModelConfig, b: ModelConfig) -> bool:
+    return (a.force_offset, a.force_scale, a.current_offset, a.current_scale, a.input) == \
+        (b.force_offset, b.force_scale, b.current_offset, b.current_scale, b.input)

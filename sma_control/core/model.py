@@ -1,0 +1,149 @@
+"""
+The wire model in its own units, and the map between them and newtons/amperes.
+
+Identification fits the model in whatever units the data were in (the paper:
+normalised 0..1 for the linear model, grams-force and mA^2 for the TVP model),
+so the controller works in model units and this module is the only place that
+converts.  The conventions (``control-law.md``)::
+
+    y = (F - force_offset) / force_scale
+    v = (I - current_offset) / current_scale
+    u = v            (input == 'current')
+    u = v^2          (input == 'current_squared': Joule heating, P = I^2 R)
+
+    y[k+1] = -a1(chi_k) * y[k] + b1 * u[k],   chi_k = sqrt(max(y[k], 0))
+    a1(chi) = c0 + c1*chi + c2*chi^2 + ...
+
+Functions take plain floats (the controller's per-sample path) and numpy
+arrays alike.
+"""
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+INPUT_CURRENT = 'current'
+INPUT_CURRENT_SQUARED = 'current_squared'
+INPUTS = (INPUT_CURRENT, INPUT_CURRENT_SQUARED)
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """
+    First-order (TVP) wire model and its unit scaling.
+
+    ``a1`` holds the coefficients c0, c1, ... of a1 as a polynomial in
+    chi = sqrt(max(y, 0)); a single coefficient is the paper's linear model.
+    """
+
+    b1: float
+    a1: Tuple[float, ...]
+    force_offset: float = 0.0      # N
+    force_scale: float = 1.0       # N per model unit
+    current_offset: float = 0.0    # A
+    current_scale: float = 1.0     # A per model unit
+    input: str = INPUT_CURRENT     # or INPUT_CURRENT_SQUARED
+
+    def __post_init__(self) -> None:
+        # Parameters arrive as lists or array.array: store an immutable tuple
+        # of floats so the config is hashable and cannot change under us.
+        object.__setattr__(self, 'a1', tuple(float(c) for c in self.a1))
+
+    @property
+    def squared(self) -> bool:
+        """Tell whether the model input is the square of the scaled current."""
+        return self.input == INPUT_CURRENT_SQUARED
+
+    def force_to_y(self, force):
+        """Convert a tension [N] to the model output y."""
+        return (force - self.force_offset) / self.force_scale
+
+    def y_to_force(self, y):
+        """Convert the model output y to a tension [N]."""
+        return self.force_offset + self.force_scale * y
+
+    def current_to_u(self, current):
+        """
+        Convert a current [A] to the model input u.
+
+        With ``current_squared`` a current below ``current_offset`` heats no
+        less than the offset itself, so v is clamped at 0 before squaring
+        (otherwise less current would mean more heating).
+        """
+        v = (current - self.current_offset) / self.current_scale
+        if not self.squared:
+            return v
+        v = np.maximum(v, 0.0) if isinstance(v, np.ndarray) else max(v, 0.0)
+        return v * v
+
+    def u_to_current(self, u):
+        """Convert the model input u to a current [A]; with current_squared u < 0 gives v = 0."""
+        if self.squared:
+            if isinstance(u, np.ndarray):
+                v = np.sqrt(np.maximum(u, 0.0))
+            else:
+                v = math.sqrt(u) if u > 0.0 else 0.0
+        else:
+            v = u
+        return self.current_offset + self.current_scale * v
+
+    def chi(self, y):
+        """Return the scheduling variable sqrt(max(y, 0)): noise makes y slightly negative."""
+        if isinstance(y, np.ndarray):
+            return np.sqrt(np.maximum(y, 0.0))
+        return math.sqrt(y) if y > 0.0 else 0.0
+
+    def a1_of_chi(self, chi):
+        """Evaluate the a1 polynomial at chi (Horner)."""
+        return polyval(self.a1, chi)
+
+    def a1_of_y(self, y):
+        """Return a1 at model output y."""
+        return polyval(self.a1, self.chi(y))
+
+    def steady_state_u(self, y):
+        """Return the input that holds the model at output y: u = y (1 + a1(y)) / b1."""
+        return y * (1.0 + self.a1_of_y(y)) / self.b1
+
+    def steady_state_current(self, force):
+        """Return the current [A] whose model equilibrium is ``force`` [N] (feedforward)."""
+        return self.u_to_current(self.steady_state_u(self.force_to_y(force)))
+
+
+def polyval(coefficients: Sequence[float], x):
+    """Return c0 + c1 x + c2 x^2 + ... (coefficients in increasing order)."""
+    acc = 0.0
+    for c in reversed(coefficients):
+        acc = acc * x + c
+    return acc
+
+
+def validate_model(model: ModelConfig) -> Optional[str]:
+    """Return why ``model`` cannot be used, or None."""
+    if not _finite(model.b1):
+        return f'model.b1 must be a finite number, got {model.b1}'
+    if model.b1 == 0.0:
+        return 'model.b1 must not be 0 (the current would have no effect on the force)'
+    if len(model.a1) == 0:
+        return 'model.a1 needs at least one coefficient (c0)'
+    if not all(_finite(c) for c in model.a1):
+        return f'model.a1 coefficients must be finite, got {list(model.a1)}'
+    for name in ('force_offset', 'current_offset'):
+        value = getattr(model, name)
+        if not _finite(value):
+            return f'model.{name} must be a finite number, got {value}'
+    for name in ('force_scale', 'current_scale'):
+        value = getattr(model, name)
+        if not _finite(value) or value <= 0.0:
+            return f'model.{name} must be a finite number > 0, got {value}'
+    if model.input not in INPUTS:
+        return f"model.input must be one of {', '.join(INPUTS)}, got '{model.input}'"
+    return None
+
+
+def _finite(value) -> bool:
+    try:
+        return math.isfinite(value)
+    except TypeError:
+        return False
