@@ -1,0 +1,214 @@
+"""
+Measure a plant preset the way one would measure a rig, and print the figures.
+
+    python -m sma_hw.plant.characterize [preset ...]
+
+Prints the preload, the steady force on the heating and the cooling branch
+at 0..0.4 A, 63 % rise times of mid-range steps, the hysteresis width, how
+well first-order models fit a PRS identification experiment (R_T^2, the
+paper's eq. 4, in simulation) and how many 20 Hz samples per second the
+simulator runs.  The same functions calibrate the presets and feed
+bench/fit_sim_models.py, so the README figures and the fitted controller
+models come from one code path.
+"""
+from dataclasses import dataclass
+import random
+import sys
+import time
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import lfilter
+
+from sma_hw.plant.params import GRAM_FORCE, WireParams
+from sma_hw.plant.presets import preset, PRESETS
+from sma_hw.plant.wire import SmaWire
+
+SAMPLE_TIME = 0.05            # s, the paper's 20 Hz
+PRS_SAMPLES = 4047            # the paper's data set length
+SWEEP_CURRENTS = tuple(round(0.025 * k, 3) for k in range(17))   # 0 .. 0.4 A
+
+
+def settle(wire: SmaWire, current: float, seconds: float = 60.0) -> float:
+    """Hold ``current`` until the wire is steady; return the true tension [N]."""
+    for _ in range(int(round(seconds / SAMPLE_TIME))):
+        wire.step(current, SAMPLE_TIME)
+    return wire.tension
+
+
+def branch_sweep(params: WireParams, currents: Sequence[float] = SWEEP_CURRENTS,
+                 seconds: float = 60.0) -> Tuple[List[float], List[float]]:
+    """Steady tension at each current going up from cold, then coming back down."""
+    wire = SmaWire(params)
+    heating = [settle(wire, i, seconds) for i in currents]
+    cooling = [settle(wire, i, seconds) for i in reversed(currents)]
+    return heating, cooling[::-1]
+
+
+def rise_time(params: WireParams, i_from: float, i_to: float, settle_s: float = 60.0,
+              limit_s: float = 120.0) -> float:
+    """Return the 63 % time [s] of the tension after a current step from steady ``i_from``.
+
+    The start is approached from cold (the heating branch), as a rig is used;
+    NaN if the step moves the tension by less than 0.05 N.
+    """
+    wire = SmaWire(params)
+    start = settle(wire, i_from, settle_s)
+    trace = []
+    for _ in range(int(round(limit_s / SAMPLE_TIME))):
+        wire.step(i_to, SAMPLE_TIME)
+        trace.append(wire.tension)
+    end = trace[-1]
+    if abs(end - start) < 0.05:
+        return float('nan')   # the step does not move the tension: no time constant
+    target = start + 0.632 * (end - start)
+    previous = start
+    for k, value in enumerate(trace):
+        if (value - target) * (end - start) >= 0.0:
+            frac = (target - previous) / (value - previous) if value != previous else 1.0
+            return (k + frac) * SAMPLE_TIME
+        previous = value
+    return float('inf')
+
+
+def prs_current(n: int = PRS_SAMPLES, seed: int = 1, max_current: float = 0.4,
+                levels: int = 9, hold: Tuple[float, float] = (1.0, 6.0)) -> List[float]:
+    """Pseudo-random multi-level current through the whole range (paper, Fig. 3).
+
+    Each level (one of ``levels`` evenly spaced in [0, max_current]) is held for a
+    random 1-6 s, long enough to reach the wire's steady states, short enough to
+    excite the dynamics.
+    """
+    rng = random.Random(seed)
+    values = [max_current * k / (levels - 1) for k in range(levels)]
+    out: List[float] = []
+    while len(out) < n:
+        length = int(round(rng.uniform(*hold) / SAMPLE_TIME))
+        out.extend([rng.choice(values)] * length)
+    return out[:n]
+
+
+def run_open_loop(params: WireParams, currents: Sequence[float], seed: int = 0,
+                  warmup_s: float = 10.0) -> np.ndarray:
+    """Measured force [N] at each sample; current[k] acts between samples k and k+1."""
+    wire = SmaWire(params, seed=seed)
+    settle(wire, 0.0, warmup_s)
+    forces = np.empty(len(currents))
+    for k, current in enumerate(currents):
+        forces[k] = wire.measure()
+        wire.step(current, SAMPLE_TIME)
+    return forces
+
+
+def r2_simulation(y: np.ndarray, y_sim: np.ndarray) -> float:
+    """R_T^2 = 1 - var(y - y_sim) / var(y): the paper's eq. (4)."""
+    return float(1.0 - np.var(y - y_sim) / np.var(y))
+
+
+@dataclass(frozen=True)
+class FirstOrderFit:
+    """y[k+1] = -a1 y[k] + b1 u[k], fitted on simulation error (output error)."""
+
+    a1: float
+    b1: float
+    r2: float
+
+
+def fit_first_order(y: np.ndarray, u: np.ndarray) -> FirstOrderFit:
+    """Output-error fit of the paper's model {1, 1, 1}, started from least squares."""
+    phi = np.column_stack([-y[:-1], u[:-1]])
+    theta0, *_ = np.linalg.lstsq(phi, y[1:], rcond=None)
+
+    steps = np.arange(len(y))
+
+    def simulate(theta: np.ndarray) -> np.ndarray:
+        # forced response from rest plus the free response of x[0] = y[0]
+        a1, b1 = theta
+        return lfilter([0.0, b1], [1.0, a1], u) + y[0] * (-a1) ** steps
+
+    a1_start = float(np.clip(theta0[0], -0.9999, 0.0))
+    result = least_squares(lambda th: simulate(th) - y, [a1_start, theta0[1]],
+                           bounds=([-0.99999, -np.inf], [0.99999, np.inf]))
+    a1, b1 = result.x
+    return FirstOrderFit(float(a1), float(b1), r2_simulation(y, simulate(result.x)))
+
+
+def normalised_prs_fit(params: WireParams, seed: int = 1) -> Tuple[FirstOrderFit, np.ndarray,
+                                                                     np.ndarray]:
+    """Run the PRS experiment, normalise it as the paper's eqs. (1)-(2), fit {1, 1, 1}."""
+    current = np.array(prs_current(seed=seed, max_current=params.max_current))
+    force = run_open_loop(params, current, seed=seed)
+    y = (force - force.min()) / (force.max() - force.min())
+    u = (current - current.min()) / (current.max() - current.min())
+    return fit_first_order(y, u), force, current
+
+
+def samples_per_second(params: WireParams, n: int = 20000) -> float:
+    """Simulated 20 Hz samples (step + measure) per wall-clock second, on this core."""
+    wire = SmaWire(params)
+    currents = prs_current(n=n, seed=7, max_current=params.max_current)
+    start = time.perf_counter()
+    for current in currents:
+        wire.step(current, SAMPLE_TIME)
+        wire.measure()
+    return n / (time.perf_counter() - start)
+
+
+def hysteresis(heating: Sequence[float], cooling: Sequence[float],
+               currents: Sequence[float] = SWEEP_CURRENTS) -> Tuple[float, float]:
+    """Largest cooling-minus-heating tension [N], and the current [A] where it occurs."""
+    gaps = [c - h for h, c in zip(heating, cooling)]
+    k = int(np.argmax(gaps))
+    return gaps[k], currents[k]
+
+
+def onset_current(forces: Sequence[float], base: float, currents: Sequence[float],
+                  threshold: float = 0.1) -> Optional[float]:
+    """Lowest swept current whose steady tension is ``threshold`` N above ``base``."""
+    for current, force in zip(currents, forces):
+        if force - base > threshold:
+            return current
+    return None
+
+
+def report(name: str) -> None:
+    """Print every figure of one preset."""
+    params = preset(name)
+    print(f'== preset {name} ==')
+    print(f'thermal time constant rho*c*d/(4h): {params.thermal_time_constant:.2f} s '
+          f'(h = {params.heat_transfer:g} W/m^2K), wire resistance '
+          f'{params.resistance(1.0):.2f}-{params.resistance(0.0):.2f} ohm')
+    heating, cooling = branch_sweep(params)
+    base = heating[0]
+    print(f'preload at 0 A: {base:.3f} N ({base / GRAM_FORCE:.0f} gf)')
+    print('current [A]  heating [N] (gf)   cooling [N] (gf)   cooling-heating [N]')
+    for i, h, c in zip(SWEEP_CURRENTS, heating, cooling):
+        print(f'  {i:5.3f}    {h:7.3f} ({h / GRAM_FORCE:5.0f})  {c:7.3f} ({c / GRAM_FORCE:5.0f})'
+              f'   {c - h:7.3f}')
+    gap, at = hysteresis(heating, cooling)
+    on = onset_current(heating, base, SWEEP_CURRENTS)
+    back = onset_current(cooling, base, SWEEP_CURRENTS)
+    print(f'hysteresis: widest {gap:.3f} N at {at:.3f} A; force leaves the preload '
+          f'(+0.1 N) from {on} A heating, returns to it below {back} A cooling')
+    for i_from, i_to in ((0.2, 0.3), (0.25, 0.35), (0.3, 0.4), (0.3, 0.2)):
+        print(f'63% rise time {i_from:.2f} -> {i_to:.2f} A: '
+              f'{rise_time(params, i_from, i_to):.2f} s')
+    fit, force, _ = normalised_prs_fit(params)
+    print(f'PRS experiment ({PRS_SAMPLES} samples at 20 Hz, {force.min():.2f}..'
+          f'{force.max():.2f} N): first-order fit a1 = {fit.a1:.4f}, b1 = {fit.b1:.4f} '
+          f'(normalised), R_T^2 = {fit.r2:.3f}, time constant '
+          f'{-SAMPLE_TIME / np.log(-fit.a1):.2f} s')
+    print(f'speed: {samples_per_second(params):.0f} simulated 20 Hz samples/s')
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Characterise the presets named on the command line (default: all)."""
+    names = list(argv if argv is not None else sys.argv[1:]) or list(PRESETS)
+    for name in names:
+        report(name)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
