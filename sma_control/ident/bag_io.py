@@ -1,0 +1,294 @@
+"""Read force and current series from rosbag2 bags (mcap or sqlite3) with ``rosbags``.
+
+A bag is a folder with ``metadata.yaml`` or a bare ``.mcap``/``.db3`` file.
+rosbags 0.11 can silently return zero messages from a folder whose
+``metadata.yaml`` QoS text differs from the storage file's, so every count
+read is checked against the count the bag declares; on a mismatch the storage
+files are read directly, and if the counts still disagree the bag is refused.
+
+Decoding: rosbags' Python deserializer costs microseconds a message, which
+is minutes for an hour at 1 kHz.  ``WrenchStamped`` with one ``frame_id``
+and ``Float64`` have a fixed little-endian CDR layout, so batches of raw
+messages are decoded at once through a numpy structured view; the first and
+last message of every batch are checked against the rosbags deserializer, and
+anything else (another layout, big-endian data) goes through the deserializer.
+"""
+import sqlite3
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+from rosbags.rosbag2 import Reader
+from rosbags.rosbag2.errors import ReaderError
+from rosbags.typesys import Stores, get_typestore
+
+FORCE_TYPE = 'geometry_msgs/msg/WrenchStamped'
+FLOAT_TYPE = 'std_msgs/msg/Float64'
+_CDR_LE = b'\x00\x01\x00\x00'
+_BATCH = 1 << 18
+_TYPESTORE = None
+
+
+class BagError(RuntimeError):
+    """The bag cannot be used; the message says why."""
+
+
+def typestore():
+    """Return the (cached) ROS 2 Jazzy typestore."""
+    global _TYPESTORE
+    if _TYPESTORE is None:
+        _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+    return _TYPESTORE
+
+
+@dataclass
+class TopicData:
+    """Messages of one topic: log times [ns], values; stamps [ns] for stamped types."""
+
+    topic: str
+    msgtype: str
+    log_ns: np.ndarray
+    value: np.ndarray
+    stamp_ns: Optional[np.ndarray] = None
+
+
+@dataclass
+class BagSeries:
+    """What identification needs from a bag."""
+
+    path: str
+    storage: str
+    force: TopicData
+    current: TopicData
+    topics: Dict[str, Tuple[str, int]]
+    notes: List[str] = field(default_factory=list)
+
+
+def _align8(x: int) -> int:
+    return (x + 7) & ~7
+
+
+def _decode_float64(raws: List[bytes]) -> Tuple[np.ndarray, None]:
+    if all(len(r) == 12 for r in raws) and _uniform_header(raws):
+        buf = np.frombuffer(b''.join(raws), dtype=np.dtype(
+            {'names': ['v'], 'formats': ['<f8'], 'offsets': [4], 'itemsize': 12}))
+        values = buf['v'].astype(float)
+        _check_against_deserializer(raws, FLOAT_TYPE, values, None)
+        return values, None
+    ts = typestore()
+    return np.array([ts.deserialize_cdr(r, FLOAT_TYPE).data for r in raws], float), None
+
+
+def _uniform_header(raws: List[bytes]) -> bool:
+    return raws[0][:4] == _CDR_LE and raws[-1][:4] == _CDR_LE
+
+
+def _decode_wrench(raws: List[bytes]) -> Tuple[np.ndarray, np.ndarray]:
+    size = len(raws[0])
+    if size >= 16 and all(len(r) == size for r in raws) and _uniform_header(raws):
+        slen = struct.unpack_from('<I', raws[0], 12)[0]
+        fz = 4 + _align8(12 + slen) + 16
+        if fz + 8 + 24 == size:
+            joined = b''.join(raws)
+            head = np.frombuffer(joined, dtype=np.uint8).reshape(-1, size)
+            if np.all(head[:, :4] == np.frombuffer(_CDR_LE, np.uint8)) and np.all(
+                    head[:, 12:16].view('<u4')[:, 0] == slen):
+                view = np.frombuffer(joined, dtype=np.dtype(
+                    {'names': ['sec', 'nsec', 'fz'], 'formats': ['<i4', '<u4', '<f8'],
+                     'offsets': [4, 8, fz], 'itemsize': size}))
+                stamps = view['sec'].astype(np.int64) * 1_000_000_000 + view['nsec']
+                values = view['fz'].astype(float)
+                _check_against_deserializer(raws, FORCE_TYPE, values, stamps)
+                return values, stamps
+    ts = typestore()
+    msgs = [ts.deserialize_cdr(r, FORCE_TYPE) for r in raws]
+    return (np.array([m.wrench.force.z for m in msgs], float),
+            np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                      for m in msgs], np.int64))
+
+
+def _check_against_deserializer(raws: List[bytes], msgtype: str, values: np.ndarray,
+                                stamps: Optional[np.ndarray]) -> None:
+    """The fast path must agree with rosbags on the first and last message of the batch."""
+    ts = typestore()
+    for i in (0, len(raws) - 1):
+        msg = ts.deserialize_cdr(raws[i], msgtype)
+        if stamps is None:
+            ok = msg.data == values[i]
+        else:
+            ok = (msg.wrench.force.z == values[i] and stamps[i] == (
+                msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec))
+        if not ok:
+            raise BagError(f'internal: fast CDR decoding disagrees with rosbags on {msgtype}')
+
+
+_DECODERS = {FORCE_TYPE: _decode_wrench, FLOAT_TYPE: _decode_float64}
+
+
+def _resolve(topic: str, available: Dict[str, str]) -> Optional[str]:
+    """'force' matches '/force' or a single '/<ns>/force'; '/x/force' must match exactly."""
+    if topic.startswith('/'):
+        return topic if topic in available else None
+    if '/' + topic in available:
+        return '/' + topic
+    hits = [t for t in available if t.endswith('/' + topic)]
+    if len(hits) > 1:
+        raise BagError(f'topic {topic!r} is ambiguous in the bag: {sorted(hits)}; '
+                       f'give the full name')
+    return hits[0] if hits else None
+
+
+def _listing(topics: Dict[str, Tuple[str, int]]) -> str:
+    if not topics:
+        return 'the bag has no topics'
+    return 'topics in the bag: ' + ', '.join(
+        f'{t} ({ty}, {n} messages)' for t, (ty, n) in sorted(topics.items()))
+
+
+def _open(path: Path) -> Reader:
+    try:
+        reader = Reader(path)
+        reader.open()
+    except FileNotFoundError as exc:
+        if path.is_dir():
+            files = sorted(str(p.name) for p in path.iterdir()
+                           if p.suffix in ('.mcap', '.db3'))
+            hint = (f'; it holds {files}: open a storage file directly, e.g. '
+                    f'bag:={path / files[0]}') if files else ''
+            raise BagError(f'{path} is a folder without metadata.yaml{hint}') from None
+        raise BagError(f'bag not found: {path}') from None
+    except (ReaderError, OSError, sqlite3.DatabaseError, struct.error, EOFError,
+            ValueError, KeyError, IndexError) as exc:
+        raise BagError(f'cannot read bag {path}: {exc}') from None
+    return reader
+
+
+def _read_topics(reader: Reader, wanted: Dict[str, str]) -> Dict[str, TopicData]:
+    """Read every message of the wanted topics ({topic: msgtype}) in batches."""
+    conns = [c for c in reader.connections if c.topic in wanted]
+    pending: Dict[str, Tuple[List[int], List[bytes]]] = {t: ([], []) for t in wanted}
+    parts: Dict[str, List[Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]]] = {
+        t: [] for t in wanted}
+
+    def flush(topic: str) -> None:
+        times, raws = pending[topic]
+        if not raws:
+            return
+        values, stamps = _DECODERS[wanted[topic]](raws)
+        parts[topic].append((np.array(times, np.int64), values, stamps))
+        pending[topic] = ([], [])
+
+    for conn, timestamp, raw in reader.messages(connections=conns):
+        times, raws = pending[conn.topic]
+        times.append(timestamp)
+        raws.append(raw)
+        if len(raws) >= _BATCH:
+            flush(conn.topic)
+    out = {}
+    for topic, msgtype in wanted.items():
+        flush(topic)
+        chunks = parts[topic]
+        log = np.concatenate([c[0] for c in chunks]) if chunks else np.zeros(0, np.int64)
+        val = np.concatenate([c[1] for c in chunks]) if chunks else np.zeros(0)
+        stamp = None
+        if msgtype == FORCE_TYPE:
+            stamp = (np.concatenate([c[2] for c in chunks]) if chunks
+                     else np.zeros(0, np.int64))
+        out[topic] = TopicData(topic, msgtype, log, val, stamp)
+    return out
+
+
+def _storage_files(path: Path) -> List[Path]:
+    return sorted(p for p in path.iterdir() if p.suffix in ('.mcap', '.db3'))
+
+
+def read_bag(path: str, force_topic: str = 'force',
+             current_topics: Sequence[str] = ('current', 'current_command')) -> BagSeries:
+    """Read the force topic and the first of ``current_topics`` present; raise BagError."""
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f'bag not found: {path}')
+    reader = _open(p)
+    notes: List[str] = []
+    try:
+        storage = 'sqlite3' if p.suffix == '.db3' else 'mcap'
+        if p.is_dir():
+            storage = type(reader.storage.storages[0]).__name__.replace('Reader', '').lower() \
+                if reader.storage.storages else 'unknown'
+        types: Dict[str, str] = {}
+        counts: Dict[str, int] = {}
+        for c in reader.connections:
+            types[c.topic] = c.msgtype
+            counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+        topics = {t: (types[t], counts[t]) for t in types}
+        if not topics:
+            raise BagError(f'bag {path} is empty: it has no topics')
+        f_name = _resolve(force_topic, types)
+        if f_name is None:
+            raise BagError(f'force topic {force_topic!r} not in the bag; {_listing(topics)}')
+        c_name = None
+        for cand in current_topics:
+            c_name = _resolve(cand, types)
+            if c_name is not None:
+                break
+        if c_name is None:
+            raise BagError(f'none of the current topics {list(current_topics)} is in the bag; '
+                           f'{_listing(topics)}')
+        if c_name.rsplit('/', 1)[-1] != current_topics[0].rsplit('/', 1)[-1]:
+            notes.append(f'topic {current_topics[0]!r} not in the bag: using {c_name}')
+        for name, expected in ((f_name, FORCE_TYPE), (c_name, FLOAT_TYPE)):
+            if types[name] != expected:
+                raise BagError(f'topic {name} has type {types[name]}, expected {expected}')
+        for name in (f_name, c_name):
+            if counts[name] == 0:
+                raise BagError(f'bag {path} has no messages on {name} '
+                               f'(metadata lists 0); {_listing(topics)}')
+        wanted = {f_name: FORCE_TYPE, c_name: FLOAT_TYPE}
+        try:
+            data = _read_topics(reader, wanted)
+        except (ReaderError, OSError, sqlite3.DatabaseError, struct.error, EOFError,
+                ValueError, KeyError, IndexError) as exc:
+            raise BagError(f'cannot read bag {path} (truncated or corrupt?): '
+                           f'{type(exc).__name__}: {exc}') from None
+    finally:
+        reader.close()
+    short = {n: (counts[n], len(data[n].value)) for n in wanted
+             if len(data[n].value) != counts[n]}
+    if short and p.is_dir():
+        detail = ', '.join(f'{n}: read {got} of {exp}' for n, (exp, got) in short.items())
+        notes.append(f'metadata.yaml and the storage disagree ({detail}): '
+                     f'read the storage files directly')
+        data = _read_direct(p, wanted, path)
+        short = {n: (counts[n], len(data[n].value)) for n in wanted
+                 if len(data[n].value) != counts[n]}
+    if short:
+        detail = ', '.join(f'{n}: read {got} of {exp} messages' for n, (exp, got)
+                           in short.items())
+        raise BagError(f'bag {path}: message counts do not match the bag\'s own counts '
+                       f'({detail}); refusing to fit on missing data')
+    return BagSeries(str(p), storage, data[f_name], data[c_name], topics, notes)
+
+
+def _read_direct(p: Path, wanted: Dict[str, str], path: str) -> Dict[str, TopicData]:
+    merged: Dict[str, List[TopicData]] = {t: [] for t in wanted}
+    for f in _storage_files(p):
+        reader = _open(f)
+        try:
+            part = _read_topics(reader, wanted)
+        except (ReaderError, OSError, sqlite3.DatabaseError, struct.error, EOFError,
+                ValueError, KeyError, IndexError) as exc:
+            raise BagError(f'cannot read {f} (truncated or corrupt?): {exc}') from None
+        finally:
+            reader.close()
+        for t in wanted:
+            merged[t].append(part[t])
+    out = {}
+    for t, ty in wanted.items():
+        items = merged[t]
+        out[t] = TopicData(
+            t, ty, np.concatenate([d.log_ns for d in items]),
+            np.concatenate([d.value for d in items]),
+            np.concatenate([d.stamp_ns for d in items]) if ty == FORCE_TYPE else None)
+    return out

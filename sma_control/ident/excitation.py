@@ -1,0 +1,36 @@
+"""Open-loop excitation for identification: a multi-level pseudo-random sequence (PRS).
+
+The paper excites the wire with a pseudo-random signal at several current
+levels so that the data cover the whole operating range, on both the heating
+and the cooling branch.  Here the command holds a level for a random time
+between ``hold_min`` and ``hold_max`` samples and then jumps to another level
+drawn at random (never the same one twice in a row): every level is left
+upward and downward many times, with steps of every size, and the seed makes
+the sequence repeatable.
+"""
+from typing import Sequence
+
+import numpy as np
+
+
+def prs_levels(samples: int, levels: Sequence[float], hold_min: int, hold_max: int,
+               seed: int = 0) -> np.ndarray:
+    """Return ``samples`` commands switching pseudo-randomly among ``levels``."""
+    levels = np.asarray(sorted(set(float(v) for v in levels)))
+    if samples < 1:
+        raise ValueError('samples must be >= 1')
+    if len(levels) < 2:
+        raise ValueError('levels needs at least two different values')
+    if not 1 <= hold_min <= hold_max:
+        raise ValueError(f'need 1 <= hold_min <= hold_max, got {hold_min}, {hold_max}')
+    rng = np.random.default_rng(seed)
+    out = np.empty(samples)
+    k = 0
+    idx = int(rng.integers(len(levels)))
+    while k < samples:
+        hold = int(rng.integers(hold_min, hold_max + 1))
+        out[k:k + hold] = levels[idx]
+        k += hold
+        step = int(rng.integers(1, len(levels)))   # any other level
+        idx = (idx + step) % len(levels)
+    return out

@@ -1,0 +1,159 @@
+"""The whole identification: data checks, scaling, structure search, SDP/TVP, comparison.
+
+For each input transform (``current`` and ``current_squared``, u = I^2 as
+Joule heating suggests) the same steps run on the same data, and the one
+whose TVP model simulates the output better is chosen unless the user fixes
+it.  On long records the 27-structure search runs on the first
+``search_samples`` samples (the ranking needs dynamics, not an hour of them);
+the first-order model the controller uses, the best-ranked structure and the
+TVP model are then estimated on all samples.
+"""
+import math
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from sma_control.ident.data import INPUTS, DataError, Scaling, check_series, scaling_for
+from sma_control.ident.sdp import (DEFAULT_MAX_POINTS, PolynomialFit, SdpResult, TvpModel,
+                                   fit_polynomial, refine, sdp_a1)
+from sma_control.ident.sriv import SrivResult, Structure, rt2, sriv
+from sma_control.ident.structure_search import SearchRow, search
+
+FIRST_ORDER = Structure(1, 1, 1)
+CHOICES = ('auto',) + INPUTS
+
+
+@dataclass(frozen=True)
+class Options:
+    """What to fit; the defaults are the paper's."""
+
+    structure_min: Tuple[int, int, int] = (1, 1, 1)
+    structure_max: Tuple[int, int, int] = (3, 3, 3)
+    normalize: bool = True
+    input: str = 'auto'
+    a1_order: int = 1
+    search_samples: int = 100_000
+    max_points: int = DEFAULT_MAX_POINTS
+
+    def validate(self) -> Optional[str]:
+        """Return why these options are unusable, or None."""
+        if self.input not in CHOICES:
+            return f'input must be one of {list(CHOICES)}, got {self.input!r}'
+        if len(self.structure_min) != 3 or len(self.structure_max) != 3:
+            return 'structure_min and structure_max are [n, m, delta]'
+        if min(self.structure_min[:2]) < 1 or self.structure_min[2] < 0:
+            return 'structure_min needs n >= 1, m >= 1, delta >= 0'
+        if any(lo > hi for lo, hi in zip(self.structure_min, self.structure_max)):
+            return (f'structure_min {list(self.structure_min)} exceeds '
+                    f'structure_max {list(self.structure_max)}')
+        if not 0 <= self.a1_order <= 5:
+            return f'a1_order must be 0..5, got {self.a1_order}'
+        if self.search_samples < 100:
+            return 'search_samples must be >= 100'
+        if self.max_points < 10:
+            return 'max_points must be >= 10'
+        return None
+
+    def min_samples(self) -> int:
+        """Fewest samples the searched structures can be estimated from."""
+        n, m, d = self.structure_max
+        return max(50, 10 * (n + m) + d)
+
+
+@dataclass
+class InputFit:
+    """Every result for one input transform, in model units."""
+
+    input: str
+    scaling: Scaling
+    y: np.ndarray
+    u: np.ndarray
+    search: List[SearchRow]
+    search_samples: int
+    linear: SrivResult          # {1,1,1}, all samples: the controller's linear model
+    best: SrivResult            # best-ranked structure, all samples
+    sdp: SdpResult
+    sdp_fit: PolynomialFit      # WLS on the SDP estimates
+    tvp: TvpModel               # fixed shape, constants re-estimated
+    linear_sim: np.ndarray
+    tvp_sim: np.ndarray
+    linear_rt2_one_step: float
+    tvp_rt2_sim: float
+    tvp_rt2_one_step: float
+
+
+@dataclass
+class Identification:
+    """Fits for each input transform and which one was chosen."""
+
+    fits: Dict[str, InputFit]
+    chosen: str
+    period: float
+    samples: int
+    options: Options
+    notes: List[str] = field(default_factory=list)
+
+    @property
+    def fit(self) -> InputFit:
+        """The chosen input's fit."""
+        return self.fits[self.chosen]
+
+
+def _finite_or(value: float, default: float) -> float:
+    return value if math.isfinite(value) else default
+
+
+def fit_input(force: np.ndarray, current: np.ndarray, input_name: str,
+              options: Options) -> InputFit:
+    """Run search, first-order SRIV, SDP and the parametric TVP fit for one input."""
+    scaling = scaling_for(force, current, options.normalize, input_name)
+    y, u = scaling.to_model(force, current)
+    n_search = min(len(y), options.search_samples)
+    rows = search(y[:n_search], u[:n_search], options.structure_min, options.structure_max)
+    linear = sriv(y, u, FIRST_ORDER)
+    usable = [r for r in rows if r.usable]
+    best = linear
+    if usable and usable[0].structure != FIRST_ORDER:
+        best = sriv(y, u, usable[0].structure)
+    sdp = sdp_a1(y, u, max_points=options.max_points)
+    shape = fit_polynomial(sdp, options.a1_order)
+    start = TvpModel(sdp.b1, shape.coefficients)
+    tvp = refine(y, u, start)
+    tvp_sim = tvp.simulate(u, y0=float(y[0]))
+    if not np.all(np.isfinite(tvp_sim)):   # refinement diverged: keep the SDP shape
+        tvp = start
+        tvp_sim = tvp.simulate(u, y0=float(y[0]))
+    a = linear.model.a[1]
+    b = linear.model.b[0]
+    lin_pred = -a * y[:-1] + b * u[:-1]
+    return InputFit(
+        input=input_name, scaling=scaling, y=y, u=u, search=rows, search_samples=n_search,
+        linear=linear, best=best, sdp=sdp, sdp_fit=shape, tvp=tvp,
+        linear_sim=linear.model.simulate(u), tvp_sim=tvp_sim,
+        linear_rt2_one_step=rt2(y[1:], lin_pred),
+        tvp_rt2_sim=rt2(y, tvp_sim),
+        tvp_rt2_one_step=rt2(y[1:], tvp.one_step(y, u)[1:]))
+
+
+def identify(force: np.ndarray, current: np.ndarray, period: float,
+             options: Options = Options(),
+             inputs: Sequence[str] = INPUTS) -> Identification:
+    """Fit every input transform in ``inputs``; raise DataError on unusable data or options."""
+    reason = options.validate()
+    if reason:
+        raise DataError(reason)
+    force = np.asarray(force, float)
+    current = np.asarray(current, float)
+    check_series(force, current, options.min_samples())
+    notes = []
+    if len(force) > options.search_samples:
+        notes.append(f'structure search on the first {options.search_samples} of '
+                     f'{len(force)} samples; the chosen models use all of them')
+    fits = {name: fit_input(force, current, name, options) for name in inputs}
+    if options.input != 'auto':
+        chosen = options.input
+    else:
+        chosen = max(fits, key=lambda k: _finite_or(fits[k].tvp_rt2_sim, -np.inf))
+    return Identification(fits=fits, chosen=chosen, period=period, samples=len(force),
+                          options=options, notes=notes)
