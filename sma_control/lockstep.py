@@ -1,0 +1,174 @@
+"""
+One closed-loop experiment in this process: sim_plant, controller and reference on sim time.
+
+The three are the package's real node classes, spun by one executor; they
+talk over DDS (within one participant) exactly as separate processes would.
+``sim_plant`` in lockstep mode publishes ``/clock`` and advances a sample only
+when the command for the previous one has arrived, so the run is as fast as
+the callbacks allow and the same seed gives the same trace.
+
+Isolation: every run lives in its own namespace (``/sma_demo_<pid>``) with
+``/clock`` and ``/diagnostics`` remapped into it, so a demo never talks to a
+rig or another simulation on the same ROS domain.  Each run initialises the
+default ROS context afresh (the node classes take no context argument, so the
+run's namespace, remappings and parameters are global arguments of that
+context) and shuts it down after: nothing (time, integrator, wire
+temperature) leaks between runs.  Do not call it with the default context
+already initialised.
+"""
+from dataclasses import dataclass, field
+import os
+import tempfile
+import time
+from typing import Any, Callable, Dict, List, Optional
+
+from geometry_msgs.msg import WrenchStamped
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import Float64
+import yaml
+
+from sma_control.report import Trace
+from sma_control.rosutil import topics
+from sma_control.rosutil.qos import SENSOR_QOS
+from sma_control.trajectories import Waveform
+
+#: wall seconds without a new force sample before a run is declared stalled
+STALL_TIMEOUT = 20.0
+
+Progress = Callable[[float], None]
+
+
+@dataclass(frozen=True)
+class LoopSetup:
+    """What one run needs: plant preset, controller parameters, trajectory, length."""
+
+    preset: str
+    controller: Dict[str, Any]             # the controller's ros__parameters (nested ok)
+    waveform: Waveform
+    duration: float                        # s of simulated time
+    seed: int = 0
+    plant: Dict[str, Any] = field(default_factory=dict)   # extra sim_plant parameters
+
+
+class Recorder(Node):
+    """Collect force, reference and applied current, one row per force sample."""
+
+    def __init__(self) -> None:
+        super().__init__('demo_recorder', start_parameter_services=False)
+        self.time: List[float] = []
+        self.force: List[float] = []
+        self.reference: List[float] = []
+        self.current: List[float] = []
+        self._latest_reference = float('nan')
+        self._latest_current = 0.0
+        self.create_subscription(WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS)
+        self.create_subscription(Float64, topics.REFERENCE, self._on_reference, SENSOR_QOS)
+        self.create_subscription(Float64, topics.CURRENT, self._on_current, SENSOR_QOS)
+
+    def _on_force(self, msg: WrenchStamped) -> None:
+        stamp = msg.header.stamp
+        self.time.append(stamp.sec + stamp.nanosec * 1e-9)
+        self.force.append(msg.wrench.force.z)
+        self.reference.append(self._latest_reference)
+        # until the command for this sample is applied, the previous current flows
+        self.current.append(self._latest_current)
+
+    def _on_reference(self, msg: Float64) -> None:
+        self._latest_reference = msg.data
+
+    def _on_current(self, msg: Float64) -> None:
+        # the current applied in answer to the newest force sample
+        self._latest_current = msg.data
+        if self.current:
+            self.current[-1] = msg.data
+
+    def trace(self) -> Trace:
+        """Return the rows that have a reference (the first samples may precede it)."""
+        rows = [k for k, r in enumerate(self.reference) if r == r]
+        return Trace([self.time[k] for k in rows], [self.reference[k] for k in rows],
+                     [self.force[k] for k in rows], [self.current[k] for k in rows])
+
+
+def _node_classes():
+    """Import the plant and controller node classes (late: they pull in their packages)."""
+    from sma_control.nodes.controller_node import ControllerNode
+    from sma_hw.nodes.sim_plant_node import SimPlantNode
+    return SimPlantNode, ControllerNode
+
+
+def _params_file(namespace: str, setup: LoopSetup) -> str:
+    """Write the run's parameters, keyed by fully qualified node names."""
+    w = setup.waveform
+    # autostart (the default) configures and activates the lifecycle node at once
+    plant = {'preset': setup.preset, 'seed': setup.seed, 'lockstep': True, 'autostart': True}
+    plant.update(setup.plant)
+    reference = {'waveform': w.kind, 'offset': w.offset, 'amplitude': w.amplitude,
+                 'frequency': w.frequency, 'period': w.period, 'seed': w.seed,
+                 'duration': w.duration, 'levels': list(w.levels) or [w.offset]}
+    content = {
+        '/**': {'ros__parameters': {'use_sim_time': True}},
+        f'{namespace}/sim_plant': {'ros__parameters': plant},
+        f'{namespace}/controller': {'ros__parameters': setup.controller},
+        f'{namespace}/reference': {'ros__parameters': reference},
+    }
+    handle = tempfile.NamedTemporaryFile('w', prefix='sma_demo_', suffix='.yaml', delete=False)
+    with handle:
+        yaml.safe_dump(content, handle)
+    return handle.name
+
+
+def run_closed_loop(setup: LoopSetup, progress: Optional[Progress] = None,
+                    progress_every: float = 1.0) -> Trace:
+    """Run ``setup`` for ``setup.duration`` simulated seconds and return its trace."""
+    namespace = f'/sma_demo_{os.getpid()}'
+    params = _params_file(namespace, setup)
+    args = ['--ros-args', '--params-file', params, '-r', f'__ns:={namespace}',
+            '-r', f'{topics.CLOCK}:={namespace}/clock',
+            '-r', f'{topics.DIAGNOSTICS}:={namespace}/diagnostics',
+            '--log-level', 'warn']
+    rclpy.init(args=args)
+    nodes: List[Node] = []
+    executor = SingleThreadedExecutor()
+    try:
+        plant_class, controller_class = _node_classes()
+        from sma_control.nodes.reference_node import ReferenceNode
+        recorder = Recorder()
+        nodes = [recorder, controller_class(), ReferenceNode(), plant_class()]
+        for node in nodes:
+            executor.add_node(node)
+        _spin_until(executor, recorder, setup.duration, progress, progress_every)
+        return recorder.trace()
+    finally:
+        for node in nodes:
+            hook = getattr(node, 'on_shutdown', None)
+            if callable(hook):
+                hook()
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown()
+        os.unlink(params)
+
+
+def _spin_until(executor: SingleThreadedExecutor, recorder: Recorder, duration: float,
+                progress: Optional[Progress], progress_every: float) -> None:
+    last_count, last_change = 0, time.monotonic()
+    next_report = 0.0
+    while True:
+        executor.spin_once(timeout_sec=0.05)
+        count = len(recorder.time)
+        now = time.monotonic()
+        if count != last_count:
+            last_count, last_change = count, now
+            sim_time = recorder.time[-1]
+            if sim_time >= duration:
+                return
+            if progress is not None and sim_time >= next_report:
+                progress(sim_time)
+                next_report = sim_time + progress_every
+        elif now - last_change > STALL_TIMEOUT:
+            at = f'{recorder.time[-1]:.2f} s' if recorder.time else 'the start'
+            raise RuntimeError(f'closed loop stalled at {at}: no force sample for '
+                               f'{STALL_TIMEOUT:g} s of wall time (is sim_plant in lockstep?)')

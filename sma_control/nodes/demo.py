@@ -1,0 +1,259 @@
+"""
+The ``demo`` executable: linear against gain-scheduled PI on the simulated wire.
+
+For every preset, trajectory (the paper's Figs. 6-9) and controller it runs
+sim_plant, controller and reference in this process on simulated time
+(:mod:`sma_control.lockstep`), then prints one table of step and tracking
+metrics and writes one PNG per preset and trajectory with the controllers
+overlaid.  Options are ROS parameters::
+
+    demo --ros-args -p output_dir:=/tmp/demo -p presets:=[paper_rig] -p quick:=true
+"""
+import math
+import os
+import sys
+import time
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+import yaml
+
+from sma_control.report import format_table, plot_runs, Score, score, Trace, write_csv
+from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.runner import ConfigurationError
+from sma_control.trajectories import paper_trajectories, Trajectory
+
+PRESETS = ('paper_rig', 'flexinol_ht')
+#: controller name -> (model file kind, use the deadband option)
+CONTROLLERS = {
+    'linear': ('linear', False),
+    'gain_scheduled': ('tvp', False),
+    'gain_scheduled_deadband': ('tvp', True),
+}
+TRAJECTORIES = tuple(paper_trajectories())
+
+SPECS = (
+    ParamSpec('output_dir', 'demo_output', 'directory for the table, CSV, traces and PNGs'),
+    ParamSpec('presets', list(PRESETS), f'plant presets to run: {", ".join(PRESETS)}'),
+    ParamSpec('trajectories', list(TRAJECTORIES),
+              f'trajectories to run: {", ".join(TRAJECTORIES)}'),
+    ParamSpec('controllers', list(CONTROLLERS),
+              f'controllers to compare: {", ".join(CONTROLLERS)}'),
+    ParamSpec('quick', False, 'shorter runs (fewer steps and periods): a smoke test'),
+    ParamSpec('deadband', 0.1, 'N: error_deadband of the gain_scheduled_deadband controller',
+              constraints='> 0'),
+    ParamSpec('seed', 0, 'seed of the simulated wire (noise)', constraints='>= 0'),
+    ParamSpec('linear_file', '', 'controller params file of the linear PI '
+              '(empty: the installed config/sim_linear.yaml)'),
+    ParamSpec('tvp_file', '', 'controller params file of the gain-scheduled PI '
+              '(empty: the installed config/sim_tvp.yaml)'),
+    ParamSpec('plots', True, 'write the PNG plots'),
+)
+
+
+def validate(values: Values) -> Optional[str]:
+    """Return why the options cannot run, or None."""
+    for name, known in (('presets', PRESETS), ('trajectories', TRAJECTORIES),
+                        ('controllers', tuple(CONTROLLERS))):
+        chosen = values[name]
+        if not chosen:
+            return f'{name} must name at least one of {", ".join(known)}'
+        unknown = [c for c in chosen if c not in known]
+        if unknown:
+            return f'unknown {name} {unknown}: choose from {", ".join(known)}'
+    if not (values['deadband'] > 0.0 and math.isfinite(values['deadband'])):
+        return f'deadband must be a finite number > 0 N, not {values["deadband"]}'
+    if values['seed'] < 0:
+        return f'seed must be >= 0, not {values["seed"]}'
+    for name in ('linear_file', 'tvp_file'):
+        if values[name] and not os.path.isfile(values[name]):
+            return f'{name}: no such file {values[name]!r}'
+    return None
+
+
+def read_options(argv: Sequence[str]) -> Values:
+    """Parse ``--ros-args -p name:=value`` into validated demo options."""
+    context = Context()
+    rclpy.init(args=list(argv), context=context)
+    try:
+        node = Node('demo', context=context, start_parameter_services=False)
+        try:
+            values: Values = {}
+            ParameterSet(node, SPECS, validate, values.update)
+            return values
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def installed_config(name: str) -> str:
+    """Return the path of ``config/<name>`` in the installed package share."""
+    from ament_index_python.packages import get_package_share_directory
+    return os.path.join(get_package_share_directory('sma_control'), 'config', name)
+
+
+def controller_parameters(path: str) -> Dict[str, object]:
+    """Read the controller's ``ros__parameters`` from a params file."""
+    try:
+        with open(path) as f:
+            content = yaml.safe_load(f) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigurationError(f'cannot read controller parameters {path}: {exc}') from exc
+    for key, section in content.items():
+        if key.strip('/').split('/')[-1] in ('controller', '**') and 'ros__parameters' in section:
+            return dict(section['ros__parameters'])
+    raise ConfigurationError(f'{path} has no controller: ros__parameters: section')
+
+
+def model_file(kind: str, preset: str, options: Values) -> str:
+    """Return the params file of model ``kind`` for ``preset`` (a preset's own file first)."""
+    if options[f'{kind}_file']:
+        return options[f'{kind}_file']
+    for name in (f'sim_{kind}_{preset}.yaml', f'sim_{kind}.yaml'):
+        path = installed_config(name)
+        if os.path.isfile(path):
+            return path
+    raise ConfigurationError(f'no controller model for {preset}: config/sim_{kind}.yaml is '
+                             'not installed (colcon build?)')
+
+
+class Progress:
+    """One status line while the demo runs (rewritten in place on a terminal)."""
+
+    def __init__(self, total: int, stream=sys.stderr) -> None:
+        self.total = total
+        self.done = 0
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.started = time.monotonic()
+
+    def show(self, label: str, sim_time: float, duration: float) -> None:
+        """Report progress inside a run (terminals only: logs get one line per run)."""
+        if self.tty:
+            self.stream.write(f'\r[{self.done + 1:2d}/{self.total}] {label:<55s} '
+                              f't = {sim_time:5.1f}/{duration:.0f} s  ')
+            self.stream.flush()
+
+    def finished(self, label: str, samples: int, seconds: float) -> None:
+        """Report one finished run."""
+        self.done += 1
+        rate = samples / seconds if seconds > 0 else math.inf
+        text = (f'[{self.done:2d}/{self.total}] {label:<55s} {samples:5d} samples in '
+                f'{seconds:5.1f} s ({rate:4.0f}/s)')
+        self.stream.write(('\r' + text + '\n') if self.tty else text + '\n')
+        self.stream.flush()
+
+
+def _runs(options: Values) -> List[Tuple[str, Trajectory, str]]:
+    trajectories = paper_trajectories(options['quick'])
+    return [(preset, trajectories[name], controller)
+            for preset in options['presets']
+            for name in options['trajectories']
+            for controller in options['controllers']]
+
+
+def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
+    """Run every preset x trajectory x controller, print the table, write the files."""
+    from sma_control.lockstep import LoopSetup, run_closed_loop
+
+    runs = _runs(options)
+    models = {}
+    for preset in options['presets']:
+        for controller in options['controllers']:
+            kind, deadband = CONTROLLERS[controller]
+            params = controller_parameters(model_file(kind, preset, options))
+            if deadband:
+                params['error_deadband'] = float(options['deadband'])
+            models[preset, controller] = params
+    out = options['output_dir']
+    os.makedirs(out, exist_ok=True)
+    progress = Progress(len(runs))
+    scores: List[Score] = []
+    traces: Dict[Tuple[str, str], Dict[str, Trace]] = {}
+    started = time.monotonic()
+    samples = 0
+    for preset, trajectory, controller in runs:
+        label = f'{preset} {trajectory.name} {controller}'
+        setup = LoopSetup(preset, models[preset, controller],
+                          trajectory.waveform, trajectory.duration, options['seed'])
+        t0 = time.monotonic()
+        trace = run_closed_loop(
+            setup, lambda t, label=label, d=trajectory.duration: progress.show(label, t, d))
+        progress.finished(label, len(trace), time.monotonic() - t0)
+        samples += len(trace)
+        traces.setdefault((preset, trajectory.name), {})[controller] = trace
+        scores.append(score(trace, preset, trajectory.name, controller, trajectory.warmup))
+    wall = time.monotonic() - started
+
+    table = format_table(scores)
+    stream.write('\n' + table + '\n\n')
+    stream.write(summary(scores) + '\n')
+    stream.write(f'{len(runs)} runs, {samples} samples ({samples * 0.05:.0f} s simulated at '
+                 f'20 Hz) in {wall:.0f} s of wall time; tracking metrics leave out each '
+                 'run\'s warm-up (the pull from the preload to the first level)\n')
+    with open(os.path.join(out, 'table.md'), 'w') as f:
+        f.write(table + '\n')
+    write_csv(scores, os.path.join(out, 'metrics.csv'))
+    _save_traces(traces, os.path.join(out, 'traces.npz'))
+    if options['plots']:
+        titles = {t.name: t.title for t in paper_trajectories(options['quick']).values()}
+        for (preset, name), by_controller in traces.items():
+            path = os.path.join(out, f'{preset}_{name}.png')
+            plot_runs(by_controller, f'{titles[name]} - {preset}', path)
+    stream.write(f'wrote {out}/table.md, metrics.csv, traces.npz'
+                 + (' and one PNG per preset and trajectory' if options['plots'] else '')
+                 + '\n')
+    return scores
+
+
+def summary(scores: Sequence[Score]) -> str:
+    """Return one line per preset: worst step overshoot of each controller, side by side."""
+    lines = []
+    for preset in dict.fromkeys(s.preset for s in scores):
+        parts = []
+        for controller in dict.fromkeys(s.controller for s in scores):
+            over = [s.overshoot for s in scores
+                    if s.preset == preset and s.controller == controller
+                    and not math.isnan(s.overshoot)]
+            rms = [s.rms_error for s in scores
+                   if s.preset == preset and s.controller == controller]
+            if rms:
+                worst = f'{max(over):.1f} %' if over else '-'
+                parts.append(f'{controller}: worst step overshoot {worst}, '
+                             f'mean RMS error {np.mean(rms):.3f} N')
+        lines.append(f'{preset}: ' + '; '.join(parts))
+    return '\n'.join(lines)
+
+
+def _save_traces(traces: Dict[Tuple[str, str], Dict[str, Trace]], path: str) -> None:
+    arrays = {}
+    for (preset, name), by_controller in traces.items():
+        for controller, trace in by_controller.items():
+            for column in ('time', 'reference', 'force', 'current'):
+                arrays[f'{preset}/{name}/{controller}/{column}'] = getattr(trace, column)
+    np.savez_compressed(path, **arrays)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> None:
+    """Console script: run the demo with the options in ``--ros-args``."""
+    argv = list(sys.argv if argv is None else argv)
+    if any(a in ('-h', '--help') for a in argv[1:]):
+        print(__doc__.strip() + '\n\nParameters:')
+        for spec in SPECS:
+            print(f'  {spec.name} (default {spec.default!r}): {spec.description}')
+        sys.exit(0)
+    try:
+        run_demo(read_options(argv))
+    except ConfigurationError as exc:
+        print(f'[demo] error: {exc}', file=sys.stderr)
+        sys.exit(2)
+    except RuntimeError as exc:
+        print(f'[demo] failed: {exc}', file=sys.stderr)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        print('[demo] interrupted', file=sys.stderr)
+        sys.exit(130)
