@@ -48,7 +48,8 @@ def branch_sweep(params: WireParams, currents: Sequence[float] = SWEEP_CURRENTS,
 
 def rise_time(params: WireParams, i_from: float, i_to: float, settle_s: float = 60.0,
               limit_s: float = 120.0) -> float:
-    """Return the 63 % time [s] of the tension after a current step from steady ``i_from``.
+    """
+    Return the 63 % time [s] of the tension after a current step from steady ``i_from``.
 
     The start is approached from cold (the heating branch), as a rig is used;
     NaN if the step moves the tension by less than 0.05 N.
@@ -74,7 +75,8 @@ def rise_time(params: WireParams, i_from: float, i_to: float, settle_s: float = 
 
 def prs_current(n: int = PRS_SAMPLES, seed: int = 1, max_current: float = 0.4,
                 levels: int = 9, hold: Tuple[float, float] = (1.0, 6.0)) -> List[float]:
-    """Pseudo-random multi-level current through the whole range (paper, Fig. 3).
+    """
+    Return a pseudo-random multi-level current through the whole range (paper, Fig. 3).
 
     Each level (one of ``levels`` evenly spaced in [0, max_current]) is held for a
     random 1-6 s, long enough to reach the wire's steady states, short enough to
@@ -134,8 +136,10 @@ def fit_first_order(y: np.ndarray, u: np.ndarray) -> FirstOrderFit:
     return FirstOrderFit(float(a1), float(b1), r2_simulation(y, simulate(result.x)))
 
 
-def normalised_prs_fit(params: WireParams, seed: int = 1) -> Tuple[FirstOrderFit, np.ndarray,
-                                                                     np.ndarray]:
+PrsFit = Tuple[FirstOrderFit, np.ndarray, np.ndarray]
+
+
+def normalised_prs_fit(params: WireParams, seed: int = 1) -> PrsFit:
     """Run the PRS experiment, normalise it as the paper's eqs. (1)-(2), fit {1, 1, 1}."""
     current = np.array(prs_current(seed=seed, max_current=params.max_current))
     force = run_open_loop(params, current, seed=seed)
@@ -145,7 +149,7 @@ def normalised_prs_fit(params: WireParams, seed: int = 1) -> Tuple[FirstOrderFit
 
 
 def samples_per_second(params: WireParams, n: int = 20000) -> float:
-    """Simulated 20 Hz samples (step + measure) per wall-clock second, on this core."""
+    """Count simulated 20 Hz samples (step + measure) per wall-clock second, on this core."""
     wire = SmaWire(params)
     currents = prs_current(n=n, seed=7, max_current=params.max_current)
     start = time.perf_counter()
