@@ -1,4 +1,4 @@
-"""The simulated wire behaves like the paper's rig: steady states, hysteresis, speed of response."""
+"""The simulated wire behaves like the paper's rig: steady states, hysteresis, response."""
 import math
 
 import pytest
