@@ -1,0 +1,435 @@
+"""
+The managed node both rigs share: lifecycle, topics, safety, diagnostics.
+
+``hardware`` and ``sim_plant`` differ only in their backend (a driver or
+the simulated wire) and in how time advances, so everything a user relies
+on for safety is written once, here:
+
+* current flows only while the node is *active*; deactivate, cleanup,
+  shutdown, an error and SIGINT/SIGTERM write 0 A before anything else;
+* each ``current_command`` is limited by :class:`~sma_hw.safety.SafetySupervisor`
+  and applied at once, and ``current`` is published at that instant;
+* the sampling loop reads the load cell, checks overload and saturation,
+  runs the watchdog and publishes ``force`` with the acquisition stamp;
+* ``/diagnostics`` reports rate, jitter, deadline misses, safety events and
+  driver errors.
+
+Subclasses provide their parameters, ``make_backend`` and, for simulated
+time, their own sampling schedule.
+"""
+import math
+import time
+from typing import Dict, List, Optional
+
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.time import Time
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from sma_control.rosutil import diagnostics as diag
+from sma_control.rosutil import topics
+from sma_control.rosutil.diagnostics import DiagnosticsPublisher
+from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.qos import SENSOR_QOS
+from sma_control.rosutil.runner import ConfigurationError
+from sma_hw.backends import ForceSample, RigBackend
+from sma_hw.drivers.base import DriverError
+from sma_hw.safety import EVENTS, SafetyConfig, SafetySupervisor
+from sma_hw.timing import RateMonitor
+
+SUCCESS = TransitionCallbackReturn.SUCCESS
+FAILURE = TransitionCallbackReturn.FAILURE
+
+#: driver errors are reported as WARN for this long after the last one [s]
+ERROR_HOLD = 2.0
+
+
+def common_specs(autostart: bool) -> List[ParamSpec]:
+    """Parameters every rig node has (the names of interfaces.md)."""
+    return [
+        ParamSpec('autostart', autostart,
+                  'configure and activate at start (else drive the lifecycle services)',
+                  read_only=True),
+        ParamSpec('sample_rate', 20.0, 'force sampling rate [Hz]', value_range=(0.1, 1000.0)),
+        ParamSpec('frame_id', 'sma_wire', 'header.frame_id of the force messages'),
+        ParamSpec('max_current', 0.4,
+                  'largest current ever applied [A]; commands are clamped to [0, max_current]',
+                  read_only=True, value_range=(0.0, 10.0)),
+        ParamSpec('command_timeout', 0.5,
+                  'watchdog: no current_command for this long [s] -> 0 A',
+                  value_range=(0.001, 60.0)),
+        ParamSpec('max_force', 15.0,
+                  'overload: a force above this [N] -> 0 A and ERROR until ~/reset_fault',
+                  read_only=True, value_range=(0.0, 1000.0)),
+        ParamSpec('max_driver_errors', 5,
+                  'consecutive failed driver operations before the node gives up: '
+                  '0 A, deactivate, ERROR', value_range=(1, 1000)),
+    ]
+
+
+class RigNode(LifecycleNode):
+    """A lifecycle node that samples a load cell and drives a wire's current."""
+
+    def __init__(self, name: str, extra_specs: List[ParamSpec], autostart: bool) -> None:
+        super().__init__(name)
+        self.backend: Optional[RigBackend] = None
+        self.identity = ''
+        self.supervisor: Optional[SafetySupervisor] = None
+        self.active = False
+        self.applied = 0.0                       # A, what the backend applies now
+        self.last_sample: Optional[ForceSample] = None
+        self.rate: Optional[RateMonitor] = None
+        self._timer = None
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._failures = 0                       # consecutive driver errors
+        self._driver_errors = 0                  # all driver errors
+        self._last_error = ''
+        self._last_error_time = -math.inf
+        self._failed = ''                        # why the node gave up / configure failed
+        self._ignored = 0                        # commands received while not active
+        self._last_log: Dict[str, float] = {}
+        self.diagnostics = DiagnosticsPublisher(self, hardware_id=name)
+        self._force_pub = self.create_publisher(WrenchStamped, topics.FORCE, SENSOR_QOS)
+        self._current_pub = self.create_publisher(Float64, topics.CURRENT, SENSOR_QOS)
+        self.params = ParameterSet(self, common_specs(autostart) + extra_specs,
+                                   self._validate, self._apply)
+        self._command_sub = self.create_subscription(
+            Float64, topics.CURRENT_COMMAND, self._on_command, SENSOR_QOS)
+        self.create_service(Trigger, '~/reset_fault', self._on_reset_fault)
+        self._set_status(diag.OK, 'unconfigured: no current (configure, then activate)')
+
+    def finish_startup(self) -> None:
+        """Autostart if asked; subclasses call this last in their ``__init__``."""
+        if self.params.values['autostart']:
+            self._autostart()
+
+    # --- hooks for subclasses ---------------------------------------------------------
+    def make_backend(self, values: Values) -> RigBackend:
+        """Build the (unopened) backend from the parameters."""
+        raise NotImplementedError
+
+    def validate_extra(self, values: Values) -> Optional[str]:
+        """Check the subclass's parameters; return a reason or None."""
+        return None
+
+    def apply_extra(self, values: Values) -> None:
+        """Use changed subclass parameters."""
+
+    def control_time(self) -> float:
+        """Time base of the watchdog and the backend [s] (monotonic wall time here)."""
+        return time.monotonic()
+
+    def start_sampling(self) -> None:
+        """Start the periodic sampling (a steady wall-clock timer at sample_rate)."""
+        period = 1.0 / self.params.values['sample_rate']
+        self.rate = RateMonitor(period)
+        self._timer = self.create_timer(period, self._on_tick, clock=self._steady)
+
+    def stop_sampling(self) -> None:
+        """Stop the periodic sampling."""
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+
+    def after_command(self) -> None:
+        """Run after each applied command (lockstep advances the simulation here)."""
+
+    def extra_diagnostics(self) -> Dict[str, object]:
+        """Subclass key-values for /diagnostics."""
+        return {}
+
+    # --- parameters -------------------------------------------------------------------
+    def _safety_config(self, values: Values) -> SafetyConfig:
+        return SafetyConfig(max_current=float(values['max_current']),
+                            command_timeout=float(values['command_timeout']),
+                            max_force=float(values['max_force']))
+
+    def _validate(self, values: Values) -> Optional[str]:
+        problem = self._safety_config(values).problem()
+        if problem:
+            return problem
+        if not 0.0 < values['sample_rate'] <= 1000.0:
+            return f'sample_rate must be in (0, 1000] Hz, got {values["sample_rate"]!r}'
+        return self.validate_extra(values)
+
+    def _apply(self, values: Values) -> None:
+        if self.supervisor is not None:
+            self.supervisor.reconfigure(self._safety_config(values))
+        restart = (self.active and self.rate is not None
+                   and abs(self.rate.period - 1.0 / values['sample_rate']) > 1e-12)
+        self.apply_extra(values)
+        if restart:
+            self.stop_sampling()
+            self.start_sampling()
+
+    # --- lifecycle --------------------------------------------------------------------
+    def _autostart(self) -> None:
+        if self.trigger_configure() != SUCCESS:
+            raise ConfigurationError(f'configure failed: {self._failed}')
+        if self.trigger_activate() != SUCCESS:
+            self._stop('activation failed')
+            self._close_backend()
+            raise ConfigurationError(f'activate failed: {self._failed}')
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the backend and check it; the output is 0 A afterwards."""
+        values = self.params.values
+        try:
+            backend = self.make_backend(values)
+            self.identity = backend.open()
+        except (DriverError, ValueError, OSError) as exc:
+            self._failed = str(exc)
+            self.get_logger().error(f'configure failed: {exc}')
+            self._set_status(diag.ERROR, f'configure failed: {exc}')
+            return FAILURE
+        self.backend = backend
+        self.supervisor = SafetySupervisor(self._safety_config(values))
+        self.applied = 0.0
+        self._failed = ''
+        self._failures = 0
+        self.get_logger().info(f'configured: {self.identity}')
+        self._set_status(diag.OK, f'inactive: 0 A ({self.identity})')
+        return SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Start sampling; commands are applied from now on."""
+        self.zero_output('activate')
+        self.supervisor.disarm_watchdog()
+        self._failures = 0
+        self._failed = ''
+        self.active = True
+        self.start_sampling()
+        self.get_logger().info(f'active: sampling at {self.params.values["sample_rate"]:g} Hz, '
+                               f'max_current {self.params.values["max_current"]:g} A')
+        self.refresh_status()
+        return SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Write 0 A first, then stop sampling."""
+        self._stop('deactivate')
+        self.refresh_status()
+        return SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Write 0 A first, then release the backend."""
+        self._stop('cleanup')
+        self._close_backend()
+        self._set_status(diag.OK, 'unconfigured: no current')
+        return SUCCESS
+
+    def on_shutdown(self, state: Optional[LifecycleState] = None):
+        """
+        Write 0 A first, then release everything.
+
+        Called with a state by the lifecycle ``shutdown`` transition, and
+        without one by ``sma_control.rosutil.runner`` on SIGINT/SIGTERM or
+        an exception: then the output is zeroed before the lifecycle
+        transition is even attempted.
+        """
+        if state is None:
+            self.zero_output('process shutdown')
+            try:
+                self.trigger_shutdown()
+            except Exception as exc:  # already finalized, or a failed transition
+                self.get_logger().debug(f'shutdown transition: {exc}')
+            self._close_backend()
+            return None
+        self._stop('shutdown')
+        self._close_backend()
+        self._set_status(diag.STALE, 'shut down: no current')
+        return SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Handle a failed transition: write 0 A, release the backend, go unconfigured."""
+        self._stop('error')
+        self._close_backend()
+        self._set_status(diag.ERROR, f'error during a transition; unconfigured, 0 A '
+                                     f'{self._failed}'.strip())
+        return SUCCESS
+
+    def _stop(self, why: str) -> None:
+        self.zero_output(why)
+        self.active = False
+        self.stop_sampling()
+
+    def _close_backend(self) -> None:
+        if self.backend is not None:
+            try:
+                self.backend.close()
+            except (DriverError, OSError) as exc:
+                self.get_logger().error(f'closing the rig failed: {exc}')
+            self.backend = None
+
+    # --- output -----------------------------------------------------------------------
+    def zero_output(self, why: str) -> None:
+        """Write 0 A now (best effort: a failure is logged, never raised)."""
+        if self.backend is None:
+            return
+        try:
+            self.applied = self.backend.apply(0.0, self.control_time())
+        except Exception as exc:  # must not stop the shutdown path
+            self.get_logger().error(f'writing 0 A ({why}) failed: {exc}')
+            return
+        self._publish_current()
+
+    def set_current(self, current: float, now: float) -> None:
+        """Apply an already limited current and publish it."""
+        try:
+            self.applied = self.backend.apply(current, now)
+        except DriverError as exc:
+            self.driver_error(exc)
+            return
+        self._driver_ok()
+        self._publish_current()
+
+    def _publish_current(self) -> None:
+        self._current_pub.publish(Float64(data=float(self.applied)))
+
+    def _on_command(self, msg: Float64) -> None:
+        if not self.active:
+            self._ignored += 1
+            self._log_throttled('inactive', 'current_command ignored: node not active (0 A)')
+            return
+        now = self.control_time()
+        decision = self.supervisor.command(msg.data, now)
+        if decision.event in ('clamped', 'rejected'):
+            self._log_throttled(decision.event, decision.reason)
+        self.set_current(decision.current, now)
+        self.after_command()
+
+    # --- sampling ---------------------------------------------------------------------
+    def _on_tick(self) -> None:
+        self.rate.tick(time.monotonic())
+        self.sample_once(self.control_time())
+
+    def sample_once(self, now: float, stamp: Optional[TimeMsg] = None) -> None:
+        """Run the watchdog, take one sample, check it, publish it."""
+        if self.supervisor.watchdog_expired(now) and self.active:
+            self.get_logger().warning(
+                f'watchdog: no current_command for '
+                f'{self.supervisor.config.command_timeout:g} s: 0 A')
+            self.set_current(0.0, now)
+        before = self.get_clock().now()
+        try:
+            sample = self.backend.sample(now)
+        except DriverError as exc:
+            self.driver_error(exc)
+            self.refresh_status()
+            return
+        self._driver_ok()
+        if stamp is None:
+            after = self.get_clock().now()
+            stamp = Time(nanoseconds=(before.nanoseconds + after.nanoseconds) // 2,
+                         clock_type=before.clock_type).to_msg()
+        self.last_sample = sample
+        if self.supervisor.check_force(sample.force, sample.saturated):
+            self.get_logger().error(f'{self.supervisor.fault}: 0 A until ~/reset_fault')
+            self.set_current(0.0, now)
+        msg = WrenchStamped()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.params.values['frame_id']
+        msg.wrench.force.z = float(sample.force)
+        self._force_pub.publish(msg)
+        self.refresh_status()
+
+    # --- errors and diagnostics --------------------------------------------------------
+    def driver_error(self, exc: Exception) -> None:
+        """Count a failed driver operation; give up after max_driver_errors in a row."""
+        self._failures += 1
+        self._driver_errors += 1
+        self._last_error = str(exc)
+        self._last_error_time = time.monotonic()
+        self._log_throttled('driver', f'driver error: {exc}')
+        if self._failures >= self.params.values['max_driver_errors'] and self.active:
+            self._failed = (f'driver failed {self._failures} times in a row '
+                            f'(last: {exc}); 0 A and deactivated, activate again to retry')
+            self.get_logger().error(self._failed)
+            self.trigger_deactivate()
+
+    def _driver_ok(self) -> None:
+        self._failures = 0
+
+    def _log_throttled(self, key: str, text: str, period: float = 1.0) -> None:
+        now = time.monotonic()
+        if now - self._last_log.get(key, -math.inf) >= period:
+            self._last_log[key] = now
+            self.get_logger().warning(text)
+
+    def _set_status(self, level: bytes, message: str) -> None:
+        self.diagnostics.set(level, message, self._status_values())
+
+    def _status_values(self) -> Dict[str, object]:
+        values: Dict[str, object] = {
+            'active': self.active,
+            'rig': self.identity,
+            'current_A': f'{self.applied:.4f}',
+            'max_current_A': self.params.values['max_current'],
+            'driver_errors': self._driver_errors,
+            'last_driver_error': self._last_error,
+            'commands_ignored_inactive': self._ignored,
+        }
+        if self.last_sample is not None:
+            values['force_N'] = f'{self.last_sample.force:.4f}'
+            values['load_cell_signal'] = f'{self.last_sample.signal:.6g}'
+        if self.supervisor is not None:
+            values.update({f'{e}_events': self.supervisor.events[e] for e in EVENTS})
+            values['fault'] = self.supervisor.fault
+            age = self.supervisor.seconds_since_command(self.control_time())
+            values['command_age_s'] = f'{age:.3f}'
+        if self.rate is not None:
+            st = self.rate.stats()
+            values.update({
+                'sample_rate_target_Hz': f'{1.0 / self.rate.period:g}',
+                'sample_rate_achieved_Hz': f'{st.achieved_rate:.3f}',
+                'jitter_rms_ms': f'{st.jitter_rms * 1e3:.3f}',
+                'jitter_max_ms': f'{st.jitter_max * 1e3:.3f}',
+                'deadline_misses': st.deadline_misses,
+                'samples': st.samples,
+            })
+        if self.backend is not None:
+            values.update(self.backend.stats())
+        values.update(self.extra_diagnostics())
+        return values
+
+    def refresh_status(self) -> None:
+        """Recompute level and message from the node's state and publish on change."""
+        sup = self.supervisor
+        if self._failed:
+            level, message = diag.ERROR, self._failed
+        elif sup is not None and sup.fault:
+            level, message = diag.ERROR, f'{sup.fault}; 0 A until ~/reset_fault'
+        elif not self.active:
+            level, message = diag.OK, f'inactive: 0 A ({self.identity})'
+        elif sup.watchdog_tripped:
+            level, message = diag.WARN, (f'watchdog: no current_command for '
+                                         f'{sup.config.command_timeout:g} s, 0 A')
+        elif time.monotonic() - self._last_error_time < ERROR_HOLD:
+            level, message = diag.WARN, (f'driver errors ({self._driver_errors} so far), '
+                                         f'last: {self._last_error}')
+        else:
+            level, message = diag.OK, (f'active: sampling at '
+                                       f'{self.params.values["sample_rate"]:g} Hz')
+        self._set_status(level, message)
+
+    def _on_reset_fault(self, request: Trigger.Request,
+                        response: Trigger.Response) -> Trigger.Response:
+        sup = self.supervisor
+        if sup is None:
+            response.success, response.message = False, 'not configured'
+        elif not sup.fault:
+            response.success, response.message = True, 'no fault latched'
+        elif self.last_sample is None:
+            response.success, response.message = False, 'no force sample yet'
+        else:
+            reason = sup.reset_fault(self.last_sample.force, self.last_sample.saturated)
+            if reason:
+                response.success, response.message = False, f'fault kept: {reason}'
+            else:
+                response.success = True
+                response.message = 'fault cleared: commands are applied again'
+                self.get_logger().info(response.message)
+        self.refresh_status()
+        return response

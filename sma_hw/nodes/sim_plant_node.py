@@ -1,0 +1,213 @@
+"""
+``sim_plant``: the simulated wire, a drop-in for ``hardware``.
+
+Same topics, sampling, limits and lifecycle as ``hardware`` (the shared
+:class:`~sma_hw.nodes.rig_node.RigNode`), around the physics of
+``sma_hw.plant``.  ``autostart`` is true, so ``ros2 run sma_control
+sim_plant`` just runs.
+
+Two time bases:
+
+* wall time (default): a timer samples at ``sample_rate``; the wire is
+  integrated between events with the current that was applied.
+* ``lockstep:=true``: the node owns simulated time.  It publishes
+  ``/clock`` (for nodes started with ``use_sim_time:=true``) and stamps
+  every sample with simulated time; after publishing sample k it waits for
+  the command for sample k -- the first ``current_command`` received after
+  it -- applies it and only then integrates one sample period and publishes
+  sample k+1.  If none arrives within ``lockstep_timeout`` of wall time it
+  advances anyway with the current it holds.  The run starts once ``force``
+  has a subscriber and ``current_command`` a publisher, so the first sample
+  is not lost to discovery.
+"""
+from dataclasses import fields
+import time
+from typing import Dict, List, Optional
+
+from builtin_interfaces.msg import Time as TimeMsg
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from sma_control.rosutil import topics
+from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.qos import SENSOR_QOS
+from sma_control.rosutil.runner import ConfigurationError, main_for
+from sma_hw.backends import SimulatedRig
+from sma_hw.nodes.rig_node import RigNode
+from sma_hw.plant.params import WireParams
+from sma_hw.plant.presets import PRESETS, preset
+
+#: wall-time poll period of the lockstep start-up handshake [s]
+HANDSHAKE_POLL = 0.01
+
+
+def sim_specs() -> List[ParamSpec]:
+    """Parameters of sim_plant beyond the common rig ones."""
+    return [
+        ParamSpec('preset', 'paper_rig', f'wire preset: {" | ".join(PRESETS)}',
+                  read_only=True, constraints=f'one of {list(PRESETS)}'),
+        ParamSpec('seed', 0, 'noise seed: the same seed gives the same run', read_only=True),
+        ParamSpec('lockstep', False,
+                  'own simulated time: publish /clock, advance a sample per command',
+                  read_only=True),
+        ParamSpec('lockstep_timeout', 1.0,
+                  'lockstep: advance without a command after this much wall time [s]',
+                  value_range=(0.001, 60.0)),
+    ]
+
+
+def plant_specs(base: WireParams) -> List[ParamSpec]:
+    """One read-only ``plant.<field>`` parameter per WireParams field, preset value default."""
+    return [ParamSpec(f'plant.{f.name}', getattr(base, f.name),
+                      f'WireParams.{f.name} (SI units; default: the preset value)',
+                      read_only=True)
+            for f in fields(WireParams)]
+
+
+class SimPlantNode(RigNode):
+    """The rig node on the simulated wire."""
+
+    def __init__(self) -> None:
+        self._lockstep = False
+        self._sim_ns: Optional[int] = None     # stamp of the last lockstep sample
+        self._waiting = False                  # lockstep: sample published, no command yet
+        self._handshake = None
+        self._timeout_timer = None
+        self._lockstep_timeouts = 0
+        self._lockstep_samples = 0
+        self._run_start: Optional[tuple] = None  # (wall s, sim ns) at the lockstep start
+        self._plant: Optional[ParameterSet] = None
+        super().__init__('sim_plant', sim_specs(), autostart=True)
+        self._lockstep = bool(self.params.values['lockstep'])
+        name = self.params.values['preset']
+        try:
+            base = preset(name)
+        except ValueError as exc:
+            raise ConfigurationError(str(exc)) from exc
+        self._plant = ParameterSet(self, plant_specs(base), self._validate_plant,
+                                   lambda values: None)
+        self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, SENSOR_QOS)
+        self.finish_startup()
+
+    # --- parameters -------------------------------------------------------------------
+    def _overrides(self, values: Values) -> Dict[str, object]:
+        return {k[len('plant.'):]: v for k, v in values.items() if k.startswith('plant.')}
+
+    def wire_params(self) -> WireParams:
+        """Return the preset with every plant.* parameter applied."""
+        return preset(self.params.values['preset'], **self._overrides(self._plant.values))
+
+    def _validate_plant(self, values: Values) -> Optional[str]:
+        try:
+            preset(self.params.values['preset'], **self._overrides(values))
+        except (ValueError, TypeError) as exc:
+            return str(exc)
+        return None
+
+    def validate_extra(self, values: Values) -> Optional[str]:
+        """Known preset; the sample period stays fixed during a lockstep run."""
+        if values['preset'] not in PRESETS:
+            return f'unknown preset {values["preset"]!r}; choose one of: {", ".join(PRESETS)}'
+        if (self._lockstep and self.active
+                and values['sample_rate'] != self.params.values['sample_rate']):
+            return 'sample_rate cannot change during a lockstep run (deactivate first)'
+        return None
+
+    def apply_extra(self, values: Values) -> None:
+        """Restart the timeout timer with a new lockstep_timeout."""
+        if self._timeout_timer is not None:
+            self.destroy_timer(self._timeout_timer)
+            self._timeout_timer = self.create_timer(
+                float(values['lockstep_timeout']), self._on_lockstep_timeout,
+                clock=self._steady)
+
+    def make_backend(self, values: Values) -> SimulatedRig:
+        """Build a fresh wire from the preset, the plant.* overrides and the seed."""
+        return SimulatedRig(self.wire_params(), seed=int(values['seed']),
+                            name=values['preset'])
+
+    # --- time -------------------------------------------------------------------------
+    def _period_ns(self) -> int:
+        return int(round(1e9 / self.params.values['sample_rate']))
+
+    def control_time(self) -> float:
+        """Return simulated time in lockstep, monotonic wall time otherwise [s]."""
+        if self._lockstep:
+            return (self._sim_ns or 0) * 1e-9
+        return time.monotonic()
+
+    def start_sampling(self) -> None:
+        """Wall time: the common timer.  Lockstep: wait for the peers, then sample 0."""
+        if not self._lockstep:
+            super().start_sampling()
+            return
+        self._handshake = self.create_timer(HANDSHAKE_POLL, self._try_start,
+                                            clock=self._steady)
+
+    def stop_sampling(self) -> None:
+        """Stop whichever schedule runs."""
+        super().stop_sampling()
+        for timer in (self._handshake, self._timeout_timer):
+            if timer is not None:
+                self.destroy_timer(timer)
+        self._handshake = self._timeout_timer = None
+        self._waiting = False
+
+    def _try_start(self) -> None:
+        if (self._force_pub.get_subscription_count() < 1
+                or self._command_sub.get_publisher_count() < 1):
+            self._set_status(self.diagnostics.level,
+                             'lockstep: waiting for a force subscriber and a '
+                             'current_command publisher')
+            return
+        self.destroy_timer(self._handshake)
+        self._handshake = None
+        self._timeout_timer = self.create_timer(
+            float(self.params.values['lockstep_timeout']), self._on_lockstep_timeout,
+            clock=self._steady)
+        self._sim_ns = 0 if self._sim_ns is None else self._sim_ns + self._period_ns()
+        self._run_start = (time.monotonic(), self._sim_ns)
+        self.get_logger().info('lockstep: peers found, simulated time starts')
+        self._publish_sample()
+
+    def _publish_sample(self) -> None:
+        stamp = TimeMsg(sec=self._sim_ns // 1_000_000_000, nanosec=self._sim_ns % 1_000_000_000)
+        self._clock_pub.publish(ClockMsg(clock=stamp))
+        self._lockstep_samples += 1
+        self.sample_once(self.control_time(), stamp)
+        if self.active:
+            self._waiting = True
+            self._timeout_timer.reset()
+
+    def _advance(self) -> None:
+        self._waiting = False
+        self._sim_ns += self._period_ns()
+        self._publish_sample()
+
+    def after_command(self) -> None:
+        """Lockstep: the command for the last sample arrived, so advance one sample."""
+        if self._lockstep and self._waiting:
+            self._advance()
+
+    def _on_lockstep_timeout(self) -> None:
+        if self._waiting:
+            self._lockstep_timeouts += 1
+            self._advance()
+
+    def extra_diagnostics(self) -> Dict[str, object]:
+        """Lockstep progress: simulated time, timeouts, speed against wall time."""
+        if not self._lockstep:
+            return {}
+        values: Dict[str, object] = {
+            'lockstep_samples': self._lockstep_samples,
+            'lockstep_timeouts': self._lockstep_timeouts,
+            'sim_time_s': f'{(self._sim_ns or 0) * 1e-9:.3f}',
+        }
+        if self._run_start is not None:
+            wall = time.monotonic() - self._run_start[0]
+            sim = ((self._sim_ns or 0) - self._run_start[1]) * 1e-9
+            if wall > 0:
+                values['realtime_factor'] = f'{sim / wall:.2f}'
+        return values
+
+
+main = main_for(SimPlantNode)

@@ -1,0 +1,146 @@
+"""
+The safety rules of a rig, independent of any controller (pure python, no ROS).
+
+``hardware`` and ``sim_plant`` pass every command and every force sample
+through one :class:`SafetySupervisor`, so both nodes enforce the same
+promises:
+
+* a command is clamped into ``[0, max_current]``;
+* a NaN or infinite command is rejected and the output goes to 0 A (the
+  previous value is *not* kept: a sender that produces NaN has lost track of
+  the wire, so its last finite value is not trustworthy either);
+* no command for ``command_timeout`` -> 0 A (the watchdog; the next valid
+  command resumes normally);
+* a force above ``max_force`` or a saturated load-cell reading -> 0 A and a
+  latched fault that only :meth:`SafetySupervisor.reset_fault` clears (a
+  saturated reading means the force is unknown, so it is treated as an
+  overload).
+"""
+from dataclasses import dataclass, field
+import math
+from typing import Dict, Optional
+
+#: event names counted by the supervisor (keys of ``SafetySupervisor.events``)
+EVENTS = ('clamped', 'rejected', 'watchdog', 'overload', 'saturation')
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """The limits of one rig."""
+
+    max_current: float = 0.4      # A, the wire's rating
+    command_timeout: float = 0.5  # s without a command -> 0 A
+    max_force: float = 15.0       # N, overload threshold
+
+    def problem(self) -> Optional[str]:
+        """Return why these limits are unusable, or None."""
+        for name in ('max_current', 'command_timeout', 'max_force'):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0.0:
+                return f'{name} must be a finite number > 0, got {value!r}'
+        return None
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the supervisor made of one command."""
+
+    current: float          # A to apply, inside [0, max_current]
+    event: Optional[str]    # 'clamped', 'rejected', 'fault' or None
+    reason: str = ''        # human-readable, for the log
+
+
+@dataclass
+class SafetySupervisor:
+    """Limits commands, runs the watchdog and latches overloads."""
+
+    config: SafetyConfig
+    events: Dict[str, int] = field(default_factory=lambda: {e: 0 for e in EVENTS})
+    fault: str = ''                   # non-empty while a fault is latched
+    watchdog_tripped: bool = False
+    _last_command_time: Optional[float] = None
+
+    def __post_init__(self) -> None:
+        """Refuse unusable limits at once."""
+        problem = self.config.problem()
+        if problem:
+            raise ValueError(problem)
+
+    # --- commands -----------------------------------------------------------------------
+    def command(self, value: float, now: float) -> Decision:
+        """Turn a requested current [A] received at ``now`` [s] into the current to apply."""
+        self._last_command_time = now
+        self.watchdog_tripped = False
+        if self.fault:
+            return Decision(0.0, 'fault', f'fault latched ({self.fault}): 0 A')
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            value = math.nan
+        if not math.isfinite(value):
+            self.events['rejected'] += 1
+            return Decision(0.0, 'rejected', f'command {value!r} rejected: 0 A applied')
+        limited = min(max(value, 0.0), self.config.max_current)
+        if limited != value:
+            self.events['clamped'] += 1
+            return Decision(limited, 'clamped',
+                            f'command {value:.4g} A clamped to {limited:.4g} A '
+                            f'(limits [0, {self.config.max_current:.4g}] A)')
+        return Decision(limited, None)
+
+    def watchdog_expired(self, now: float) -> bool:
+        """Return True once when ``command_timeout`` passed since the last command."""
+        if self.watchdog_tripped:
+            return False
+        start = self._last_command_time
+        if start is None or now - start < self.config.command_timeout:
+            return False
+        self.watchdog_tripped = True
+        self.events['watchdog'] += 1
+        return True
+
+    def disarm_watchdog(self) -> None:
+        """Wait for the first command before timing (at activation: 0 A needs no watchdog)."""
+        self._last_command_time = None
+        self.watchdog_tripped = False
+
+    def seconds_since_command(self, now: float) -> float:
+        """Age of the last command [s] (inf if none yet)."""
+        if self._last_command_time is None:
+            return math.inf
+        return now - self._last_command_time
+
+    # --- force samples ------------------------------------------------------------------
+    def check_force(self, force: float, saturated: bool) -> bool:
+        """Check one sample; return True if it *newly* latched a fault (then apply 0 A)."""
+        if self.fault:
+            return False
+        if saturated:
+            self.events['saturation'] += 1
+            self.fault = (f'load-cell ADC saturated (reading {force:.3f} N): '
+                          'force unknown')
+            return True
+        if not math.isfinite(force) or force > self.config.max_force:
+            self.events['overload'] += 1
+            self.fault = (f'overload: force {force:.3f} N > max_force '
+                          f'{self.config.max_force:.3f} N')
+            return True
+        return False
+
+    def reset_fault(self, force: float, saturated: bool) -> Optional[str]:
+        """Clear a latched fault if the latest sample is safe; return why not, or None."""
+        if not self.fault:
+            return None
+        if saturated:
+            return 'load-cell ADC still saturated'
+        if not math.isfinite(force) or force > self.config.max_force:
+            return f'force {force:.3f} N still above max_force {self.config.max_force:.3f} N'
+        self.fault = ''
+        return None
+
+    def reconfigure(self, config: SafetyConfig) -> None:
+        """Use new limits; state (fault, watchdog, counters) is kept."""
+        problem = config.problem()
+        if problem:
+            raise ValueError(problem)
+        self.config = config
