@@ -12,7 +12,7 @@
 # Model steady state: 0.4 A -> y = 0.826 -> 10.22 N.
 # Gains (normalised units): kp = (0.9656 - 0.64) / 0.0284 = 11.46,
 # kI = 0.04 / 0.0284 = 1.408, both > 0 over the whole 2.9-11.8 N range.
-controller:
+/**/controller:  # any namespace (-r __ns:=/left_wire); "controller:" matches only /controller
   ros__parameters:
     model:
       b1: 0.0284

@@ -15,7 +15,7 @@
 # preload and 400 mA at 10.97 N.
 # Gains over 2.9-11.8 N (y = 0-905 gf): kp = 1992-2046 (mA^2 per gf),
 # kI = 243.9, both > 0.
-controller:
+/**/controller:  # any namespace (-r __ns:=/left_wire); "controller:" matches only /controller
   ros__parameters:
     model:
       b1: 1.64e-4

@@ -56,9 +56,14 @@ def test_params_file_wildcard_and_errors(tmp_path):
     path.write_text('/**:\n  ros__parameters:\n    poles: [0.7, 0.7]\n'
                     '/controller:\n  ros__parameters:\n    model:\n      b1: 2.0\n')
     assert load_params_file(path) == {'poles': [0.7, 0.7], 'model.b1': 2.0}
-    path.write_text('other_node:\n  ros__parameters:\n    x: 1\n')
-    with pytest.raises(ValueError, match="no 'controller: ros__parameters:' section"):
-        load_params_file(path)
+    path.write_text('/**/controller:\n  ros__parameters:\n    poles: [0.6, 0.6]\n'
+                    '/left/controller:\n  ros__parameters:\n    poles: [0.7, 0.7]\n')
+    assert load_params_file(path, namespace='/left') == {'poles': [0.7, 0.7]}
+    assert load_params_file(path) == {'poles': [0.6, 0.6]}
+    path.write_text('other_node:\n  ros__parameters:\n    x: 1\n'
+                    'controller:\n  ros__parameters:\n    x: 2\n')
+    with pytest.raises(ValueError, match="no 'ros__parameters' section for node /left/control"):
+        load_params_file(path, namespace='left')
     path.write_text('- 1\n- 2\n')
     with pytest.raises(ValueError, match='not a ROS parameters file'):
         load_params_file(path)

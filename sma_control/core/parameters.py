@@ -6,6 +6,7 @@ One table shared by the ``controller`` node (which declares these names),
 ROS), so that a name or a default is written once.  No ROS imports here.
 """
 import math
+import re
 from typing import Any, Dict, Mapping
 
 import yaml
@@ -66,30 +67,39 @@ def config_from_parameters(values: Mapping[str, Any], defaults: Mapping[str, Any
     )
 
 
-def load_params_file(path, node_name: str = 'controller') -> Dict[str, Any]:
+def load_params_file(path, node_name: str = 'controller', namespace: str = '/') -> Dict[str, Any]:
     """
-    Return the parameters a ``--params-file`` gives node ``node_name``, flattened.
+    Return the parameters a ``--params-file`` gives node ``namespace/node_name``, flattened.
 
-    Accepts the node's name with or without a leading slash and the ``/**``
-    wildcard (its entries apply first, the node's own override them), as
-    rcl does.  Nested mappings become dotted names (``model: {b1: ..}`` ->
-    ``model.b1``).  Raises ValueError naming the file if it has no
-    ``ros__parameters`` for the node.
+    Node keys match as rcl matches them: ``controller`` and ``/controller``
+    only in the root namespace, ``/**/controller`` in any, ``/**`` every node;
+    matching sections apply in file order, later ones overriding.  Nested
+    mappings become dotted names (``model: {b1: ..}`` -> ``model.b1``).
+    Raises ValueError naming the file if no section applies to the node.
     """
     with open(path) as f:
         doc = yaml.safe_load(f)
     if not isinstance(doc, dict):
         raise ValueError(f'{path}: not a ROS parameters file (expected a mapping)')
+    fqn = '/'.join(('', namespace.strip('/'), node_name.strip('/'))).replace('//', '/')
     found: Dict[str, Any] = {}
     matched = False
-    for key in ('/**', node_name.lstrip('/'), '/' + node_name.lstrip('/')):
-        entry = doc.get(key)
-        if isinstance(entry, dict) and isinstance(entry.get('ros__parameters'), dict):
+    for key, entry in doc.items():
+        if not (isinstance(entry, dict) and isinstance(entry.get('ros__parameters'), dict)):
+            continue
+        if _node_key_pattern(str(key)).fullmatch(fqn):
             found.update(_flatten(entry['ros__parameters']))
             matched = True
     if not matched:
-        raise ValueError(f"{path}: no '{node_name}: ros__parameters:' section")
+        raise ValueError(f"{path}: no 'ros__parameters' section for node {fqn}")
     return found
+
+
+def _node_key_pattern(key: str) -> 're.Pattern':
+    # '/**' spans any number of namespace levels (also none), '*' one name.
+    key = key if key.startswith('/') else '/' + key
+    parts = [re.escape(p).replace(r'\*', '[^/]*') for p in key.split('/**')]
+    return re.compile('(/.*)?'.join(parts))
 
 
 def _flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:

@@ -1,0 +1,347 @@
+"""
+The installed ``controller`` executable over real DDS, as ``ros2 run`` starts it.
+
+One controller process serves the module (started with the shipped
+config/paper_tvp.yaml, as a user would); a second one checks
+config/paper_linear.yaml and simulated time.  Every command is checked
+numerically against GainScheduledPI fed the same samples.
+"""
+import math
+import os
+from typing import Dict, List, Optional
+
+import pytest
+from ament_index_python.packages import get_package_share_directory
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import SetBool
+
+from node_process import NodeProcess, RosTestNode
+from sma_control.core.controller import GainScheduledPI
+from sma_control.core.parameters import config_from_parameters, load_params_file
+from sma_control.nodes.controller_node import STATE_FIELDS
+from sma_control.rosutil.qos import DIAGNOSTICS_QOS, SENSOR_QOS
+
+pytestmark = pytest.mark.ros
+
+TIMEOUT = 10.0
+
+
+def share_config(name: str) -> str:
+    """Return the installed copy of config/<name> (what a user passes)."""
+    return os.path.join(get_package_share_directory('sma_control'), 'config', name)
+
+
+class Loop:
+    """The test's side of the controller: force and reference out, commands in."""
+
+    def __init__(self, ros: RosTestNode, namespace: str = '') -> None:
+        self.ros = ros
+        ns = f'{namespace}/' if namespace else ''
+        self.node = node = f'{ns}controller'
+        n = ros.node
+        self.commands: List[float] = []
+        self.states: Dict[int, Dict[str, float]] = {}
+        self.diagnostics: List[DiagnosticStatus] = []
+        n.create_subscription(Float64, f'{ns}current_command',
+                              lambda m: self.commands.append(m.data), SENSOR_QOS)
+        n.create_subscription(Float64MultiArray, f'{node}/state', self._on_state, SENSOR_QOS)
+        n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, DIAGNOSTICS_QOS)
+        self.force_pub = n.create_publisher(WrenchStamped, f'{ns}force', SENSOR_QOS)
+        self.reference_pub = n.create_publisher(Float64, f'{ns}reference', SENSOR_QOS)
+        self.clock_pub = n.create_publisher(Clock, '/clock', 10)
+        self.enable_client = n.create_client(SetBool, f'{node}/enable')
+        self.set_client = n.create_client(SetParameters, f'{node}/set_parameters')
+        self.atomic_client = n.create_client(SetParametersAtomically,
+                                             f'{node}/set_parameters_atomically')
+        self.get_client = n.create_client(GetParameters, f'{node}/get_parameters')
+        self.stamp = 0
+        self.labels: Optional[str] = None
+
+    def _on_state(self, msg: Float64MultiArray) -> None:
+        self.labels = msg.layout.dim[0].label
+        state = dict(zip(STATE_FIELDS, msg.data))
+        self.states[int(round(state['stamp']))] = state
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        self.diagnostics += [s for s in msg.status if s.name == self.node]
+
+    def wait_connected(self) -> None:
+        assert self.ros.spin_until(
+            lambda: self.force_pub.get_subscription_count() > 0
+            and self.reference_pub.get_subscription_count() > 0
+            and self.enable_client.service_is_ready(), TIMEOUT)
+
+    def force(self, value: float) -> Dict[str, float]:
+        """Publish one force sample (stamp = a fresh whole second); return its state."""
+        self.stamp += 1
+        stamp = self.stamp
+        msg = WrenchStamped()
+        msg.header.stamp.sec = stamp
+        msg.wrench.force.z = value
+        self.force_pub.publish(msg)
+        assert self.ros.spin_until(lambda: stamp in self.states, TIMEOUT), 'no state'
+        return self.states[stamp]
+
+    def silent_force(self, value: float, wait: float = 0.3) -> int:
+        """Publish a sample expected to produce nothing; return the states it produced."""
+        before = len(self.states), len(self.commands)
+        msg = WrenchStamped()
+        msg.wrench.force.z = value
+        self.force_pub.publish(msg)
+        self.ros.spin_for(wait)
+        return len(self.states) - before[0] + len(self.commands) - before[1]
+
+    def reference(self, value: float) -> None:
+        self.reference_pub.publish(Float64(data=value))
+        self.ros.spin_for(0.15)   # topics are not ordered against each other
+
+    def call(self, client, request):
+        assert client.wait_for_service(timeout_sec=TIMEOUT)
+        future = client.call_async(request)
+        assert self.ros.spin_until(future.done, TIMEOUT)
+        return future.result()
+
+    def enable(self, on: bool) -> SetBool.Response:
+        return self.call(self.enable_client, SetBool.Request(data=on))
+
+    def set(self, atomic: bool = False, **values):
+        params = [Parameter(k.replace('__', '.'), value=v).to_parameter_msg()
+                  for k, v in values.items()]
+        if atomic:
+            return [self.call(self.atomic_client,
+                              SetParametersAtomically.Request(parameters=params)).result]
+        return self.call(self.set_client, SetParameters.Request(parameters=params)).results
+
+    def get(self, *names: str) -> list:
+        values = self.call(self.get_client, GetParameters.Request(names=list(names))).values
+        plain = [parameter_value_to_python(v) for v in values]
+        return [v if isinstance(v, (str, bool, int, float)) else list(v) for v in plain]
+
+    def wait_diagnostic(self, level: bytes, words: str, timeout: float = TIMEOUT):
+        def found():
+            return any(s.level == level and words in s.message for s in self.diagnostics)
+        assert self.ros.spin_until(found, timeout), \
+            [(s.level, s.message) for s in self.diagnostics[-5:]]
+        return [s for s in self.diagnostics if s.level == level and words in s.message][-1]
+
+    def wait_values(self, expected: Dict[str, str], timeout: float = TIMEOUT):
+        """Wait for a diagnostic whose key-values include ``expected``; return them all."""
+        def latest():
+            for s in reversed(self.diagnostics):
+                values = {kv.key: kv.value for kv in s.values}
+                if all(values.get(k) == v for k, v in expected.items()):
+                    return values
+            return None
+        assert self.ros.spin_until(lambda: latest() is not None, timeout), \
+            [{kv.key: kv.value for kv in s.values} for s in self.diagnostics[-2:]]
+        return latest()
+
+
+def reset_both(loop: Loop, core: GainScheduledPI) -> None:
+    """Disable and re-enable: both the node and the core restart from 0 A."""
+    assert loop.enable(False).success
+    assert loop.enable(True).success
+    core.reset(0.0)
+
+
+@pytest.fixture(scope='module')
+def rig():
+    params_file = share_config('paper_tvp.yaml')
+    with RosTestNode() as ros, NodeProcess('controller', params={'force_timeout': 3.0},
+                                           ros_args=['--params-file', params_file]) as proc:
+        loop = Loop(ros)
+        loop.wait_connected()
+        values = load_params_file(params_file)
+        values['force_timeout'] = 3.0
+        yield loop, GainScheduledPI(config_from_parameters(values)), proc
+
+
+def test_zero_current_before_the_first_reference(rig):
+    loop, _, proc = rig
+    state = loop.force(4.0)
+    assert state['command'] == 0.0 and math.isnan(state['reference'])
+    assert loop.commands[-1] == 0.0
+    assert loop.labels == ','.join(STATE_FIELDS)
+    loop.wait_diagnostic(DiagnosticStatus.OK, 'waiting for the first reference')
+    assert 'commanding 0 A until it arrives' in proc.output()
+
+
+def test_params_file_loaded_and_command_line_overrides_it(rig):
+    loop, _, _ = rig
+    assert loop.get('model.b1', 'model.a1', 'model.input', 'force_timeout') == \
+        [1.64e-4, [-0.9665, -3e-4], 'current_squared', 3.0]
+
+
+def test_commands_match_the_core_law_in_closed_loop(rig):
+    loop, core, _ = rig
+    reset_both(loop, core)
+    force, last = 3.2, None
+    for reference in [6.0] * 15 + [8.0] * 15:
+        if reference != last:
+            loop.reference(reference)
+            last = reference
+        state = loop.force(force)
+        expect = core.step(force, reference)
+        assert state['reference'] == reference
+        assert state['command'] == pytest.approx(expect.command, abs=1e-12)
+        assert state['kp'] == pytest.approx(expect.kp) and state['ki'] == expect.ki
+        assert state['saturated'] == float(expect.saturated)
+        assert loop.commands[-1] == state['command']
+        # a first-order lag of the command as the plant: the loop really closes
+        force += 0.3 * (2.9 + 55.0 * state['command'] ** 2 - force)
+    assert 0.0 <= min(loop.commands) and max(loop.commands) <= 0.4
+    assert any(s['command'] > 0.1 for s in loop.states.values())
+
+
+def test_reference_outside_limits_is_clamped_with_warn(rig):
+    loop, core, _ = rig
+    reset_both(loop, core)
+    loop.reference(20.0)
+    state = loop.force(5.0)
+    assert state['reference'] == 12.0
+    assert state['command'] == pytest.approx(core.step(5.0, 12.0).command, abs=1e-12)
+    loop.wait_diagnostic(DiagnosticStatus.WARN, 'reference 20 N clamped to 12 N')
+    loop.reference(6.0)
+
+
+def test_non_finite_force_and_reference_never_reach_the_output(rig):
+    loop, core, _ = rig
+    reset_both(loop, core)
+    loop.reference(6.0)
+    loop.force(5.0)
+    core.step(5.0, 6.0)
+    assert loop.silent_force(math.nan) == 0
+    assert loop.silent_force(math.inf) == 0
+    loop.reference_pub.publish(Float64(data=math.nan))
+    loop.ros.spin_for(0.15)
+    state = loop.force(5.1)
+    assert state['reference'] == 6.0
+    assert state['command'] == pytest.approx(core.step(5.1, 6.0).command, abs=1e-12)
+    assert all(math.isfinite(c) for c in loop.commands)
+    loop.wait_diagnostic(DiagnosticStatus.WARN, 'ignored non-finite inputs')
+    values = loop.wait_values({'non-finite force samples ignored': '2',
+                               'non-finite references ignored': '1'})
+    assert values['force samples'] != '0'
+
+
+def test_enable_service_zero_current_and_bumpless_return(rig):
+    loop, core, _ = rig
+    loop.reference(7.0)
+    state = loop.force(5.0)
+    assert state['command'] > 0.0
+    n = len(loop.commands)
+    response = loop.enable(False)
+    assert response.success and 'commanding 0 A' in response.message
+    assert loop.ros.spin_until(lambda: len(loop.commands) > n, TIMEOUT)
+    assert loop.commands[-1] == 0.0
+    state = loop.force(5.0)
+    assert state['command'] == 0.0 and state['enabled'] == 0.0
+    loop.wait_diagnostic(DiagnosticStatus.OK, 'disabled')
+    assert loop.enable(True).success
+    core.reset(0.0)
+    state = loop.force(5.0)
+    expect = core.step(5.0, 7.0)
+    # back from 0 A by the integral increment only: no proportional kick
+    assert state['command'] == pytest.approx(expect.command, abs=1e-12)
+    assert state['command'] == pytest.approx(
+        1e-3 * math.sqrt(expect.ki * 2.0 / 9.80665e-3), rel=1e-9)
+
+
+@pytest.mark.parametrize('change, words', [
+    (dict(poles=[1.2, 0.8]), 'poles must each lie in (0, 1)'),
+    (dict(poles=[0.0, 0.8]), 'poles must each lie in (0, 1)'),
+    (dict(model__b1=0.0), 'model.b1 must not be 0'),
+    (dict(model__b1=-1e-4), 'kI'),
+    (dict(max_current=1.0), 'read-only'),
+    (dict(current_limits=[0.0, 0.5]), 'exceeds max_current'),
+    (dict(model__input='voltage'), 'model.input must be one of'),
+    (dict(reference_limits=[8.0, 2.0]), 'reference_limits'),
+])
+def test_invalid_parameters_are_refused_with_reason(rig, change, words):
+    loop, _, _ = rig
+    (result,) = loop.set(**change)
+    assert not result.successful and words in result.reason
+
+
+def test_refused_atomic_set_changes_nothing_and_a_valid_set_is_bumpless(rig):
+    loop, core, _ = rig
+    (result,) = loop.set(atomic=True, poles=[0.7, 0.7], model__b1=0.0)
+    assert not result.successful and 'model.b1' in result.reason
+    assert loop.get('poles', 'model.b1') == [[0.8, 0.8], 1.64e-4]
+    reset_both(loop, core)
+    loop.reference(6.0)
+    for f in (4.0, 4.2, 4.4):
+        assert loop.force(f)['command'] == pytest.approx(core.step(f, 6.0).command, abs=1e-12)
+    (result,) = loop.set(atomic=True, poles=[0.7, 0.75], model__a1=[-0.96, -2e-4])
+    assert result.successful
+    new_values = dict(load_params_file(share_config('paper_tvp.yaml')),
+                      poles=[0.7, 0.75], **{'model.a1': [-0.96, -2e-4]})
+    core.reconfigure(config_from_parameters(new_values))
+    state = loop.force(4.4)
+    expect = core.step(4.4, 6.0)
+    assert state['command'] == pytest.approx(expect.command, abs=1e-12)
+    assert state['kp'] == pytest.approx(-(expect.a1 + 0.7 * 0.75) / 1.64e-4)
+    (result,) = loop.set(atomic=True, poles=[0.8, 0.8], model__a1=[-0.9665, -3e-4])
+    assert result.successful
+    core.reconfigure(config_from_parameters(load_params_file(share_config('paper_tvp.yaml'))))
+
+
+def test_watchdog_zero_current_and_error_then_recovery(rig):
+    loop, core, _ = rig
+    (result,) = loop.set(force_timeout=0.3)
+    assert result.successful
+    reset_both(loop, core)
+    loop.reference(6.0)
+    assert loop.force(5.0)['command'] > 0.0
+    n = len(loop.commands)
+    status = loop.wait_diagnostic(DiagnosticStatus.ERROR, 'no force sample for 0.3 s')
+    assert 'commanding 0 A' in status.message
+    assert loop.ros.spin_until(lambda: len(loop.commands) > n, TIMEOUT)
+    assert loop.commands[n:] == [0.0] * (len(loop.commands) - n)
+    (result,) = loop.set(force_timeout=3.0)
+    assert result.successful
+    # back: control restarts from 0 A
+    core.reset(0.0)
+    state = loop.force(5.0)
+    assert state['command'] == pytest.approx(core.step(5.0, 6.0).command, abs=1e-12)
+    loop.wait_diagnostic(DiagnosticStatus.OK, 'controlling')
+
+
+def test_paper_linear_file_in_a_namespace_and_watchdog_on_simulated_time(rig):
+    # a second wire beside the module's controller: its own namespace, the same file key
+    params_file = share_config('paper_linear.yaml')
+    with RosTestNode() as ros, NodeProcess(
+            'controller', params={'use_sim_time': True},
+            ros_args=['-r', '__ns:=/left_wire', '--params-file', params_file]) as proc:
+        loop = Loop(ros, namespace='left_wire')
+        loop.wait_connected()
+        assert loop.get('model.b1', 'model.a1', 'model.input', 'model.current_scale') == \
+            [0.0284, [-0.9656], 'current', 0.4], proc.output()
+        core = GainScheduledPI(config_from_parameters(load_params_file(params_file)))
+
+        def clock(t: float) -> None:
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = int(t), int(round((t % 1) * 1e9))
+            loop.clock_pub.publish(msg)
+        assert ros.spin_until(lambda: loop.clock_pub.get_subscription_count() > 0, TIMEOUT)
+        clock(100.0)
+        loop.reference(6.0)
+        state = loop.force(5.0)
+        assert state['command'] == pytest.approx(core.step(5.0, 6.0).command, abs=1e-12)
+        assert state['kp'] == pytest.approx((0.9656 - 0.64) / 0.0284)
+        # wall time passes but simulated time stands still: no timeout
+        ros.spin_for(1.2)
+        assert not any(s.level == DiagnosticStatus.ERROR for s in loop.diagnostics)
+        # simulated time passes force_timeout (0.5 s): 0 A and ERROR
+        t = 100.0
+        for _ in range(20):
+            t += 0.05
+            clock(t)
+            ros.spin_for(0.02)
+        loop.wait_diagnostic(DiagnosticStatus.ERROR, 'no force sample for 0.5 s')
+        assert loop.commands[-1] == 0.0
