@@ -1,0 +1,298 @@
+"""``excite``: the paper's identification experiment, recorded to a rosbag2 bag.
+
+Open loop, it drives ``current_command`` with a multi-level pseudo-random
+sequence (``sma_control.ident.excitation``) and records ``force``,
+``current`` and ``current_command`` into a rosbag2 bag (mcap by default,
+sqlite3 on request) that ``ros2 bag`` and ``identify`` read.
+
+Two ways to pace the commands (``mode``):
+
+* ``event`` (default): one command per force sample, sent as soon as the
+  sample arrives, so it runs in lockstep with ``sim_plant lockstep:=true``
+  (which advances only when the command for the last sample came) and at the
+  rig's own rate on ``hardware``.  The force samples are the time base: a
+  force message is logged at its acquisition stamp and the current and
+  command that answer it just after that stamp.  On simulated time the
+  /clock update of the next sample can reach this node before the ``current``
+  message of this one, so the node clock would misfile it by a sample.
+* ``timer``: a command every 1/``sample_rate`` s of the node clock, whatever
+  the force source does; everything is logged at the node clock's time of
+  arrival, as ``ros2 bag record`` would.
+
+The bag is created at start (an existing one is never overwritten) and
+closed on completion, SIGINT or SIGTERM, so it is readable up to the
+interruption; the node then sends 0 A.
+"""
+import os
+import struct
+import time
+from typing import List, Optional
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.errors import WriterError
+from std_msgs.msg import Float64
+
+from sma_control.ident.bag_io import FLOAT_TYPE, FORCE_TYPE, typestore
+from sma_control.ident.excitation import prs_levels
+from sma_control.rosutil import topics
+from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
+from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.qos import SENSOR_QOS
+from sma_control.rosutil.runner import ConfigurationError, main_for
+
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+MODES = ('event', 'timer')
+#: wall time after the last command to wait for its current/force answer [s]
+FINISH_WAIT = 1.0
+_CDR_LE = b'\x00\x01'
+
+SPECS = [
+    ParamSpec('output', '', "bag folder to create ('' -> excite_YYYYmmdd-HHMMSS); never "
+              'overwritten', read_only=True),
+    ParamSpec('storage', 'mcap', "rosbag2 storage: 'mcap' or 'sqlite3'", read_only=True,
+              constraints='mcap | sqlite3'),
+    ParamSpec('mode', 'event', "'event': one command per force sample (lockstep); 'timer': "
+              'a command every 1/sample_rate s', read_only=True, constraints='event | timer'),
+    ParamSpec('samples', 4047, 'number of commands (= force samples recorded in event mode)',
+              read_only=True, value_range=(2, 1_000_000_000)),
+    ParamSpec('sample_rate', 20.0, 'command rate in timer mode; converts hold times to '
+              'samples in both modes [Hz]', read_only=True, value_range=(0.1, 100000.0)),
+    ParamSpec('levels', [0.0, 0.1, 0.2, 0.3, 0.4], 'current levels the sequence jumps '
+              'between [A]', read_only=True),
+    ParamSpec('hold_min', 1.0, 'shortest time a level is held [s]', read_only=True,
+              value_range=(0.0, 3600.0)),
+    ParamSpec('hold_max', 5.0, 'longest time a level is held [s]', read_only=True,
+              value_range=(0.0, 3600.0)),
+    ParamSpec('seed', 0, 'seed of the pseudo-random sequence', read_only=True,
+              value_range=(0, 2 ** 31 - 1)),
+    ParamSpec('max_current', 0.4, 'no level may exceed this [A]', read_only=True,
+              value_range=(0.0, 10.0)),
+    ParamSpec('start_timeout', 30.0, 'give up (exit 2, bag removed) if no force sample '
+              'arrives within this wall time [s]; 0 waits forever', read_only=True,
+              value_range=(0.0, 86400.0)),
+]
+
+
+def _validate(v: Values) -> Optional[str]:
+    if v['storage'] not in STORAGES:
+        return f"storage must be 'mcap' or 'sqlite3', got {v['storage']!r}"
+    if v['mode'] not in MODES:
+        return f"mode must be 'event' or 'timer', got {v['mode']!r}"
+    levels = v['levels']
+    if len(set(levels)) < 2:
+        return f'levels needs at least two different currents, got {list(levels)}'
+    bad = [x for x in levels if not 0.0 <= x <= v['max_current']]
+    if bad:
+        return (f'levels {bad} outside [0, max_current = {v["max_current"]:g}] A: the wire '
+                f'must never be driven above its rated current')
+    if v['hold_min'] > v['hold_max']:
+        return f'hold_min {v["hold_min"]:g} s exceeds hold_max {v["hold_max"]:g} s'
+    if round(v['hold_min'] * v['sample_rate']) < 1:
+        return 'hold_min must be at least one sample period'
+    return None
+
+
+def _float_msg(value: float) -> bytes:
+    return serialize_message(Float64(data=float(value)))
+
+
+class ExciteNode(Node):
+    """Send the PRS commands, record force/current/current_command, close the bag."""
+
+    def __init__(self) -> None:
+        super().__init__('excite')
+        self.writer: Optional[Writer] = None
+        self.params = ParameterSet(self, SPECS, _validate, self._apply)
+        v = self.params.values
+        rate = v['sample_rate']
+        self.sequence: List[float] = prs_levels(
+            v['samples'], v['levels'], int(round(v['hold_min'] * rate)),
+            int(round(v['hold_max'] * rate)), v['seed']).tolist()
+        self.path = v['output'] or time.strftime('excite_%Y%m%d-%H%M%S')
+        self.event_mode = v['mode'] == 'event'
+        self.sent = 0                   # commands sent
+        self.forces = 0                 # force samples recorded
+        self.currents = 0
+        self.last_stamp_ns: Optional[int] = None
+        self.offset_ns = 0              # event mode: order after the last force stamp
+        self.finished = False
+        self.started = False
+        self._finish_at: Optional[float] = None
+        self._t0 = time.monotonic()
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._open_bag(v['storage'])
+        self.diagnostics = DiagnosticsPublisher(self)
+        self.diagnostics.set(OK, 'waiting for force samples', {'bag': self.path})
+        self.pub = self.create_publisher(Float64, topics.CURRENT_COMMAND, SENSOR_QOS)
+        # current before force: when both are ready the executor serves current
+        # first, so the current answering sample k is filed before sample k+1
+        self.create_subscription(Float64, topics.CURRENT, self._on_current, SENSOR_QOS,
+                                 raw=True)
+        from geometry_msgs.msg import WrenchStamped
+        self.create_subscription(WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS,
+                                 raw=True)
+        if not self.event_mode:
+            self.create_timer(1.0 / rate, self._on_tick)
+        self.create_timer(0.05, self._on_wall_tick, clock=self._wall)
+        self.get_logger().info(
+            f'recording to {self.path} ({v["storage"]}, {v["mode"]} mode, '
+            f'{v["samples"]} samples, levels {list(v["levels"])} A)')
+
+    def _apply(self, values: Values) -> None:
+        pass   # every parameter is read-only: the experiment is fixed at start
+
+    # -- bag -------------------------------------------------------------------------
+    def _open_bag(self, storage: str) -> None:
+        if os.path.exists(self.path):
+            raise ConfigurationError(f'output {self.path} exists; refusing to overwrite it '
+                                     f'(choose another output)')
+        try:
+            self.writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+            self.writer.open()
+        except (WriterError, OSError) as exc:
+            self.writer = None
+            raise ConfigurationError(f'cannot create bag {self.path}: {exc}') from exc
+        ts = typestore()
+        name = self.resolve_topic_name
+        self.c_force = self.writer.add_connection(name(topics.FORCE), FORCE_TYPE, typestore=ts)
+        self.c_current = self.writer.add_connection(name(topics.CURRENT), FLOAT_TYPE,
+                                                    typestore=ts)
+        self.c_command = self.writer.add_connection(name(topics.CURRENT_COMMAND), FLOAT_TYPE,
+                                                    typestore=ts)
+
+    def _log_time(self) -> int:
+        """Event mode: just after the newest force stamp; timer mode: the node clock."""
+        if self.event_mode and self.last_stamp_ns is not None:
+            self.offset_ns += 1000
+            return self.last_stamp_ns + self.offset_ns
+        return self.get_clock().now().nanoseconds
+
+    def _close(self) -> None:
+        if self.writer is not None:
+            writer, self.writer = self.writer, None
+            writer.close()
+
+    # -- callbacks -------------------------------------------------------------------
+    def _on_force(self, raw: bytes) -> None:
+        if self.finished or self.writer is None:
+            return
+        if self.event_mode:
+            if self.sent >= len(self.sequence):
+                self._finish('done')
+                return
+            if not self.started:
+                if self.pub.get_subscription_count() < 1:
+                    return   # the command would be lost to discovery: wait for the next
+                self._start()
+        elif not self.started:
+            return
+        stamp = self._stamp_ns(raw)
+        if self.event_mode:
+            self.last_stamp_ns = stamp
+            self.offset_ns = 0
+            self.writer.write(self.c_force, stamp, raw)
+        else:
+            self.writer.write(self.c_force, self.get_clock().now().nanoseconds, raw)
+        self.forces += 1
+        if self.event_mode:
+            self._command(self.sequence[self.sent])
+
+    def _on_current(self, raw: bytes) -> None:
+        if self.started and self.writer is not None and not self.finished:
+            self.writer.write(self.c_current, self._log_time(), raw)
+            self.currents += 1
+
+    def _on_tick(self) -> None:
+        if self.finished or self.writer is None:
+            return
+        if not self.started:
+            if self.pub.get_subscription_count() < 1:
+                return
+            self._start()
+        if self.sent >= len(self.sequence):
+            self._finish('done')
+            return
+        self._command(self.sequence[self.sent])
+
+    def _on_wall_tick(self) -> None:
+        """Start timeout, the wait for the last answer, progress diagnostics."""
+        now = time.monotonic()
+        timeout = self.params.values['start_timeout']
+        if not self.started and timeout > 0 and now - self._t0 > timeout:
+            self._abandon(f'no force samples on {self.resolve_topic_name(topics.FORCE)} '
+                          f'within {timeout:g} s: is hardware or sim_plant running?')
+        if self.sent >= len(self.sequence) and not self.finished:
+            if self._finish_at is None:
+                self._finish_at = now + FINISH_WAIT
+            elif now >= self._finish_at:
+                self._finish('done')
+        if self.started and not self.finished:
+            self.diagnostics.update_values(sent=self.sent, samples=len(self.sequence),
+                                           force_recorded=self.forces,
+                                           current_recorded=self.currents)
+
+    # -- experiment ------------------------------------------------------------------
+    def _start(self) -> None:
+        self.started = True
+        self.diagnostics.set(OK, 'recording', {'bag': self.path})
+        self.get_logger().info('plant found: experiment starts')
+
+    def _command(self, value: float) -> None:
+        self.pub.publish(Float64(data=float(value)))
+        self.writer.write(self.c_command, self._log_time(), _float_msg(value))
+        self.sent += 1
+
+    def _stamp_ns(self, raw: bytes) -> int:
+        if raw[:2] == _CDR_LE:
+            sec, nsec = struct.unpack_from('<iI', raw, 4)
+        else:
+            msg = typestore().deserialize_cdr(raw, FORCE_TYPE)
+            sec, nsec = msg.header.stamp.sec, msg.header.stamp.nanosec
+        return sec * 1_000_000_000 + nsec
+
+    def _finish(self, why: str) -> None:
+        if self.finished:
+            return
+        self.finished = True
+        self.pub.publish(Float64(data=0.0))
+        if self.writer is not None:
+            self.writer.write(self.c_command, self._log_time(), _float_msg(0.0))
+        self._close()
+        self.diagnostics.set(OK, why, {'bag': self.path})
+        self.get_logger().info(
+            f'{why}: {self.sent} commands, {self.forces} force and {self.currents} current '
+            f'samples recorded in {self.path}')
+        self.context.try_shutdown()
+
+    def _abandon(self, reason: str) -> None:
+        """Nothing was recorded: remove the empty bag and exit with an error."""
+        self.finished = True
+        self.diagnostics.set(ERROR, reason)
+        if self.writer is not None:
+            writer, self.writer = self.writer, None
+            writer.close()
+            import shutil
+            shutil.rmtree(self.path, ignore_errors=True)
+        raise ConfigurationError(reason)
+
+    def on_shutdown(self) -> None:
+        """SIGINT/SIGTERM or the end: 0 A, and the bag closed so it is readable."""
+        if self.finished:
+            return
+        self.finished = True
+        try:
+            self.pub.publish(Float64(data=0.0))
+        except Exception:   # noqa: BLE001  (context may be gone; the bag matters more)
+            pass
+        if self.writer is not None:
+            self.writer.write(self.c_command, self._log_time(), _float_msg(0.0))
+            self._close()
+            self.diagnostics.level = WARN
+            print(f'[excite] interrupted after {self.sent} of {len(self.sequence)} commands; '
+                  f'bag closed: {self.path}', flush=True)
+
+
+main = main_for(ExciteNode)

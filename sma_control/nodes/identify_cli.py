@@ -1,0 +1,310 @@
+"""``identify``: fit the wire's models to a bag and write the controller's parameter file.
+
+A short-lived rclpy node, so its options are ROS parameters like every other
+executable's (``--ros-args -p bag:=... -p output:=...``) and ``apply_to`` can
+reach a running controller's parameter service.  Order of work, so that a
+bad input writes nothing: check the parameters and the output paths, read
+and align the bag, fit, and only then write the parameter file and the
+report (each to a temporary name first, then renamed), then push to the
+controller if asked.  Exit status: 0 on success, 1 when the data or the
+controller refused, 2 for invalid parameters.
+"""
+import os
+import sys
+import tempfile
+from typing import Dict, List, Optional
+
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.node import Node
+
+from sma_control.ident import report as report_mod
+from sma_control.ident.align import DEFAULT_TOLERANCE, AlignmentError, align
+from sma_control.ident.bag_io import BagError, read_bag
+from sma_control.ident.data import DataError
+from sma_control.ident.param_file import Value, model_parameters, params_text
+from sma_control.ident.pipeline import CHOICES, Identification, Options, identify
+from sma_control.ident.structure_search import format_table
+from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.runner import ConfigurationError
+
+MODELS = ('tvp', 'linear')
+SERVICE_TIMEOUT = 5.0
+
+SPECS = [
+    ParamSpec('bag', '', 'rosbag2 bag: a folder with metadata.yaml, or a .mcap/.db3 file'),
+    ParamSpec('force_topic', 'force', 'geometry_msgs/WrenchStamped topic (wrench.force.z, N)'),
+    ParamSpec('current_topic', 'current', "std_msgs/Float64 current [A]; 'current' falls "
+              'back to current_command when the bag has no current'),
+    ParamSpec('structure_min', [1, 1, 1], 'smallest {n, m, delta} searched'),
+    ParamSpec('structure_max', [3, 3, 3], 'largest {n, m, delta} searched'),
+    ParamSpec('normalize', True, "scale force and current to 0..1 by the data's min and max "
+              "(the paper's eqs. 1-2); false: newtons and amperes as recorded"),
+    ParamSpec('input', 'auto', "model input: 'current' (u = I), 'current_squared' (u = I^2) "
+              "or 'auto' (both fitted, the better TVP simulation is written)",
+              constraints='auto | current | current_squared'),
+    ParamSpec('a1_order', 1, 'polynomial order of a1(chi) = c0 + c1 chi + ...',
+              value_range=(0, 5)),
+    ParamSpec('model', 'tvp', "model written to output: 'tvp' (a1 depends on chi) or "
+              "'linear' (first-order {1,1,1}, fixed gains)", constraints='tvp | linear'),
+    ParamSpec('poles', [0.8, 0.8], 'closed-loop poles written to output (each in (0, 1))'),
+    ParamSpec('output', '', "controller parameter file to write ('' = none)"),
+    ParamSpec('report', '', "folder for summary.json, sdp_a1.csv and plots ('' = none)"),
+    ParamSpec('overwrite', False, 'replace an existing output file or report files'),
+    ParamSpec('apply_to', '', "controller node to push the model to, e.g. 'controller' or "
+              "'/left_wire/controller' ('' = none)"),
+    ParamSpec('search_samples', 100000, 'structure search on at most this many first '
+              'samples', value_range=(100, 1_000_000_000)),
+    ParamSpec('max_points', 4096, 'SDP: most blocks of sorted samples the smoother runs over',
+              value_range=(10, 10_000_000)),
+    ParamSpec('timing_tolerance', DEFAULT_TOLERANCE, 'largest allowed deviation of a sample '
+              'period from the median, as a fraction', value_range=(0.01, 0.49)),
+]
+
+
+class IdentifyError(RuntimeError):
+    """Identification failed for a reason the user must act on."""
+
+
+def _validate(v: Values) -> Optional[str]:
+    if not v['bag']:
+        return 'bag is required: identify --ros-args -p bag:=<folder or file>'
+    if v['input'] not in CHOICES:
+        return f'input must be one of {list(CHOICES)}, got {v["input"]!r}'
+    if v['model'] not in MODELS:
+        return f'model must be one of {list(MODELS)}, got {v["model"]!r}'
+    poles = v['poles']
+    if len(poles) != 2 or not all(0.0 < p < 1.0 for p in poles):
+        return f'poles must be two numbers in (0, 1), got {list(poles)}'
+    return _options(v).validate()
+
+
+def _options(v: Values) -> Options:
+    return Options(structure_min=tuple(v['structure_min']),
+                   structure_max=tuple(v['structure_max']), normalize=bool(v['normalize']),
+                   input=v['input'], a1_order=int(v['a1_order']),
+                   search_samples=int(v['search_samples']), max_points=int(v['max_points']))
+
+
+class IdentifyNode(Node):
+    """Holds the parameters; ``run`` does the work once."""
+
+    def __init__(self) -> None:
+        super().__init__('identify')
+        self.params = ParameterSet(self, SPECS, _validate, lambda _v: None)
+
+    # -- checks before any work -------------------------------------------------------
+    def _check_outputs(self) -> None:
+        v = self.params.values
+        if v['output'] and os.path.exists(v['output']) and not v['overwrite']:
+            raise IdentifyError(f'output {v["output"]} exists (set overwrite:=true to '
+                                f'replace it)')
+        if v['output'] and os.path.isdir(v['output']):
+            raise IdentifyError(f'output {v["output"]} is a folder, not a file')
+        folder = v['report']
+        if folder:
+            if os.path.exists(folder) and not os.path.isdir(folder):
+                raise IdentifyError(f'report {folder} exists and is not a folder')
+            clash = [f for f in report_mod.FILES if os.path.exists(os.path.join(folder, f))]
+            if clash and not v['overwrite']:
+                raise IdentifyError(f'report folder {folder} already has {clash} (set '
+                                    f'overwrite:=true to replace them)')
+
+    def _service_client(self):
+        target = self.params.values['apply_to']
+        if not target:
+            return None
+        name = target.rstrip('/') + '/set_parameters_atomically'
+        client = self.create_client(SetParametersAtomically, name)
+        if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):
+            raise IdentifyError(f'apply_to: no parameter service {name} within '
+                                f'{SERVICE_TIMEOUT:g} s (is the controller running? is the '
+                                f'name right?); nothing written')
+        return client
+
+    # -- the work --------------------------------------------------------------------
+    def run(self) -> int:
+        """Identify, print, write, apply; raise IdentifyError with the reason on failure."""
+        v = self.params.values
+        self._check_outputs()
+        client = self._service_client()
+        currents = [v['current_topic']]
+        if v['current_topic'] == 'current':
+            currents.append('current_command')
+        bag = read_bag(v['bag'], v['force_topic'], currents)
+        aligned = align(bag.force.stamp_ns, bag.force.value, bag.current.log_ns,
+                        bag.current.value, v['timing_tolerance'])
+        ident = identify(aligned.force, aligned.current, aligned.period, _options(v))
+        notes = bag.notes + aligned.notes + ident.notes
+        ident.notes[:] = notes
+        self._print(ident, bag.path)
+        provenance = {
+            'bag': os.path.abspath(bag.path), 'storage': bag.storage,
+            'force_topic': bag.force.topic, 'current_topic': bag.current.topic,
+            'timing': {'jitter': aligned.jitter, 'held': aligned.held,
+                       'dropped_leading': aligned.dropped, 'start_ns': aligned.start_ns},
+        }
+        params = self._controller_parameters(ident)
+        if v['output']:
+            _atomic_write(v['output'], params_text(params, self._comments(ident, provenance)))
+            print(f'wrote {v["output"]}')
+        if v['report']:
+            self._write_report(ident, provenance, aligned)
+        if client is not None:
+            self._apply(client, {k: p for k, p in params.items() if k.startswith('model.')})
+        return 0
+
+    def _model(self, ident: Identification):
+        fit = ident.fit
+        if self.params.values['model'] == 'linear':
+            return fit.linear.model.b[0], (fit.linear.model.a[1],)
+        return fit.tvp.b1, fit.tvp.a1
+
+    def _controller_parameters(self, ident: Identification) -> Dict[str, Value]:
+        b1, a1 = self._model(ident)
+        params = model_parameters(b1, a1, ident.fit.scaling)
+        params['poles'] = [float(p) for p in self.params.values['poles']]
+        return params
+
+    def _comments(self, ident: Identification, prov: Dict[str, object]) -> List[str]:
+        fit = ident.fit
+        which = self.params.values['model']
+        lines = [
+            'Controller parameters written by sma_control identify; load with',
+            '  controller --ros-args --params-file <this file>',
+            f'bag: {prov["bag"]} ({prov["storage"]})',
+            f'topics: {prov["force_topic"]} (force), {prov["current_topic"]} (current)',
+            f'samples: {ident.samples}, sampling time {ident.period:.6g} s '
+            f'({1 / ident.period:.6g} Hz); the controller must run at this rate',
+            f'input: {fit.input} (auto choice)' if ident.options.input == 'auto'
+            else f'input: {fit.input}',
+            f'units: y = (F - force_offset)/force_scale [N], v = (I - current_offset)/'
+            f'current_scale [A], u = {"v^2" if fit.input == "current_squared" else "v"}',
+        ]
+        if which == 'linear':
+            lines.append(f'model: linear {{1,1,1}} SRIV, R_T^2 = {fit.linear.rt2:.4f} '
+                         f'(simulation), {fit.linear_rt2_one_step:.4f} (one step ahead)')
+        else:
+            lines.append(f'model: TVP a1(chi) = {" + ".join(_terms(fit.tvp.a1))}, '
+                         f'chi = sqrt(y), R_T^2 = {fit.tvp_rt2_sim:.4f} (simulation), '
+                         f'{fit.tvp_rt2_one_step:.4f} (one step ahead)')
+            lines.append(f'       linear {{1,1,1}} for comparison: R_T^2 = '
+                         f'{fit.linear.rt2:.4f} (simulation)')
+        for name, other in ident.fits.items():
+            if name != fit.input:
+                lines.append(f'other input {name}: TVP R_T^2 = {_rt2(other.tvp_rt2_sim)} '
+                             f'(simulation)')
+        lines += [f'note: {n}' for n in ident.notes]
+        return lines
+
+    def _print(self, ident: Identification, path: str) -> None:
+        print(f'identify: {path}: {ident.samples} samples at {1 / ident.period:.6g} Hz')
+        for n in ident.notes:
+            print(f'  note: {n}')
+        for name, fit in ident.fits.items():
+            print(f'\ninput = {name}: ranked structures (SRIV, {fit.search_samples} samples)')
+            print(format_table(fit.search, top=10))
+            print(f'  linear {{1,1,1}}: a1 = {fit.linear.model.a[1]:.6g}, '
+                  f'b1 = {fit.linear.model.b[0]:.6g}, R_T^2 = {fit.linear.rt2:.4f} '
+                  f'(simulation), {fit.linear_rt2_one_step:.4f} (one step ahead)')
+            print(f'  TVP: a1(chi) = {" + ".join(_terms(fit.tvp.a1))}, b1 = {fit.tvp.b1:.6g}, '
+                  f'R_T^2 = {_rt2(fit.tvp_rt2_sim)} (simulation), '
+                  f'{fit.tvp_rt2_one_step:.4f} (one step ahead); SDP NVR = {fit.sdp.nvr:.3g}')
+        if len(ident.fits) > 1:
+            print(f'\nbetter input (TVP R_T^2 in simulation): {ident.chosen}'
+                  + ('' if ident.options.input == 'auto'
+                     else f'; writing input = {ident.options.input} as requested'))
+
+    def _write_report(self, ident: Identification, prov, aligned) -> None:
+        folder = self.params.values['report']
+        os.makedirs(folder, exist_ok=True)
+        data = report_mod.summary(ident, prov, self.params.values['model'])
+        data['table_text'] = {n: format_table(f.search) for n, f in ident.fits.items()}
+        tmp = tempfile.mkdtemp(prefix='.identify_', dir=folder)
+        try:
+            report_mod.write_json(os.path.join(tmp, report_mod.SUMMARY), data)
+            report_mod.write_sdp_csv(os.path.join(tmp, report_mod.SDP_CSV), ident.fit)
+            report_mod.plot_all(tmp, ident, aligned.t, aligned.force, aligned.current)
+            for name in report_mod.FILES:
+                os.replace(os.path.join(tmp, name), os.path.join(folder, name))
+        finally:
+            for name in os.listdir(tmp):
+                os.remove(os.path.join(tmp, name))
+            os.rmdir(tmp)
+        print(f'wrote report {folder}/ ({", ".join(report_mod.FILES)})')
+
+    def _apply(self, client, params: Dict[str, Value]) -> None:
+        req = SetParametersAtomically.Request()
+        req.parameters = [_param_msg(k, val) for k, val in params.items()]
+        future = client.call_async(req)
+        rclpy.spin_until_future_complete(self, future, timeout_sec=SERVICE_TIMEOUT)
+        target = self.params.values['apply_to']
+        if not future.done() or future.result() is None:
+            raise IdentifyError(f'apply_to: {target} did not answer within '
+                                f'{SERVICE_TIMEOUT:g} s; its parameters are unchanged')
+        result = future.result().result
+        if not result.successful:
+            raise IdentifyError(f'apply_to: {target} refused the model ({result.reason}); '
+                                f'none of its parameters changed')
+        print(f'applied {len(params)} model parameters to {target} atomically')
+
+
+def _rt2(value: float) -> str:
+    return f'{value:.4f}' if value == value else 'undefined (the simulation diverges)'
+
+
+def _terms(coeffs) -> List[str]:
+    return [f'{c:.6g}' + (f'*chi^{i}' if i > 1 else '*chi' if i == 1 else '')
+            for i, c in enumerate(coeffs)]
+
+
+def _param_msg(name: str, value: Value) -> ParameterMsg:
+    pv = ParameterValue()
+    if isinstance(value, str):
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
+    elif isinstance(value, (list, tuple)):
+        pv.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+        pv.double_array_value = [float(x) for x in value]
+    else:
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, float(value)
+    return ParameterMsg(name=name, value=pv)
+
+
+def _atomic_write(path: str, text: str) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix='.identify_', dir=folder)
+    try:
+        with os.fdopen(fd, 'w') as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def run(args: Optional[List[str]] = None) -> int:
+    """Parse ROS arguments, run once, return the exit status."""
+    rclpy.init(args=sys.argv if args is None else args)
+    node = None
+    try:
+        node = IdentifyNode()
+        return node.run()
+    except ConfigurationError as exc:
+        print(f'identify: error: {exc}', file=sys.stderr)
+        return 2
+    except (IdentifyError, BagError, AlignmentError, DataError) as exc:
+        print(f'identify: error: {exc}', file=sys.stderr)
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def main() -> None:
+    """Console entry point."""
+    sys.exit(run())
