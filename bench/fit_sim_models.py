@@ -1,0 +1,227 @@
+"""
+Fit the controller models of the simulated rig and write config/sim_{tvp,linear}.yaml.
+
+    python bench/fit_sim_models.py [--preset paper_rig] [--seed 1] [--out config] [--dry-run]
+
+The data come from the simulator itself: the paper's identification
+experiment (a pseudo-random multi-level current through 0-0.4 A, 20 Hz,
+4047 samples) on the chosen preset.  The fits are plain least squares,
+refined on the simulation (output) error, which is enough until ``identify``
+(SRIV and the SDP/TVP estimate) regenerates these files from a bag.
+
+- linear: the paper's eq. (6), y[k+1] = -a1 y[k] + b1 u[k], on data normalised
+  as its eqs. (1)-(2) (u = normalised current);
+- TVP: the paper's eq. (8), a1(chi) = c0 + c1 chi, chi = sqrt(y), with y in gf
+  above the lowest force and u = I [mA] or I^2 [mA^2], whichever fits better.
+"""
+import argparse
+from dataclasses import dataclass
+import os
+import sys
+import textwrap
+from typing import List, Sequence
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from sma_hw.plant.characterize import (fit_first_order, prs_current, r2_simulation,
+                                       run_open_loop, SAMPLE_TIME)
+from sma_hw.plant.params import GRAM_FORCE
+from sma_hw.plant.presets import preset
+
+POLES = (0.8, 0.8)
+
+
+@dataclass(frozen=True)
+class TvpFit:
+    """y[k+1] = -(c0 + c1 sqrt(y[k])) y[k] + b1 u[k] and its simulation R_T^2."""
+
+    c0: float
+    c1: float
+    b1: float
+    r2: float
+    r2_one_step: float
+
+
+def simulate_tvp(theta: Sequence[float], y0: float, u: np.ndarray) -> np.ndarray:
+    """Run the TVP model from y0 on the input u (pure python: it is nonlinear)."""
+    c0, c1, b1 = (float(t) for t in theta)
+    out = [float(y0)]
+    y = float(y0)
+    for uk in u[:-1]:
+        y = -(c0 + c1 * max(y, 0.0) ** 0.5) * y + b1 * float(uk)
+        if not np.isfinite(y) or abs(y) > 1e9:
+            y = 1e9
+        out.append(y)
+    return np.array(out)
+
+
+def fit_tvp(y: np.ndarray, u: np.ndarray) -> TvpFit:
+    """Least squares on the one-step regression, then refined on simulation error."""
+    chi = np.sqrt(np.maximum(y[:-1], 0.0))
+    phi = np.column_stack([-y[:-1], -chi * y[:-1], u[:-1]])
+    theta0, *_ = np.linalg.lstsq(phi, y[1:], rcond=None)
+    result = least_squares(lambda th: simulate_tvp(th, y[0], u) - y, theta0,
+                           x_scale=np.abs(theta0) + 1e-12)
+    c0, c1, b1 = result.x
+    one_step = -(c0 + c1 * chi) * y[:-1] + b1 * u[:-1]
+    return TvpFit(float(c0), float(c1), float(b1),
+                  r2_simulation(y, simulate_tvp(result.x, y[0], u)),
+                  r2_simulation(y[1:], one_step))
+
+
+def gains(a1_values: np.ndarray, b1: float):
+    """Return the pole-placement PI gains of control-law.md, kp and kI, for a1 values and b1."""
+    l1, l2 = POLES
+    return -(a1_values + l1 * l2) / b1, (1.0 - l1) * (1.0 - l2) / b1
+
+
+def yaml_float(value: float) -> str:
+    """Format a double so that every YAML parser (PyYAML's 1.1 too) reads a float."""
+    text = f'{float(value):.9g}'
+    mantissa, _, exponent = text.partition('e')
+    if '.' not in mantissa:
+        mantissa += '.0'
+    return mantissa + ('e' + exponent if exponent else '')
+
+
+def yaml_file(header: List[str], model: dict) -> str:
+    """Build a controller --params-file: commented header, then controller/ros__parameters."""
+    lines = []
+    for h in header:
+        lines += ['# ' + w for w in textwrap.wrap(h, 95, subsequent_indent='  ')]
+    lines += ['controller:', '  ros__parameters:', '    model:']
+    for key in ('b1', 'a1', 'force_offset', 'force_scale', 'current_offset',
+                'current_scale', 'input'):
+        value = model[key]
+        if isinstance(value, (list, tuple)):
+            text = '[' + ', '.join(yaml_float(v) for v in value) + ']'
+        elif isinstance(value, str):
+            text = value
+        else:
+            text = yaml_float(value)
+        lines.append(f'      {key}: {text}')
+    lines.append(f'    poles: [{POLES[0]}, {POLES[1]}]')
+    lines.append('    current_limits: [0.0, 0.4]')
+    return '\n'.join(lines) + '\n'
+
+
+def main(argv=None) -> int:
+    """Run the experiment, fit both models, print them and write the two files."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip())
+    parser.add_argument('--preset', default='paper_rig')
+    parser.add_argument('--seed', type=int, default=1, help='PRS and noise seed of the fit data')
+    parser.add_argument('--out', default=os.path.join(os.path.dirname(__file__), '..', 'config'))
+    parser.add_argument('--dry-run', action='store_true', help='print, write nothing')
+    args = parser.parse_args(argv)
+
+    params = preset(args.preset)
+    current = np.array(prs_current(seed=args.seed, max_current=params.max_current))
+    force = run_open_loop(params, current, seed=args.seed)
+    check_current = np.array(prs_current(seed=args.seed + 100, max_current=params.max_current))
+    check_force = run_open_loop(params, check_current, seed=args.seed + 100)
+    f_min, f_max = float(force.min()), float(force.max())
+    i_min, i_max = float(current.min()), float(current.max())
+    source = (f'{args.preset} preset, PRS seed {args.seed}: {len(force)} samples at '
+              f'{1 / SAMPLE_TIME:g} Hz, {i_min:g}-{i_max:g} A, {f_min:.3f}-{f_max:.3f} N')
+    print('data:', source)
+
+    # --- linear, normalised (paper eqs. 1, 2 and 6) -------------------------------------
+    def norm(f, i):
+        return (f - f_min) / (f_max - f_min), (i - i_min) / (i_max - i_min)
+
+    y_n, u_n = norm(force, current)
+    lin = fit_first_order(y_n, u_n)
+    lin_sq = fit_first_order(y_n, u_n ** 2)
+    cy, cu = norm(check_force, check_current)
+    sim_check = _simulate_linear(lin.a1, lin.b1, cy, cu)
+    kp_lin, ki_lin = gains(np.array([lin.a1]), lin.b1)
+    print(f'linear (u = I normalised): a1 = {lin.a1:.5f}, b1 = {lin.b1:.5f}, R_T^2 = {lin.r2:.3f}'
+          f' (fresh data: {r2_simulation(cy, sim_check):.3f}); with u = I^2: R_T^2 = '
+          f'{lin_sq.r2:.3f}; kp = {kp_lin[0]:.3f}, kI = {ki_lin:.3f}')
+
+    # --- TVP, y in gf above the lowest force --------------------------------------------
+    y_gf = (force - f_min) / GRAM_FORCE
+    check_gf = (check_force - f_min) / GRAM_FORCE
+    candidates = {}
+    for name, u, u_check in (('current', current / 1e-3, check_current / 1e-3),
+                             ('current_squared', (current / 1e-3) ** 2,
+                              (check_current / 1e-3) ** 2)):
+        fit = fit_tvp(y_gf, u)
+        fresh = r2_simulation(check_gf, simulate_tvp((fit.c0, fit.c1, fit.b1), check_gf[0],
+                                                     u_check))
+        candidates[name] = (fit, fresh)
+        print(f'TVP u = {name}: c0 = {fit.c0:.6g}, c1 = {fit.c1:.4g}, b1 = {fit.b1:.4g}, '
+              f'R_T^2 simulation {fit.r2:.3f} (fresh data {fresh:.3f}), one-step '
+              f'{fit.r2_one_step:.4f}')
+    chosen = max(candidates, key=lambda k: candidates[k][0].r2)
+    tvp, tvp_fresh = candidates[chosen]
+    other = 'current' if chosen == 'current_squared' else 'current_squared'
+    y_range = np.linspace(0.0, y_gf.max(), 200)
+    kp, ki = gains(tvp.c0 + tvp.c1 * np.sqrt(y_range), tvp.b1)
+    print(f'chosen TVP input: {chosen}; over y = 0-{y_gf.max():.0f} gf: kp = {kp.min():.5g}'
+          f'-{kp.max():.5g}, kI = {ki:.5g}')
+    if not (kp.min() > 0 and ki > 0 and kp_lin[0] > 0 and ki_lin > 0):
+        print('error: a fitted model gives non-positive PI gains; files not written',
+              file=sys.stderr)
+        return 1
+
+    regenerate = ('Regenerate: python bench/fit_sim_models.py (this file), or record an '
+                  '`excite` bag on sim_plant and run `identify`, which writes this format.')
+    lin_header = [
+        'Fixed-gain (linear) PI model of the SIMULATED rig (sim_plant, ' + args.preset + ').',
+        'Fitted to the simulator\'s own data: ' + source + '.',
+        'Form: the paper\'s eq. (6), y[k+1] = -a1 y[k] + b1 u[k], data normalised as its',
+        'eqs. (1)-(2): y = (F - F_min)/(F_max - F_min), u = (I - I_min)/(I_max - I_min),',
+        'u = current (not squared), as the paper\'s linear model.',
+        'Fit: least squares, refined on simulation error (output error).',
+        f'R_T^2 (simulation, eq. 4) = {lin.r2:.3f} on the fit data, '
+        f'{r2_simulation(cy, sim_check):.3f} on a fresh PRS (seed {args.seed + 100});',
+        f'  with u = I^2 it would be {lin_sq.r2:.3f}.',
+        f'Gains at poles {POLES}: kp = {kp_lin[0]:.4g}, kI = {ki_lin:.4g} (normalised units), '
+        'both > 0.',
+        regenerate,
+    ]
+    lin_model = dict(b1=lin.b1, a1=[lin.a1], force_offset=f_min, force_scale=f_max - f_min,
+                     current_offset=i_min, current_scale=i_max - i_min, input='current')
+    unit = 'mA^2' if chosen == 'current_squared' else 'mA'
+    tvp_header = [
+        'Gain-scheduled PI model (TVP) of the SIMULATED rig (sim_plant, ' + args.preset + ').',
+        'Fitted to the simulator\'s own data: ' + source + '.',
+        'Form: the paper\'s eq. (8), y[k+1] = -a1(chi) y[k] + b1 u[k], a1 = c0 + c1 chi,',
+        'chi = sqrt(y), y = (F - F_min) / 9.80665e-3 N (gf above the lowest force),',
+        f'u = {"(I / 1 mA)^2" if chosen == "current_squared" else "I / 1 mA"} [{unit}].',
+        f'Input {chosen} chosen: it fits better (simulation R_T^2 {tvp.r2:.3f} against '
+        f'{candidates[other][0].r2:.3f} with {other}).',
+        'Fit: least squares on the one-step regression, refined on simulation error.',
+        f'R_T^2 (simulation) = {tvp.r2:.3f} on the fit data, {tvp_fresh:.3f} on a fresh PRS '
+        f'(seed {args.seed + 100}); one-step-ahead {tvp.r2_one_step:.4f}.',
+        f'Gains at poles {POLES} over y = 0-{y_gf.max():.0f} gf: kp = {kp.min():.5g}-'
+        f'{kp.max():.5g}, kI = {ki:.5g}, all > 0.',
+        regenerate,
+    ]
+    tvp_model = dict(b1=tvp.b1, a1=[tvp.c0, tvp.c1], force_offset=f_min, force_scale=GRAM_FORCE,
+                     current_offset=0.0, current_scale=1e-3, input=chosen)
+    outputs = {'sim_linear.yaml': yaml_file(lin_header, lin_model),
+               'sim_tvp.yaml': yaml_file(tvp_header, tvp_model)}
+    for name, text in outputs.items():
+        if args.dry_run:
+            print(f'--- {name} ---\n{text}', end='')
+            continue
+        path = os.path.join(args.out, name)
+        with open(path, 'w') as f:
+            f.write(text)
+        print('wrote', os.path.normpath(path))
+    return 0
+
+
+def _simulate_linear(a1: float, b1: float, y: np.ndarray, u: np.ndarray) -> np.ndarray:
+    out = np.empty_like(y)
+    out[0] = y[0]
+    for k in range(len(y) - 1):
+        out[k + 1] = -a1 * out[k] + b1 * u[k]
+    return out
+
+
+if __name__ == '__main__':
+    sys.exit(main())

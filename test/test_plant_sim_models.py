@@ -1,0 +1,108 @@
+"""config/sim_{tvp,linear}.yaml: valid for the controller core, fitted to this simulator."""
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sma_control.core.controller import GainScheduledPI, validate_config
+from sma_control.core.parameters import config_from_parameters, load_params_file
+from sma_hw.plant.presets import preset
+from sma_hw.plant.wire import SmaWire
+
+REPO = Path(__file__).resolve().parents[1]
+FILES = ('sim_tvp', 'sim_linear')
+
+
+def config(name: str, directory: Path = REPO / 'config'):
+    """Return the ControllerConfig a params file gives the controller."""
+    return config_from_parameters(load_params_file(directory / f'{name}.yaml'))
+
+
+def plant_steady_force(current: float) -> float:
+    wire = SmaWire(preset('paper_rig'))
+    for _ in range(1200):
+        wire.step(current, 0.05)
+    return wire.tension
+
+
+@pytest.mark.parametrize('name', FILES)
+def test_file_is_a_valid_controller_configuration(name):
+    assert validate_config(config(name)) is None
+
+
+def test_model_forms():
+    linear, tvp = config('sim_linear').model, config('sim_tvp').model
+    assert len(linear.a1) == 1 and linear.input == 'current'
+    assert linear.current_scale == pytest.approx(0.4)
+    assert len(tvp.a1) == 2 and tvp.a1[1] != 0.0
+    assert tvp.input in ('current', 'current_squared')
+    for model in (linear, tvp):
+        assert model.force_offset == pytest.approx(preset('paper_rig').preload, abs=0.05)
+
+
+@pytest.mark.parametrize('name', FILES)
+def test_gains_positive_across_the_range(name):
+    cfg = config(name)
+    model = cfg.model
+    (l1, l2) = cfg.poles
+    forces = np.linspace(model.force_offset, 12.0, 50)
+    y = (forces - model.force_offset) / model.force_scale
+    a1 = np.polyval(list(reversed(model.a1)), np.sqrt(np.maximum(y, 0.0)))
+    kp = -(a1 + l1 * l2) / model.b1
+    ki = (1 - l1) * (1 - l2) / model.b1
+    assert np.all(kp > 0) and ki > 0
+
+
+def model_steady_force(name: str, current: float) -> float:
+    """Run a params file's model at a constant current until steady; return its force [N]."""
+    model = config(name).model
+    y = 0.0
+    v = (current - model.current_offset) / model.current_scale
+    u = v * v if model.input == 'current_squared' else v
+    for _ in range(3000):
+        a1 = sum(c * max(y, 0.0) ** (i / 2) for i, c in enumerate(model.a1))
+        y = -a1 * y + model.b1 * u
+    return model.force_offset + model.force_scale * y
+
+
+@pytest.mark.parametrize('current', [0.2, 0.3, 0.4])
+def test_tvp_steady_state_matches_the_plant(current):
+    # The TVP model carries the static nonlinearity (I^2 and the sqrt(y) term);
+    # the fixed linear model cannot, which is the point of scheduling.  The
+    # fit data mix the heating and the cooling branch, hence 15 %.
+    plant = plant_steady_force(current)
+    tvp = model_steady_force('sim_tvp', current)
+    linear = model_steady_force('sim_linear', current)
+    assert tvp == pytest.approx(plant, rel=0.15)
+    assert abs(tvp - plant) < abs(linear - plant)
+
+
+@pytest.mark.parametrize('name', FILES)
+def test_step_on_the_simulator_settles(name):
+    # pure-python loop (core + plant), the way sim_plant + controller run it
+    pi = GainScheduledPI(config(name))
+    wire = SmaWire(preset('paper_rig'), seed=2)
+    forces = []
+    for k in range(20 * 40):
+        force = wire.measure()
+        step = pi.step(force, 4.0 if k < 400 else 8.0)
+        assert 0.0 <= step.command <= 0.4
+        wire.step(step.command, 0.05)
+        forces.append(force)
+    after = np.array(forces[400:])
+    assert np.all(np.abs(after[-200:] - 8.0) < 0.02 * 8.0)    # within 2 % after 20 s
+
+
+def test_fit_script_reproduces_the_shipped_files(tmp_path):
+    spec = importlib.util.spec_from_file_location('fit_sim_models',
+                                                  REPO / 'bench' / 'fit_sim_models.py')
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.main(['--out', str(tmp_path)]) == 0
+    for name in FILES:
+        fresh, shipped = config(name, tmp_path).model, config(name).model
+        assert fresh.input == shipped.input
+        assert fresh.b1 == pytest.approx(shipped.b1, rel=1e-6)
+        assert fresh.a1 == pytest.approx(shipped.a1, rel=1e-6)
+        assert fresh.force_offset == pytest.approx(shipped.force_offset, rel=1e-9)
