@@ -73,6 +73,25 @@ def rise_time(params: WireParams, i_from: float, i_to: float, settle_s: float = 
     return float('inf')
 
 
+def fastest_step(params: WireParams, low: float = 4.0, high: float = 8.0) -> float:
+    """
+    Return the time [s] the tension takes from ``low`` to ``high`` N at full current.
+
+    Heating from cold passes through the same states as a steady hold at
+    ``low`` on the heating branch (the tension is a function of temperature
+    there), so this is the fastest possible step of any controller.
+    """
+    wire = SmaWire(params)
+    crossed = None
+    for k in range(int(120 / SAMPLE_TIME)):
+        wire.step(params.max_current, SAMPLE_TIME)
+        if crossed is None and wire.tension >= low:
+            crossed = k
+        if wire.tension >= high:
+            return (k - crossed) * SAMPLE_TIME
+    return float('inf')
+
+
 def prs_current(n: int = PRS_SAMPLES, seed: int = 1, max_current: float = 0.4,
                 levels: int = 9, hold: Tuple[float, float] = (1.0, 6.0)) -> List[float]:
     """
@@ -185,6 +204,15 @@ def report(name: str) -> None:
           f'{params.resistance(1.0):.2f}-{params.resistance(0.0):.2f} ohm')
     heating, cooling = branch_sweep(params)
     base = heating[0]
+    hot = SmaWire(params)
+    settle(hot, params.max_current)
+    print(f'at {params.max_current:g} A steady: {hot.temperature:.1f} degC, martensite '
+          f'{hot.martensite:.3f}, stress {hot.stress / 1e6:.0f} MPa, {hot.resistance:.2f} ohm')
+    print(f'transformation (zero stress): A_s {params.austenite_start:g}, A_f '
+          f'{params.austenite_finish:g}, M_s {params.martensite_start:g}, M_f '
+          f'{params.martensite_finish:g} degC; hysteresis A_f - M_s = '
+          f'{params.austenite_finish - params.martensite_start:g} K at the top, '
+          f'{params.austenite_start - params.martensite_finish:g} K at the bottom')
     print(f'preload at 0 A: {base:.3f} N ({base / GRAM_FORCE:.0f} gf)')
     print('current [A]  heating [N] (gf)   cooling [N] (gf)   cooling-heating [N]')
     for i, h, c in zip(SWEEP_CURRENTS, heating, cooling):
@@ -192,12 +220,14 @@ def report(name: str) -> None:
               f'   {c - h:7.3f}')
     gap, at = hysteresis(heating, cooling)
     on = onset_current(heating, base, SWEEP_CURRENTS)
-    back = onset_current(cooling, base, SWEEP_CURRENTS)
-    print(f'hysteresis: widest {gap:.3f} N at {at:.3f} A; force leaves the preload '
-          f'(+0.1 N) from {on} A heating, returns to it below {back} A cooling')
+    held = onset_current(cooling, base, SWEEP_CURRENTS)
+    print(f'hysteresis: widest {gap:.3f} N at {at:.3f} A; heating from cold, the tension '
+          f'leaves the preload (+0.1 N) at {on} A; cooling from {params.max_current:g} A, '
+          f'it stays 0.1 N above the preload down to {held} A')
     for i_from, i_to in ((0.2, 0.3), (0.25, 0.35), (0.3, 0.4), (0.3, 0.2)):
         print(f'63% rise time {i_from:.2f} -> {i_to:.2f} A: '
               f'{rise_time(params, i_from, i_to):.2f} s')
+    print(f'fastest 4 -> 8 N step (0.4 A throughout): {fastest_step(params):.2f} s')
     fit, force, _ = normalised_prs_fit(params)
     print(f'PRS experiment ({PRS_SAMPLES} samples at 20 Hz, {force.min():.2f}..'
           f'{force.max():.2f} N): first-order fit a1 = {fit.a1:.4f}, b1 = {fit.b1:.4f} '
