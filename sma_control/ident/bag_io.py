@@ -13,7 +13,6 @@ messages are decoded at once through a numpy structured view; the first and
 last message of every batch are checked against the rosbags deserializer, and
 anything else (another layout, big-endian data) goes through the deserializer.
 """
-import sqlite3
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,10 @@ FLOAT_TYPE = 'std_msgs/msg/Float64'
 _CDR_LE = b'\x00\x01\x00\x00'
 _BATCH = 1 << 18
 _TYPESTORE = None
+# rosbags reads sqlite3 through apsw and mcap with struct/zstd: a damaged file can
+# raise ReaderError, OSError, struct.error, EOFError, zstd or apsw errors (plain
+# Exception subclasses), so any of them becomes a BagError naming the file
+_READ_ERRORS = (ReaderError, Exception)
 
 
 class BagError(RuntimeError):
@@ -159,9 +162,8 @@ def _open(path: Path) -> Reader:
                     f'bag:={path / files[0]}') if files else ''
             raise BagError(f'{path} is a folder without metadata.yaml{hint}') from None
         raise BagError(f'bag not found: {path}') from None
-    except (ReaderError, OSError, sqlite3.DatabaseError, struct.error, EOFError,
-            ValueError, KeyError, IndexError) as exc:
-        raise BagError(f'cannot read bag {path}: {exc}') from None
+    except _READ_ERRORS as exc:
+        raise BagError(f'cannot read bag {path}: {type(exc).__name__}: {exc}') from None
     return reader
 
 
@@ -248,8 +250,7 @@ def read_bag(path: str, force_topic: str = 'force',
         wanted = {f_name: FORCE_TYPE, c_name: FLOAT_TYPE}
         try:
             data = _read_topics(reader, wanted)
-        except (ReaderError, OSError, sqlite3.DatabaseError, struct.error, EOFError,
-                ValueError, KeyError, IndexError) as exc:
+        except _READ_ERRORS as exc:
             raise BagError(f'cannot read bag {path} (truncated or corrupt?): '
                            f'{type(exc).__name__}: {exc}') from None
     finally:
@@ -277,9 +278,9 @@ def _read_direct(p: Path, wanted: Dict[str, str], path: str) -> Dict[str, TopicD
         reader = _open(f)
         try:
             part = _read_topics(reader, wanted)
-        except (ReaderError, OSError, sqlite3.DatabaseError, struct.error, EOFError,
-                ValueError, KeyError, IndexError) as exc:
-            raise BagError(f'cannot read {f} (truncated or corrupt?): {exc}') from None
+        except _READ_ERRORS as exc:
+            raise BagError(f'cannot read {f} (truncated or corrupt?): '
+                           f'{type(exc).__name__}: {exc}') from None
         finally:
             reader.close()
         for t in wanted:
