@@ -329,19 +329,27 @@ def test_paper_linear_file_in_a_namespace_and_watchdog_on_simulated_time(rig):
             msg.clock.sec, msg.clock.nanosec = int(t), int(round((t % 1) * 1e9))
             loop.clock_pub.publish(msg)
         assert ros.spin_until(lambda: loop.clock_pub.get_subscription_count() > 0, TIMEOUT)
-        clock(100.0)
+        t = 100.0
+        for _ in range(15):     # 0.75 s of simulated time before any force sample
+            clock(t)
+            t += 0.05
+            ros.spin_for(0.02)
+        loop.wait_diagnostic(DiagnosticStatus.ERROR,
+                             "no force sample received yet on '/left_wire/force'")
+        assert loop.commands and loop.commands[-1] == 0.0
         loop.reference(6.0)
         state = loop.force(5.0)
         assert state['command'] == pytest.approx(core.step(5.0, 6.0).command, abs=1e-12)
         assert state['kp'] == pytest.approx((0.9656 - 0.64) / 0.0284)
         # wall time passes but simulated time stands still: no timeout
         ros.spin_for(1.2)
-        assert not any(s.level == DiagnosticStatus.ERROR for s in loop.diagnostics)
+        assert loop.diagnostics[-1].level == DiagnosticStatus.OK, loop.diagnostics[-1]
         # simulated time passes force_timeout (0.5 s): 0 A and ERROR
-        t = 100.0
+        n_errors = sum(s.level == DiagnosticStatus.ERROR for s in loop.diagnostics)
         for _ in range(20):
             t += 0.05
             clock(t)
             ros.spin_for(0.02)
         loop.wait_diagnostic(DiagnosticStatus.ERROR, 'no force sample for 0.5 s')
         assert loop.commands[-1] == 0.0
+        assert sum(s.level == DiagnosticStatus.ERROR for s in loop.diagnostics) > n_errors

@@ -115,7 +115,8 @@ def validate(values: Values) -> Optional[str]:
         return f'current_limits min must be >= 0 A, got {lo}'
     if hi > max_current:
         return (f'current_limits max {hi} A exceeds max_current {max_current} A '
-                f'(the rated current, read-only)')
+                f'(the rated current, read-only): lower current_limits, '
+                f'e.g. current_limits:=[{lo}, {max_current}]')
     limits = values['reference_limits']
     if len(limits) != 2 or not all(math.isfinite(v) for v in limits) or \
             not limits[0] < limits[1]:
@@ -282,7 +283,10 @@ class ControllerNode(Node):
             self._timed_out = True
             self._counts['timeouts'] += 1
             self._pi.reset(0.0)
-            self.get_logger().error(self._timeout_text())
+            if self._counts['samples']:
+                self.get_logger().error(self._timeout_text())
+            else:   # normal while the force source starts: say it, without alarm
+                self.get_logger().warning(self._timeout_text())
         if self._timed_out:
             self._command_msg.data = 0.0
             self._publish_command(self._command_msg)
@@ -290,6 +294,9 @@ class ControllerNode(Node):
         self._counts_at_tick = dict(self._counts)
 
     def _timeout_text(self) -> str:
+        if not self._counts['samples']:
+            return (f"no force sample received yet on '{self.resolve_topic_name(topics.FORCE)}'"
+                    f' (force_timeout {self._force_timeout:g} s): commanding 0 A')
         return f'no force sample for {self._force_timeout:g} s (force_timeout): commanding 0 A'
 
     def _refresh_status(self) -> None:
