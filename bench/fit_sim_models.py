@@ -2,6 +2,7 @@
 Fit the controller models of the simulated rig and write config/sim_{tvp,linear}.yaml.
 
     python bench/fit_sim_models.py [--preset paper_rig] [--seed 1] [--out config] [--dry-run]
+                                   [--check]
 
 The data come from the simulator itself: the paper's identification
 experiment (a pseudo-random multi-level current through 0-0.4 A, 20 Hz,
@@ -113,6 +114,9 @@ def main(argv=None) -> int:
     parser.add_argument('--seed', type=int, default=1, help='PRS and noise seed of the fit data')
     parser.add_argument('--out', default=os.path.join(os.path.dirname(__file__), '..', 'config'))
     parser.add_argument('--dry-run', action='store_true', help='print, write nothing')
+    parser.add_argument('--check', action='store_true',
+                        help="also run identify's SRIV/TVP pipeline on excite's default sequence "
+                        'and a 4 -> 8 N closed-loop step with the written files')
     args = parser.parse_args(argv)
 
     params = preset(args.preset)
@@ -212,7 +216,55 @@ def main(argv=None) -> int:
         with open(path, 'w') as f:
             f.write(text)
         print('wrote', os.path.normpath(path))
+    if args.check:
+        cross_check(args.preset)
+        step_check(args.out if not args.dry_run else None)
     return 0
+
+
+def cross_check(name: str) -> None:
+    """Identify the preset with the project's own pipeline on excite's default PRS."""
+    from sma_control.ident.excitation import prs_levels
+    from sma_control.ident.pipeline import identify
+
+    current = prs_levels(4047, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=0)
+    force = run_open_loop(preset(name), current, seed=0)
+    result = identify(force, current, SAMPLE_TIME)
+    for input_name, fit in result.fits.items():
+        a1, b1 = fit.linear.model.a[1], fit.linear.model.b[0]
+        print(f'identify, u = {input_name}: SRIV {{1,1,1}} a1 = {a1:.4f}, b1 = {b1:.4g}, '
+              f'R_T^2 = {fit.linear.rt2:.3f}; TVP simulation R_T^2 = {fit.tvp_rt2_sim:.3f}')
+    print(f'identify chooses u = {result.chosen}')
+
+
+def step_check(directory) -> None:
+    """Run core + plant (no ROS) on a 4 -> 8 N step with each params file, on both presets."""
+    from sma_control.core.controller import GainScheduledPI
+    from sma_control.core.parameters import config_from_parameters, load_params_file
+    from sma_hw.plant.presets import PRESETS
+    from sma_hw.plant.wire import SmaWire
+
+    directory = directory or os.path.join(os.path.dirname(__file__), '..', 'config')
+    for file in ('sim_tvp', 'sim_linear'):
+        cfg = config_from_parameters(load_params_file(os.path.join(directory, file + '.yaml')))
+        for name in PRESETS:
+            pi = GainScheduledPI(cfg)
+            wire = SmaWire(preset(name), seed=1)
+            forces, commands = [], []
+            for k in range(int(80 / SAMPLE_TIME)):
+                force = wire.measure()
+                command = pi.step(force, 4.0 if k < 400 else 8.0).command
+                wire.step(command, SAMPLE_TIME)
+                forces.append(force)
+                commands.append(command)
+            after = np.array(forces[400:])
+            limit = np.array(commands[400:])
+            outside = np.nonzero(np.abs(after - 8.0) > 0.16)[0]
+            settle = (outside[-1] + 1) * SAMPLE_TIME if len(outside) else 0.0
+            print(f'step 4 -> 8 N, {file} on {name}: overshoot '
+                  f'{(after.max() - 8.0) / 4.0 * 100:.1f} %, 2 % settling {settle:.2f} s, '
+                  f'last 10 s mean error {np.mean(8.0 - after[-200:]):.3f} N, at a current '
+                  f'limit {np.mean((limit <= 0.0) | (limit >= 0.4)) * 100:.0f} % of samples')
 
 
 def _simulate_linear(a1: float, b1: float, y: np.ndarray, u: np.ndarray) -> np.ndarray:
