@@ -33,9 +33,11 @@ class NodeProcess:
 
     def __init__(self, name: str, params: Optional[Dict[str, object]] = None,
                  ros_args: Optional[List[str]] = None, args: Optional[List[str]] = None,
-                 env: Optional[Dict[str, str]] = None) -> None:
+                 env: Optional[Dict[str, str]] = None,
+                 command: Optional[List[str]] = None) -> None:
+        # ``command`` replaces the installed executable (e.g. a bench script run by python)
         self.name = name
-        cmd = [executable_path(name)] + list(args or [])
+        cmd = list(command or [executable_path(name)]) + list(args or [])
         ros = list(ros_args or [])
         for key, value in (params or {}).items():
             ros += ['-p', f'{key}:={_param_text(value)}']

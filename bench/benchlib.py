@@ -1,0 +1,100 @@
+"""
+What every benchmark script shares: the machine, process counters, tables.
+
+Benchmarks start the *installed* executables through ``test/node_process.py``
+(the same ament-index lookup as ``ros2 run``), so the figures are those of
+what a user runs.  Nothing here is timed by a test: scripts print.
+"""
+import datetime
+import os
+import platform
+import sys
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BENCH = os.path.join(REPO, 'bench')
+sys.path.insert(0, os.path.join(REPO, 'test'))
+
+# Same isolation as the tests: loopback discovery, a domain of our own unless given.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+
+_TICK = os.sysconf('SC_CLK_TCK')
+_PAGE = os.sysconf('SC_PAGE_SIZE')
+
+
+def machine() -> Dict[str, str]:
+    """CPU model, cores, Python, rclpy and the date, for the head of every table."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open('/proc/cpuinfo') as f:
+            for line in f:
+                if line.startswith('model name'):
+                    cpu = line.split(':', 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        from importlib.metadata import version
+        rclpy_version = version('ros-rclpy')
+    except Exception:  # noqa: B902 - report, never fail, on a missing distribution
+        rclpy_version = 'unknown'
+    return {
+        'cpu': cpu,
+        'cores': str(os.cpu_count()),
+        'python': platform.python_version(),
+        'rclpy': rclpy_version,
+        'rmw': os.environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp (default)'),
+        'date': datetime.datetime.now().strftime('%Y-%m-%d %H:%M'),
+    }
+
+
+def print_machine() -> None:
+    """Print the machine line."""
+    m = machine()
+    print(f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
+          f"rclpy {m['rclpy']}, {m['rmw']}, {m['date']}")
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` so far [s] (from /proc/<pid>/stat)."""
+    with open(f'/proc/{pid}/stat') as f:
+        text = f.read()
+    # the command name may hold spaces: fields start after the closing parenthesis
+    fields = text[text.rindex(')') + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / _TICK
+
+
+def rss_bytes(pid: int) -> int:
+    """Resident set size of process ``pid`` [bytes] (from /proc/<pid>/statm)."""
+    with open(f'/proc/{pid}/statm') as f:
+        return int(f.read().split()[1]) * _PAGE
+
+
+def percentiles(values_ns: Sequence[int]) -> Dict[str, float]:
+    """Return p50, p99 and max of nanosecond values, in milliseconds."""
+    if len(values_ns) == 0:
+        return {'p50': float('nan'), 'p99': float('nan'), 'max': float('nan')}
+    a = np.asarray(values_ns, dtype=float) / 1e6
+    return {'p50': float(np.percentile(a, 50)), 'p99': float(np.percentile(a, 99)),
+            'max': float(np.max(a))}
+
+
+def table(header: Sequence[str], rows: List[Sequence[object]]) -> str:
+    """Format rows as a Markdown table, so that the output pastes into bench/README.md."""
+    def cell(v: object) -> str:
+        if isinstance(v, float):
+            return f'{v:.3g}' if abs(v) < 1e4 else f'{v:.0f}'
+        return str(v)
+    lines = ['| ' + ' | '.join(header) + ' |',
+             '|' + '|'.join('---' for _ in header) + '|']
+    lines += ['| ' + ' | '.join(cell(v) for v in row) + ' |' for row in rows]
+    return '\n'.join(lines)
+
+
+def median_ratio(a: Sequence[float], b: Sequence[float]) -> Optional[float]:
+    """Median of the pairwise ratios a[i]/b[i] (paired runs), or None."""
+    pairs = [x / y for x, y in zip(a, b) if y > 0 and np.isfinite(x) and np.isfinite(y)]
+    return float(np.median(pairs)) if pairs else None
