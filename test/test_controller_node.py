@@ -246,6 +246,10 @@ def test_enable_service_zero_current_and_bumpless_return(rig):
     core.reset(0.0)
     state = loop.force(5.0)
     expect = core.step(5.0, 7.0)
+    # a repeated enable changes nothing (no reset, no bump)
+    response = loop.enable(True)
+    assert response.success and response.message == 'already enabled'
+    assert loop.force(5.0)['command'] == pytest.approx(core.step(5.0, 7.0).command, abs=1e-12)
     # back from 0 A by the integral increment only: no proportional kick
     assert state['command'] == pytest.approx(expect.command, abs=1e-12)
     assert state['command'] == pytest.approx(
@@ -289,6 +293,25 @@ def test_refused_atomic_set_changes_nothing_and_a_valid_set_is_bumpless(rig):
     (result,) = loop.set(atomic=True, poles=[0.8, 0.8], model__a1=[-0.9665, -3e-4])
     assert result.successful
     core.reconfigure(config_from_parameters(load_params_file(share_config('paper_tvp.yaml'))))
+
+
+def test_deadband_and_feedforward_options_match_the_core(rig):
+    loop, core, _ = rig
+    (result,) = loop.set(atomic=True, error_deadband=0.05, feedforward=True)
+    assert result.successful
+    tvp = load_params_file(share_config('paper_tvp.yaml'))
+    optioned = GainScheduledPI(config_from_parameters(
+        dict(tvp, error_deadband=0.05, feedforward=True)))
+    reset_both(loop, optioned)
+    loop.reference(6.0)
+    commands = []
+    for f in (4.0, 5.0, 5.98, 5.99, 5.99, 6.2):
+        state = loop.force(f)
+        assert state['command'] == pytest.approx(optioned.step(f, 6.0).command, abs=1e-12)
+        commands.append(state['command'])
+    assert commands[3] == commands[4]   # inside the deadband with a steady force: held
+    (result,) = loop.set(atomic=True, error_deadband=0.0, feedforward=False)
+    assert result.successful
 
 
 def test_watchdog_zero_current_and_error_then_recovery(rig):

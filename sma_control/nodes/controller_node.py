@@ -264,6 +264,10 @@ class ControllerNode(Node):
 
     # -- services, watchdog, diagnostics ------------------------------------
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response):
+        response.success = True
+        if bool(request.data) == self._enabled:   # no reset: a repeated call is no bump
+            response.message = f"already {'enabled' if self._enabled else 'disabled'}"
+            return response
         self._enabled = bool(request.data)
         self._pi.reset(0.0)
         if self._enabled:
@@ -272,7 +276,6 @@ class ControllerNode(Node):
             self._command_msg.data = 0.0
             self._publish_command(self._command_msg)
             response.message = 'disabled: commanding 0 A, integrator reset'
-        response.success = True
         self.get_logger().info(response.message)
         self._refresh_status()
         return response
