@@ -1,0 +1,150 @@
+"""
+Simulator speed: samples per second and real-time factor.
+
+Open loop: ``SmaWire`` directly (``step`` + ``measure`` per sample, a
+pseudo-random current between 0 and 0.4 A), for each preset at 20 Hz and
+1 kHz sampling.  Real-time factor = simulated seconds / wall seconds.
+
+Closed loop in lockstep: the installed ``sim_plant`` (``lockstep:=true``,
+``use_sim_time:=true``) with the installed ``controller`` (``use_sim_time``)
+and a constant reference from this process; the plant advances one sample
+as soon as the command for the previous one arrives, so the rate is set by
+the round trip plant -> controller -> plant.  The echo node
+(``bench/echo_node.py``, no computation) in the controller's place is the
+middleware floor; the two are run as alternated A/B pairs.
+
+    python bench/bench_sim.py                 # open loop + 2 lockstep pairs of 10 s
+    python bench/bench_sim.py --seconds 5 --pairs 1
+"""
+import argparse
+import os
+import random
+import sys
+import time
+from typing import Dict, List, Optional
+
+import benchlib  # noqa: I100 - sets sys.path and the DDS domain first
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from node_process import NodeProcess, RosTestNode
+from std_msgs.msg import Float64
+
+from sma_control.rosutil.qos import SENSOR_QOS
+from sma_hw.plant.presets import preset, PRESETS
+from sma_hw.plant.wire import SmaWire
+
+REFERENCE = 6.0   # N
+
+
+def open_loop(name: str, rate: float, samples: int, seed: int = 1) -> Dict[str, float]:
+    """Step one wire ``samples`` times at ``rate``; return samples/s and the real-time factor."""
+    wire = SmaWire(preset(name), seed=seed)
+    rng = random.Random(seed)
+    dt = 1.0 / rate
+    hold = max(1, int(rate * 0.5))             # a new current level every 0.5 s
+    currents = [rng.uniform(0.0, 0.4) for _ in range(samples // hold + 1)]
+    t0 = time.perf_counter()
+    for k in range(samples):
+        wire.step(currents[k // hold], dt)
+        wire.measure()
+    wall = time.perf_counter() - t0
+    return {'samples_per_s': samples / wall, 'rtf': samples * dt / wall}
+
+
+def _echo_process() -> NodeProcess:
+    script = os.path.join(benchlib.BENCH, 'echo_node.py')
+    return NodeProcess('echo', command=[sys.executable, script])
+
+
+def lockstep(kind: str, rate: float, seconds: float) -> Dict[str, float]:
+    """Run sim_plant in lockstep with ``kind`` (controller | echo) for ``seconds`` of wall time."""
+    stamps: List[int] = []
+    diag: Dict[str, str] = {}
+
+    def on_force(msg: WrenchStamped) -> None:
+        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.endswith('sim_plant'):
+                diag.update({kv.key: kv.value for kv in status.values})
+
+    sim_params = {'lockstep': True, 'use_sim_time': True, 'sample_rate': rate}
+    with RosTestNode('sim_bench') as ros:
+        ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
+        ros.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+        ref = ros.node.create_publisher(Float64, 'reference', SENSOR_QOS)
+        loop = (NodeProcess('controller', params={'use_sim_time': True})
+                if kind == 'controller' else _echo_process())
+        with loop, NodeProcess('sim_plant', params=sim_params) as sim:
+            if kind == 'controller':
+                if not ros.spin_until(lambda: ref.get_subscription_count() > 0, 30.0):
+                    raise RuntimeError(f'controller did not come up:\n{loop.output()}')
+                ref.publish(Float64(data=REFERENCE))
+            if not ros.spin_until(lambda: len(stamps) > 10, 30.0):
+                raise RuntimeError(f'lockstep did not start:\n{sim.output()}\n{loop.output()}')
+            ros.spin_for(1.0)                  # warm-up
+            s0 = stamps[-1]
+            c0 = (benchlib.cpu_seconds(sim.proc.pid), benchlib.cpu_seconds(loop.proc.pid))
+            t0 = time.monotonic()
+            ros.spin_for(seconds)
+            wall = time.monotonic() - t0
+            s1 = stamps[-1]
+            c1 = (benchlib.cpu_seconds(sim.proc.pid), benchlib.cpu_seconds(loop.proc.pid))
+            ros.spin_until(lambda: 'lockstep_timeouts' in diag, 3.0)
+            if not (sim.alive() and loop.alive()):
+                raise RuntimeError(f'a node died:\n{sim.output()}\n{loop.output()}')
+    # samples from the stamps: the probe's own reader may skip a few, the clock does not
+    return {'samples_per_s': (s1 - s0) * 1e-9 * rate / wall, 'rtf': (s1 - s0) * 1e-9 / wall,
+            'sim_cpu': 100.0 * (c1[0] - c0[0]) / wall,
+            'loop_cpu': 100.0 * (c1[1] - c0[1]) / wall,
+            'timeouts': diag.get('lockstep_timeouts', '?')}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run both benchmarks and print their tables."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--samples', type=int, default=20000, help='open-loop samples per run')
+    parser.add_argument('--seconds', type=float, default=10.0,
+                        help='lockstep: measured wall time per run [s]')
+    parser.add_argument('--pairs', type=int, default=2, help='lockstep A/B pairs')
+    parser.add_argument('--rate', type=float, default=20.0,
+                        help='lockstep sample_rate (simulated sample period = 1/rate)')
+    parser.add_argument('--skip-lockstep', action='store_true')
+    args = parser.parse_args(argv)
+
+    benchlib.print_machine()
+    rows = []
+    for name in PRESETS:
+        for rate in (20.0, 1000.0):
+            r = open_loop(name, rate, args.samples)
+            rows.append([name, f'{rate:g}', args.samples, r['samples_per_s'], r['rtf']])
+    print('\nopen loop (SmaWire.step + measure, one process)')
+    print(benchlib.table(['preset', 'sample rate Hz', 'samples', 'samples/s',
+                          'real-time factor'], rows))
+    if args.skip_lockstep:
+        return 0
+
+    rows = []
+    results: Dict[str, List[Dict[str, float]]] = {'controller': [], 'echo': []}
+    for pair in range(args.pairs):
+        for kind in (('controller', 'echo') if pair % 2 == 0 else ('echo', 'controller')):
+            r = lockstep(kind, args.rate, args.seconds)
+            results[kind].append(r)
+            rows.append([kind, pair, f'{args.rate:g}', r['samples_per_s'], r['rtf'],
+                         r['sim_cpu'], r['loop_cpu'], r['timeouts']])
+            print(f'  lockstep {kind} pair {pair}: {r["samples_per_s"]:.0f} samples/s',
+                  flush=True)
+    print(f'\nlockstep, paper_rig preset, {args.seconds:g} s of wall time per run')
+    print(benchlib.table(['loop node', 'pair', 'sample rate Hz', 'samples/s',
+                          'real-time factor', 'sim_plant CPU %', 'loop node CPU %',
+                          'lockstep timeouts'], rows))
+    ratio = benchlib.median_ratio([r['samples_per_s'] for r in results['controller']],
+                                  [r['samples_per_s'] for r in results['echo']])
+    if ratio is not None:
+        print(f'\nlockstep samples/s, controller/echo (median of pairs): {ratio:.2f}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
