@@ -79,7 +79,7 @@ class DriverRig(RigBackend):
         target = cal.command(min(max(current, 0.0), self.max_current))
         command = self.driver.quantize(target)
         if cal.current(command) > self.max_current + 1e-12:
-            command = self.driver.quantize(target - self.driver.command_step)
+            command = self.driver.quantize(command - self.driver.command_step)
         return command
 
     def apply(self, current: float, t: float) -> float:

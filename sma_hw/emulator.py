@@ -90,18 +90,18 @@ class RigEmulator:
     # --- what tests look at ------------------------------------------------------------
     @property
     def current(self) -> float:
-        """The current the board drives now [A]."""
+        """Return the current the board drives now [A]."""
         return self.dac_counts / self.scales.counts_per_amp
 
     @property
     def last_received_current(self) -> Optional[float]:
-        """The current of the last I frame received [A] (None if none)."""
+        """Return the current of the last I frame received [A] (None if none)."""
         with self._lock:
             return self.received[-1][1] if self.received else None
 
     @property
     def max_received_current(self) -> float:
-        """The largest current ever requested over the line [A]."""
+        """Return the largest current ever requested over the line [A]."""
         with self._lock:
             return max((a for _, a in self.received), default=0.0)
 

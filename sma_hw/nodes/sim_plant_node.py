@@ -105,8 +105,10 @@ class SimPlantNode(RigNode):
 
     def validate_extra(self, values: Values) -> Optional[str]:
         """Known preset; the sample period stays fixed during a lockstep run."""
-        if values['preset'] not in PRESETS:
-            return f'unknown preset {values["preset"]!r}; choose one of: {", ".join(PRESETS)}'
+        try:
+            preset(values['preset'])
+        except ValueError as exc:
+            return str(exc)
         if (self._lockstep and self.active
                 and values['sample_rate'] != self.params.values['sample_rate']):
             return 'sample_rate cannot change during a lockstep run (deactivate first)'

@@ -1,0 +1,274 @@
+"""
+The installed ``hardware`` executable on the serial driver, against the rig emulator.
+
+The emulator runs in this process on a real pseudo-terminal with the
+simulated wire of ``sma_hw.plant`` behind it, and records every current it
+receives over the line: the safety promises are checked where the current
+would reach a wire.
+"""
+import math
+import os
+import signal
+import time
+
+from ament_index_python.packages import get_package_share_directory
+import pytest
+from std_msgs.msg import Float64
+
+from node_process import NodeProcess, RosTestNode
+from rig_support import RigClient
+from sma_hw.emulator import Faults, RigEmulator
+
+pytestmark = pytest.mark.ros
+
+MAX_CURRENT = 0.3          # A, below the emulated wire's 0.4 A and the DAC's 0.5 A
+TIMEOUT = 0.5              # s, command_timeout
+RATE = 20.0                # Hz
+
+
+def rig_params(emu: RigEmulator, **extra) -> dict:
+    """Parameters of ``hardware`` for the emulated board (its calibration)."""
+    s = emu.scales
+    return {'driver': 'serial', 'serial.port': emu.port,
+            'force_gain': 1.0 / s.counts_per_newton, 'force_offset': float(s.adc_zero),
+            'current_gain': s.counts_per_amp, 'max_current': MAX_CURRENT,
+            'command_timeout': TIMEOUT, 'sample_rate': RATE, **extra}
+
+
+def command_until(ros: RosTestNode, rig: RigClient, amps: float, predicate,
+                  timeout: float) -> bool:
+    """Publish ``amps`` at 20 Hz until ``predicate()``."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        rig.command(amps)
+        ros.spin_for(0.05)
+    return predicate()
+
+
+def test_lifecycle_limits_and_read_only_max_current():
+    with RigEmulator('paper_rig') as emu, \
+            NodeProcess('hardware', params=rig_params(emu)) as hw, RosTestNode() as ros:
+        rig = RigClient(ros, 'hardware')
+        assert rig.wait_connected(), hw.output()
+        assert rig.state() == 'unconfigured'
+        rig.command(0.2)
+        ros.spin_for(0.3)
+        assert emu.received == []                    # nothing opened the line yet
+
+        assert rig.transition('configure'), hw.output()
+        assert rig.state() == 'inactive'
+        assert emu.received and {a for _, a in emu.received} == {0.0}  # open writes 0 A
+        for _ in range(5):
+            rig.command(0.2)
+            ros.spin_for(0.05)
+        ros.spin_for(0.2)
+        assert emu.max_received_current == 0.0       # inactive: commands never applied
+        assert rig.forces == []                       # and no sampling
+
+        assert rig.transition('activate')
+        assert ros.spin_until(lambda: len(rig.forces) >= 5, 5.0)
+        msg = rig.forces[-1]
+        assert msg.header.frame_id == 'sma_wire'
+        now = ros.node.get_clock().now().nanoseconds * 1e-9
+        assert abs(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 - now) < 1.0
+        assert msg.wrench.force.z == pytest.approx(2.89, abs=0.15)   # the preload
+
+        assert command_until(ros, rig, 0.2, lambda: emu.current > 0.19, 3.0)
+        assert rig.currents[-1] == pytest.approx(0.2, abs=1e-3)
+        for bad in (1.0, 50.0, math.inf):
+            rig.command(bad)
+            ros.spin_for(0.1)
+        assert ros.spin_until(lambda: len(rig.currents) >= 4, 2.0)
+        for bad in (math.nan, -math.inf, -1.0):
+            rig.command(bad)
+            ros.spin_for(0.1)
+        ros.spin_for(0.2)
+        assert emu.max_received_current <= MAX_CURRENT
+        assert max(rig.currents) <= MAX_CURRENT
+        assert emu.current == 0.0                    # the last ones were NaN, -inf, -1 A
+        assert MAX_CURRENT - 0.001 <= emu.max_received_current   # 1 A was clamped, not lost
+
+        refused = rig.set_param('max_current', 1.0)
+        assert not refused.successful and 'read-only' in refused.reason
+        assert rig.get_param('max_current') == MAX_CURRENT
+        refused = rig.set_param('command_timeout', -1.0)
+        assert not refused.successful
+        refused = rig.set_param('serial.port', '/dev/ttyUSB9')
+        assert not refused.successful and 'unconfigured' in refused.reason
+        assert rig.set_param('command_timeout', 0.4).successful
+
+        assert rig.wait_diagnostic(lambda lvl, msg, v: int(v.get('clamped_events', 0)) >= 2
+                                   and int(v.get('rejected_events', 0)) >= 2, 3.0)
+
+        assert command_until(ros, rig, 0.25, lambda: emu.current > 0.24, 3.0)
+        assert rig.transition('deactivate')
+        assert emu.last_received_current == 0.0
+        assert rig.currents[-1] == 0.0
+        rig.command(0.25)
+        ros.spin_for(0.3)
+        assert emu.last_received_current == 0.0
+
+        assert rig.transition('activate')
+        assert command_until(ros, rig, 0.25, lambda: emu.current > 0.24, 3.0)
+        assert rig.transition('shutdown')            # straight from active
+        assert rig.state() == 'finalized'
+        assert emu.last_received_current == 0.0
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
+def test_signal_writes_zero_before_exit(sig):
+    with RigEmulator('paper_rig') as emu, \
+            NodeProcess('hardware', params=rig_params(emu, autostart=True)) as hw, \
+            RosTestNode() as ros:
+        rig = RigClient(ros, 'hardware')
+        assert rig.wait_connected(), hw.output()
+        assert command_until(ros, rig, 0.25, lambda: emu.current > 0.24, 5.0)
+        before = len(emu.received)
+        hw.signal(sig)
+        hw.proc.wait(10)
+        assert hw.proc.returncode == 0, hw.output()
+        assert emu.last_received_current == 0.0
+        assert len(emu.received) > before            # written by the node, after the signal
+        assert emu.watchdog_trips == 0               # not the board's own watchdog
+
+
+def test_closed_loop_with_controller_tracks_a_step_and_killing_it_trips_the_watchdog():
+    config = os.path.join(get_package_share_directory('sma_control'), 'config',
+                          'paper_linear.yaml')
+    with RigEmulator('paper_rig') as emu, \
+            NodeProcess('hardware', params=rig_params(emu, autostart=True,
+                                                      max_current=0.4)) as hw, \
+            NodeProcess('controller', ros_args=['--params-file', config]) as ctl, \
+            RosTestNode() as ros:
+        rig = RigClient(ros, 'hardware')
+        reference = ros.node.create_publisher(Float64, 'reference', 10)
+        assert rig.wait_connected(), hw.output()
+        trace = []
+        start = time.monotonic()
+        while time.monotonic() - start < 11.0:
+            target = 4.0 if time.monotonic() - start < 5.0 else 8.0
+            reference.publish(Float64(data=target))
+            ros.spin_for(0.05)
+            trace.append((time.monotonic() - start, rig.last_force()))
+        tail = [f for t, f in trace if t > 9.0 and f is not None]
+        assert len(tail) > 20, ctl.output()
+        assert sum(tail) / len(tail) == pytest.approx(8.0, rel=0.02), (trace, ctl.output())
+        assert emu.max_received_current <= 0.4
+        assert emu.current > 0.1                      # the controller is holding 8 N
+
+        ctl.proc.send_signal(signal.SIGKILL)           # the command source dies
+        ctl.proc.wait(5)
+        assert ros.spin_until(lambda: emu.current == 0.0, 3.0)
+        times = [t for t, _ in emu.received]
+        last_nonzero = max(t for t, a in emu.received if a > 0.0)
+        zeroed = min(t for t in times if t > last_nonzero)
+        # the watchdog runs at every sample: timeout plus one period, plus scheduling slack
+        assert zeroed - last_nonzero <= TIMEOUT + 1.0 / RATE + 0.1
+        assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 1 and 'watchdog' in msg, 3.0)
+        assert hw.alive()
+
+
+def test_noisy_line_is_survived_with_errors_reported():
+    faults = Faults(garbage=0.05, drop=0.03, corrupt=0.03)
+    with RigEmulator('paper_rig', faults=faults, fault_seed=11) as emu, \
+            NodeProcess('hardware', params=rig_params(
+                emu, autostart=True, **{'serial.timeout': 0.02, 'serial.retries': 3})) as hw, \
+            RosTestNode() as ros:
+        rig = RigClient(ros, 'hardware')
+        assert rig.wait_connected(), hw.output()
+        ros.spin_until(lambda: rig.forces, 5.0)
+        first = len(rig.forces)
+        start = time.monotonic()
+        command_until(ros, rig, 0.1, lambda: time.monotonic() - start > 3.0, 4.0)
+        assert len(rig.forces) - first >= 0.75 * 3.0 * RATE     # sampling went on
+        assert rig.state() == 'active'
+        assert emu.current == pytest.approx(0.1, abs=1e-3)
+        values = rig.diagnostics[-1][2]
+        assert int(values['serial_timeouts']) > 0
+        assert int(values['serial_bad_frames']) > 0
+        assert int(values['serial_retries']) > 0
+
+
+def test_overload_saturation_tare_and_driver_failure():
+    with RigEmulator('paper_rig') as emu, \
+            NodeProcess('hardware', params=rig_params(emu, autostart=True,
+                                                      max_force=4.0)) as hw, \
+            RosTestNode() as ros:
+        rig = RigClient(ros, 'hardware')
+        assert rig.wait_connected(), hw.output()
+        # overload: heat until the force passes max_force
+        assert command_until(ros, rig, MAX_CURRENT,
+                             lambda: (rig.last_force() or 0.0) > 4.0, 10.0), hw.output()
+        assert ros.spin_until(lambda: emu.current == 0.0, 1.0)
+        assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 2 and 'overload' in msg, 2.0)
+        n = len(emu.received)
+        command_until(ros, rig, 0.2, lambda: False, 0.3)
+        assert all(a == 0.0 for _, a in emu.received[n:])     # latched: commands give 0 A
+        if (rig.last_force() or 0.0) > 4.0:
+            kept = rig.trigger('reset_fault')
+            assert not kept.success and 'fault kept' in kept.message
+        assert ros.spin_until(lambda: (rig.last_force() or 9.0) < 3.5, 15.0)
+        cleared = rig.trigger('reset_fault')
+        assert cleared.success, cleared.message
+        assert command_until(ros, rig, 0.1, lambda: emu.current > 0.09, 2.0)
+
+        # a saturated ADC is an overload too: the force is unknown
+        emu.saturate = True
+        assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 2 and 'saturated' in msg, 2.0)
+        assert emu.current == 0.0
+        emu.saturate = False
+        ros.spin_for(0.2)
+        assert rig.trigger('reset_fault').success
+
+        # tare: refused with current flowing, then zeroes the reading
+        assert command_until(ros, rig, 0.1, lambda: emu.current > 0.09, 2.0)
+        refused = rig.trigger('tare')
+        assert not refused.success and 'tare needs 0 A' in refused.message
+        assert command_until(ros, rig, 0.0, lambda: emu.current == 0.0, 2.0)
+        tared = rig.trigger('tare')
+        assert tared.success, tared.message
+        offset = rig.get_param('force_offset')
+        assert offset > emu.scales.adc_zero + 2000       # preload counts were removed
+        n = len(rig.forces)
+        assert ros.spin_until(lambda: len(rig.forces) > n + 5, 2.0)
+        assert all(abs(m.wrench.force.z) < 0.3 for m in rig.forces[n + 2:])
+
+        # a dead line: after max_driver_errors failures in a row, 0 A and inactive
+        emu.faults.drop = 1.0
+        assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 2 and 'driver failed' in msg,
+                                   10.0), hw.output()
+        assert rig.state() == 'inactive'
+        emu.faults.drop = 0.0
+        assert rig.transition('activate')
+        assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 0, 3.0)
+
+
+def test_configure_failure_is_reported_and_can_be_fixed():
+    with RigEmulator('paper_rig') as emu, \
+            NodeProcess('hardware', params=rig_params(emu, **{
+                'serial.port': '/dev/nonexistent-rig'})) as hw, RosTestNode() as ros:
+        rig = RigClient(ros, 'hardware')
+        assert rig.wait_connected(), hw.output()
+        assert not rig.transition('configure')
+        assert rig.state() == 'unconfigured'
+        assert ros.spin_until(lambda: any(
+            lvl == 2 and 'configure failed: cannot open serial port' in msg
+            for lvl, msg, _ in rig.diagnostics), 3.0)
+        assert rig.set_param('serial.port', emu.port).successful
+        assert rig.transition('configure'), hw.output()
+        assert rig.state() == 'inactive'
+
+
+@pytest.mark.parametrize('params, text', [
+    ({'serial.port': '/dev/nonexistent-rig'}, "cannot open serial port '/dev/nonexistent-rig'"),
+    ({'driver': 'nidaqmx'}, 'pip install nidaqmx'),
+    ({'driver': 'phidgets'}, "unknown driver 'phidgets'; available: nidaqmx, serial"),
+    ({'current_gain': -5.0}, 'current_gain must be > 0'),
+])
+def test_autostart_refuses_bad_setups_with_a_message(params, text):
+    with NodeProcess('hardware', params={'autostart': True, **params}) as hw:
+        hw.proc.wait(20)
+        assert hw.proc.returncode == 2, hw.output()
+        assert text in hw.output()

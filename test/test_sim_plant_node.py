@@ -1,0 +1,149 @@
+"""The installed ``sim_plant`` executable: wall time, lockstep, watchdog, parameters."""
+import signal
+import time
+from typing import List, Tuple
+
+from geometry_msgs.msg import WrenchStamped
+import pytest
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+
+from node_process import NodeProcess, RosTestNode
+from rig_support import RigClient
+from sma_control.rosutil.qos import SENSOR_QOS
+
+pytestmark = pytest.mark.ros
+
+
+def stamp_s(msg: WrenchStamped) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def law(force: float) -> float:
+    """Return the command of a deterministic test-side P controller around 0.25 A."""
+    return min(max(0.25 + 0.08 * (7.0 - force), 0.0), 0.4)
+
+
+def lockstep_run(seed: int, samples: int) -> Tuple[List[Tuple[float, float]], List[float],
+                                                   float, dict]:
+    """Close a loop with ``law`` on a lockstep sim_plant; return trace, currents, wall s."""
+    params = {'lockstep': True, 'seed': seed, 'lockstep_timeout': 5.0}
+    with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
+        rig = RigClient(ros, 'sim_plant')
+        trace = []
+
+        def on_force(msg: WrenchStamped) -> None:
+            trace.append((stamp_s(msg), msg.wrench.force.z))
+            if len(trace) < samples:
+                rig.command(law(msg.wrench.force.z))
+
+        ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
+        assert ros.spin_until(lambda: trace, 20.0), sim.output()
+        start = time.monotonic()
+        assert ros.spin_until(lambda: len(trace) >= samples, 60.0), sim.output()
+        wall = time.monotonic() - start
+        ros.spin_for(0.2)
+        assert rig.diagnostics, sim.output()
+        return trace, list(rig.currents), wall, rig.diagnostics[-1][2]
+
+
+def test_lockstep_is_deterministic_for_a_seed_and_faster_than_real_time():
+    samples = 300
+    first, currents, wall, values = lockstep_run(seed=7, samples=samples)
+    again, currents_again, _, _ = lockstep_run(seed=7, samples=samples)
+    other, _, _, _ = lockstep_run(seed=8, samples=samples)
+    assert len(first) == samples and first == again[:samples]
+    assert currents[:samples - 1] == currents_again[:samples - 1]
+    assert [f for _, f in first] != [f for _, f in other[:samples]]    # the seed matters
+    # sample k is stamped k / sample_rate: no sample lost at the start, none skipped
+    assert [t for t, _ in first] == pytest.approx([k / 20.0 for k in range(samples)])
+    assert values['lockstep_timeouts'] == '0'
+    simulated = first[-1][0] - first[1][0]
+    assert simulated > wall, f'{simulated:.2f} s simulated in {wall:.2f} s of wall time'
+    # the loop did something physical: heating above the preload
+    assert max(f for _, f in first) > 5.0
+    assert max(currents) <= 0.4
+
+
+def test_lockstep_handshake_waits_and_watchdog_runs_on_simulated_time():
+    params = {'lockstep': True, 'lockstep_timeout': 0.02, 'command_timeout': 0.25}
+    with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
+        forces, clocks, zero_at = [], [], []
+        ros.node.create_subscription(Clock, '/clock', clocks.append, SENSOR_QOS)
+        rig = RigClient(ros, 'sim_plant', commands=False)   # no command publisher yet
+        assert rig.wait_diagnostic(lambda lvl, msg, v: 'lockstep: waiting' in msg, 15.0), \
+            sim.output()
+        assert rig.forces == [] and clocks == []  # nothing is sampled before the peers exist
+        forces = rig.forces
+        pub = ros.node.create_publisher(Float64, 'current_command', SENSOR_QOS)
+        answered = []
+
+        def on_force(msg):
+            if len(answered) < 40:
+                answered.append(stamp_s(msg))
+                pub.publish(Float64(data=0.35))
+
+        ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
+
+        def on_current(msg):
+            if msg.data == 0.0 and answered and not zero_at:
+                zero_at.append(len(forces))
+
+        ros.node.create_subscription(Float64, 'current', on_current, SENSOR_QOS)
+        assert ros.spin_until(lambda: zero_at, 20.0), sim.output()
+        assert stamp_s(forces[0]) == 0.0 and clocks[0].clock.sec == 0
+        # the last command answered sample 39; 0.25 s = 5 samples of simulated time later
+        # (checked at the next sample) the current is off
+        assert 40 + 4 <= zero_at[0] <= 40 + 7, zero_at
+        assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 1 and 'watchdog' in msg
+                                   and int(v['lockstep_timeouts']) > 0, 5.0)
+
+
+def test_wall_time_default_lifecycle_limits_and_plant_overrides():
+    params = {'plant.preload': 3.5, 'seed': 2}
+    with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
+        rig = RigClient(ros, 'sim_plant')
+        assert rig.wait_connected(), sim.output()
+        assert rig.state() == 'active'                 # autostart is true for sim_plant
+        assert ros.spin_until(lambda: len(rig.forces) >= 3, 5.0)
+        n = len(rig.forces)
+        ros.spin_for(1.0)
+        assert 14 <= len(rig.forces) - n <= 26         # 20 Hz on wall time
+        assert rig.last_force() == pytest.approx(3.5, abs=0.1)   # the overridden preload
+        assert rig.get_param('plant.preload') == 3.5
+        assert rig.get_param('plant.diameter') == pytest.approx(0.203e-3)  # preset value
+        refused = rig.set_param('plant.preload', 5.0)
+        assert not refused.successful and 'read-only' in refused.reason
+        assert not rig.set_param('max_current', 2.0).successful
+
+        for _ in range(10):
+            rig.command(5.0)
+            ros.spin_for(0.05)
+        assert rig.currents and max(rig.currents) == 0.4   # clamped to max_current
+        # no further command: the watchdog (command_timeout 0.5 s) sets 0 A
+        assert ros.spin_until(lambda: rig.currents[-1] == 0.0, 3.0)
+        assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 1 and 'watchdog' in msg, 3.0)
+
+        rig.command(0.3)
+        assert ros.spin_until(lambda: rig.currents[-1] == 0.3, 3.0)
+        assert rig.transition('deactivate')
+        assert rig.currents[-1] == 0.0
+        n = len(rig.currents)
+        rig.command(0.3)
+        ros.spin_for(0.3)
+        assert len(rig.currents) == n                       # inactive: nothing applied
+        sim.signal(signal.SIGTERM)
+        sim.proc.wait(10)
+        assert sim.proc.returncode == 0
+
+
+@pytest.mark.parametrize('params, text', [
+    ({'preset': 'nope'}, "unknown plant preset 'nope'; choose one of: paper_rig, flexinol_ht"),
+    ({'plant.diameter': -1.0}, 'diameter must be > 0'),
+    ({'plant.length': 1}, 'plant.length'),
+])
+def test_bad_plant_parameters_are_refused_at_start(params, text):
+    with NodeProcess('sim_plant', params=params) as sim:
+        sim.proc.wait(20)
+        assert sim.proc.returncode == 2, sim.output()
+        assert text in sim.output()
