@@ -1,0 +1,84 @@
+"""The ``demo`` executable (quick mode) and the in-process lockstep loop behind it."""
+import csv
+import math
+import os
+
+import numpy as np
+import pytest
+
+from node_process import NodeProcess
+from sma_control.lockstep import LoopSetup, run_closed_loop
+from sma_control.nodes.demo import controller_parameters, model_file
+from sma_control.trajectories import Waveform
+
+pytestmark = pytest.mark.ros
+
+PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
+
+
+def test_quick_demo_prints_the_table_and_writes_plots(tmp_path):
+    out = tmp_path / 'demo'
+    params = {'output_dir': str(out), 'quick': True, 'presets': ['paper_rig'],
+              'trajectories': ['steps', 'sine_0.1Hz'],
+              'controllers': ['linear', 'gain_scheduled']}
+    with NodeProcess('demo', params=params) as demo:
+        demo.proc.wait(240)
+        text = demo.output()
+    assert demo.proc.returncode == 0, text
+    for k in range(1, 5):                       # one progress line per run
+        assert f'[ {k}/4] paper_rig' in text, text
+    rows = [line for line in text.splitlines() if line.startswith('| paper_rig')]
+    assert len(rows) == 4, text
+    assert any('steps' in r and 'linear' in r for r in rows)
+    assert any('sine_0.1Hz' in r and 'gain_scheduled' in r for r in rows)
+    assert 'paper_rig: linear: worst step overshoot' in text
+
+    with open(out / 'metrics.csv') as f:
+        table = list(csv.DictReader(f))
+    assert [(r['trajectory'], r['controller']) for r in table] == [
+        ('steps', 'linear'), ('steps', 'gain_scheduled'),
+        ('sine_0.1Hz', 'linear'), ('sine_0.1Hz', 'gain_scheduled')]
+    for row in table:
+        assert 0.0 < float(row['RMS N']) < 5.0
+        assert 0.0 < float(row['peak A']) <= 0.4
+    steps = table[0]
+    assert math.isfinite(float(steps['overshoot %'])) and steps['settled'] != '-'
+    assert math.isnan(float(table[2]['overshoot %']))    # a sine has no steps
+
+    for name in ('paper_rig_steps.png', 'paper_rig_sine_0.1Hz.png'):
+        with open(out / name, 'rb') as f:
+            assert f.read(8) == PNG_MAGIC
+        assert os.path.getsize(out / name) > 10_000
+    traces = np.load(out / 'traces.npz')
+    assert len(traces['paper_rig/steps/linear/force']) > 400
+
+
+@pytest.mark.parametrize('params,message', [
+    ({'presets': ['nope']}, "unknown presets ['nope']: choose from paper_rig, flexinol_ht"),
+    ({'trajectories': []}, 'trajectories must name at least one of'),
+    ({'tvp_file': '/no/such.yaml'}, "tvp_file: no such file '/no/such.yaml'"),
+])
+def test_bad_options_are_refused_with_the_reason(params, message, tmp_path):
+    params = dict(params, output_dir=str(tmp_path))
+    with NodeProcess('demo', params=params) as demo:
+        demo.proc.wait(60)
+        text = demo.output()
+    assert demo.proc.returncode == 2, text
+    assert message in text and 'Traceback' not in text, text
+
+
+def test_in_process_lockstep_is_deterministic_for_a_seed():
+    model = controller_parameters(model_file('tvp', 'paper_rig', {'tvp_file': ''}))
+    step = Waveform('step', offset=4.0, amplitude=3.0, period=3.0)
+
+    def run(seed):
+        return run_closed_loop(LoopSetup('paper_rig', model, step, 10.0, seed=seed))
+
+    first, again, other = run(1), run(1), run(2)
+    assert len(first) >= 190                     # 10 s at 20 Hz after the first reference
+    assert np.array_equal(first.time, again.time)
+    assert np.array_equal(first.force, again.force)
+    assert np.array_equal(first.current, again.current)
+    assert not np.array_equal(first.force, other.force)   # the seed drives the noise
+    assert set(np.unique(first.reference)) == {4.0, 7.0}
+    assert first.force[-1] == pytest.approx(7.0, abs=0.3)
