@@ -19,11 +19,12 @@ import numpy as np
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile
 from std_msgs.msg import Float64, Float64MultiArray
+import yaml
 
 from node_process import NodeProcess, RosTestNode
 from sma_control.metrics import step_metrics
 from sma_control.nodes.controller_node import STATE_FIELDS
-from sma_control.nodes.demo import model_file
+from sma_control.nodes.demo import controller_parameters, model_file
 from sma_control.rosutil.qos import SENSOR_QOS
 
 pytestmark = pytest.mark.ros
@@ -63,14 +64,23 @@ def change_state(ros: RosTestNode, node_name: str, transition: int) -> bool:
         ros.node.destroy_client(client)
 
 
-def run_loop(preset: str, offset: float, amplitude: float, step_time: float,
-             duration: float) -> LoopRecord:
+def shipped_model(preset: str) -> dict:
+    """Return the controller parameters of the gain-scheduled model shipped for ``preset``."""
+    return controller_parameters(model_file('tvp', preset, {'tvp_file': ''}))
+
+
+def run_loop(tmp_path, preset: str, model: dict, offset: float, amplitude: float,
+             step_time: float, duration: float) -> LoopRecord:
     """Run a reference step on ``preset`` for ``duration`` simulated seconds."""
     ns = f'/closed_loop_{os.getpid()}_{preset}'
     remaps = ['-r', f'__ns:={ns}', '-r', f'/clock:={ns}/clock',
               '-r', f'/diagnostics:={ns}/diagnostics']
     record = LoopRecord()
     first_wall = []
+    # the shipped model, keyed for any namespace ("controller:" matches only /controller)
+    params_file = str(tmp_path / 'controller.yaml')
+    with open(params_file, 'w') as f:
+        yaml.safe_dump({'/**/controller': {'ros__parameters': model}}, f)
 
     def on_state(msg: Float64MultiArray) -> None:
         record.state.append(list(msg.data))
@@ -91,8 +101,7 @@ def run_loop(preset: str, offset: float, amplitude: float, step_time: float,
         node.create_subscription(WrenchStamped, f'{ns}/force',
                                  lambda m: record.forces.append(m.wrench.force.z), qos)
         with NodeProcess('controller', params=sim_time,
-                         ros_args=['--params-file', model_file('tvp', preset, {'tvp_file': ''})]
-                         + remaps) as controller, \
+                         ros_args=['--params-file', params_file] + remaps) as controller, \
                 NodeProcess('reference', ros_args=remaps, params=dict(
                     sim_time, waveform='step', offset=offset, amplitude=amplitude,
                     period=step_time)) as reference, \
@@ -118,6 +127,14 @@ def run_loop(preset: str, offset: float, amplitude: float, step_time: float,
     return record
 
 
+def check_model_in_use(record: LoopRecord, model: dict) -> None:
+    """The controller runs the shipped model: its kI is (1 - 0.8)^2 / b1."""
+    ki = record.column('ki')
+    ki = ki[np.isfinite(ki)]
+    assert len(ki) > 100
+    assert np.allclose(ki, 0.04 / model['model']['b1'], rtol=1e-9), ki[:3]
+
+
 def check_limits(record: LoopRecord) -> None:
     """Every command and every applied current stays inside [0, max_current]."""
     for name, values in (('current_command', record.commands), ('current', record.currents),
@@ -130,9 +147,12 @@ def check_limits(record: LoopRecord) -> None:
             f'{name} outside [0, {MAX_CURRENT}] A: {values.min()}..{values.max()}'
 
 
-def test_paper_rig_step_4_to_8_N_settles_within_20_s_faster_than_real_time():
+def test_paper_rig_step_4_to_8_N_settles_within_20_s_faster_than_real_time(tmp_path):
     duration = 45.0
-    record = run_loop('paper_rig', 4.0, 4.0, step_time=20.0, duration=duration)
+    model = shipped_model('paper_rig')
+    record = run_loop(tmp_path, 'paper_rig', model, 4.0, 4.0, step_time=20.0,
+                      duration=duration)
+    check_model_in_use(record, model)
     check_limits(record)
     t, r, y = record.column('stamp'), record.column('reference'), record.column('force')
     # lockstep: one row per 20 Hz sample (a stalled test process may miss a few)
@@ -147,9 +167,12 @@ def test_paper_rig_step_4_to_8_N_settles_within_20_s_faster_than_real_time():
     assert record.wall < duration, f'{duration} s simulated took {record.wall:.1f} s of wall time'
 
 
-def test_flexinol_ht_stays_bounded_and_tracks_a_60_s_step():
+def test_flexinol_ht_stays_bounded_and_tracks_a_60_s_step(tmp_path):
     warm, hold = 20.0, 60.0
-    record = run_loop('flexinol_ht', 4.0, 4.0, step_time=warm, duration=warm + hold + 0.5)
+    model = shipped_model('flexinol_ht')
+    record = run_loop(tmp_path, 'flexinol_ht', model, 4.0, 4.0, step_time=warm,
+                      duration=warm + hold + 0.5)
+    check_model_in_use(record, model)
     check_limits(record)
     forces = np.asarray(record.forces)
     assert np.all(np.isfinite(forces)) and 0.0 <= forces.min() and forces.max() < 15.0
