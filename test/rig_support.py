@@ -55,6 +55,11 @@ class RigClient:
         request = ChangeState.Request(transition=Transition(label=label))
         return self.call(self._change, request).success
 
+    def transition_id(self, transition_id: int) -> bool:
+        """Request a lifecycle transition by id, as a raw service call would."""
+        request = ChangeState.Request(transition=Transition(id=transition_id))
+        return self.call(self._change, request).success
+
     def state(self) -> str:
         """Return the lifecycle state label."""
         return self.call(self._get, GetState.Request()).current_state.label

@@ -4,6 +4,7 @@ import time
 from typing import List, Tuple
 
 from geometry_msgs.msg import WrenchStamped
+from lifecycle_msgs.msg import Transition
 import pytest
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
@@ -105,6 +106,8 @@ def test_wall_time_default_lifecycle_limits_and_plant_overrides():
         rig = RigClient(ros, 'sim_plant')
         assert rig.wait_connected(), sim.output()
         assert rig.state() == 'active'                 # autostart is true for sim_plant
+        assert not rig.transition_id(Transition.TRANSITION_CONFIGURE)   # invalid from active
+        assert rig.state() == 'active' and sim.alive()
         assert ros.spin_until(lambda: len(rig.forces) >= 3, 5.0)
         n = len(rig.forces)
         ros.spin_for(1.0)

@@ -23,7 +23,9 @@ from typing import Dict, List, Optional
 
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import WrenchStamped
+from lifecycle_msgs.srv import ChangeState
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.time import Time
 from std_msgs.msg import Float64
@@ -99,7 +101,32 @@ class RigNode(LifecycleNode):
         self._command_sub = self.create_subscription(
             Float64, topics.CURRENT_COMMAND, self._on_command, SENSOR_QOS)
         self.create_service(Trigger, '~/reset_fault', self._on_reset_fault)
+        self._guard_change_state()
         self._set_status(diag.OK, 'unconfigured: no current (configure, then activate)')
+
+    def _guard_change_state(self) -> None:
+        """
+        Answer an impossible transition request with ``success: false``.
+
+        rclpy's lifecycle service raises on a transition id that is not
+        valid from the current state (a raw ``ros2 service call``), which
+        would end the process; a refused request must change nothing.
+        """
+        service = self._service_change_state
+        original = service.callback
+
+        def guarded(request: ChangeState.Request,
+                    response: ChangeState.Response) -> ChangeState.Response:
+            try:
+                return original(request, response)
+            except _rclpy.RCLError as exc:
+                self.get_logger().warning(
+                    f'transition {request.transition.id} {request.transition.label!r} '
+                    f'refused: {exc}')
+                response.success = False
+                return response
+
+        service.callback = guarded
 
     def finish_startup(self) -> None:
         """Autostart if asked; subclasses call this last in their ``__init__``."""
