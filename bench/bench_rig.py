@@ -70,12 +70,13 @@ def sampling(node: str, rate: float, seconds: float) -> Dict[str, object]:
         if emu:
             emu.stop()
     period = 1e3 / rate
-    return {'node': node, 'rate': rate, 'achieved': float(diag.get('sample_rate_achieved_Hz',
-                                                                    'nan')),
+    return {'node': node, 'rate': rate,
+            'achieved': float(diag.get('sample_rate_achieved_Hz', 'nan')),
             'jitter_rms': float(diag.get('jitter_rms_ms', 'nan')),
             'jitter_max': float(diag.get('jitter_max_ms', 'nan')),
             'misses': diag.get('deadline_misses', '?'), 'samples': diag.get('samples', '?'),
-            'stamp_std': float(np.std(window)), 'stamp_max': float(np.max(np.abs(window - period)))}
+            'stamp_std': float(np.std(window)),
+            'stamp_max': float(np.max(np.abs(window - period)))}
 
 
 def command_latency(count: int) -> Dict[str, float]:
