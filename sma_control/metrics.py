@@ -16,7 +16,13 @@ sample with the new reference until the next step or the end of the trace):
 - settling time [s]: from the step until the force enters and stays inside
   r1 ± 2 % of |d| (NaN if it is outside the band at the end of the segment).
   The band is relative to the step size, not to r1, so a 4 N step on a 4 N
-  preload is judged as strictly as a step from zero.
+  preload is judged as strictly as a step from zero.  ``min_band`` [N] puts
+  a floor under it: a load cell that reads in 2 g (0.02 N) quanta cannot
+  stay inside ±0.01 N, the 2 % band of a 0.5 N step.
+
+A segment ends at the next change of the reference of any size; only
+changes of at least ``min_step`` are scored as steps (a sine changes a
+little every sample and has none).
 """
 from dataclasses import dataclass
 import math
@@ -24,8 +30,9 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-#: reference changes smaller than this [N] are not steps (sines change every sample)
-DEFAULT_MIN_STEP = 0.5
+#: reference changes smaller than this [N] are not steps: a 2.5 N sine at 0.1 Hz
+#: moves at most 0.08 N per 20 Hz sample
+DEFAULT_MIN_STEP = 0.2
 #: settling band as a fraction of the step size
 DEFAULT_SETTLING_BAND = 0.02
 
@@ -80,7 +87,8 @@ def detect_steps(reference: Sequence[float], min_step: float = DEFAULT_MIN_STEP)
 
 
 def step_response(time: Sequence[float], force: Sequence[float], start: float,
-                  target: float, band: float = DEFAULT_SETTLING_BAND) -> StepResult:
+                  target: float, band: float = DEFAULT_SETTLING_BAND,
+                  min_band: float = 0.0) -> StepResult:
     """Score one step whose new reference ``target`` holds over the whole trace."""
     t, y = _arrays(time, force)
     if len(t) == 0:
@@ -100,7 +108,7 @@ def step_response(time: Sequence[float], force: Sequence[float], start: float,
     k10, k90 = first_reaching(0.1), first_reaching(0.9)
     rise = float(t[k90] - t[k10]) if k10 is not None and k90 is not None else math.nan
 
-    outside = np.flatnonzero(np.abs(y - target) > band * size)
+    outside = np.flatnonzero(np.abs(y - target) > max(band * size, min_band))
     if len(outside) == 0:
         settling = 0.0
     elif outside[-1] == len(y) - 1:
@@ -111,15 +119,15 @@ def step_response(time: Sequence[float], force: Sequence[float], start: float,
 
 
 def step_metrics(time: Sequence[float], reference: Sequence[float], force: Sequence[float],
-                 min_step: float = DEFAULT_MIN_STEP,
-                 band: float = DEFAULT_SETTLING_BAND) -> List[StepResult]:
-    """Score every step of the reference (a segment runs until the next step)."""
+                 min_step: float = DEFAULT_MIN_STEP, band: float = DEFAULT_SETTLING_BAND,
+                 min_band: float = 0.0) -> List[StepResult]:
+    """Score every step of the reference (a segment runs until the reference next changes)."""
     t, r, y = _arrays(time, reference, force)
-    edges = detect_steps(r, min_step)
+    changes = [int(k) + 1 for k in np.flatnonzero(np.diff(r) != 0.0)] + [len(t)]
     results = []
-    for i, k in enumerate(edges):
-        end = edges[i + 1] if i + 1 < len(edges) else len(t)
-        results.append(step_response(t[k:end], y[k:end], r[k - 1], r[k], band))
+    for k in detect_steps(r, min_step):
+        end = next(c for c in changes if c > k)
+        results.append(step_response(t[k:end], y[k:end], r[k - 1], r[k], band, min_band))
     return results
 
 

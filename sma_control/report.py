@@ -13,6 +13,10 @@ import numpy as np
 
 from sma_control.metrics import step_metrics, tracking_metrics
 
+#: floor of the 2 % settling band [N]: about two 2 g quanta of the rig's load
+#: cell plus its noise, so that a small step can settle at all
+SETTLING_FLOOR = 0.05
+
 
 @dataclass
 class Trace:
@@ -60,11 +64,12 @@ def _mean(values: List[float]) -> float:
 
 
 def score(trace: Trace, preset: str, trajectory: str, controller: str,
-          warmup: float) -> Score:
+          warmup: float, min_band: float = SETTLING_FLOOR) -> Score:
     """Score a run: steps after ``warmup`` and tracking error from ``warmup`` on."""
     start = trace.time[0] + warmup
     keep = trace.time >= start
-    steps = step_metrics(trace.time[keep], trace.reference[keep], trace.force[keep])
+    steps = step_metrics(trace.time[keep], trace.reference[keep], trace.force[keep],
+                         min_band=min_band)
     tracking = tracking_metrics(trace.time, trace.reference, trace.force, trace.current,
                                 start_time=start)
     if steps:

@@ -108,3 +108,23 @@ def test_tracking_metrics_numbers():
 def test_bad_input_is_refused(call):
     with pytest.raises(ValueError):
         call()
+
+
+def test_a_small_reference_change_ends_the_segment_without_being_scored():
+    t = np.arange(0.0, 30.0, DT)
+    r = np.where(t < 10.0, 4.0, np.where(t < 20.0, 8.0, 8.1))   # 0.1 N: not a step
+    y = np.where(t < 10.0, 4.0, np.where(t < 20.0, 8.0, 8.1))
+    y[(t >= 20.0) & (t < 22.0)] = 8.0
+    steps = step_metrics(t, r, y)
+    assert len(steps) == 1
+    # scored against 8 N only until the reference moved on: settled at once
+    assert steps[0].settling_time == 0.0
+
+
+def test_min_band_is_a_floor_under_the_settling_band():
+    t = np.arange(0.0, 10.0, DT)
+    y = np.full_like(t, 4.52)            # 0.02 N (one 2 g quantum) off a 0.5 N step
+    assert not step_response(t, y, 4.0, 4.5).settled          # band ±0.01 N
+    assert step_response(t, y, 4.0, 4.5, min_band=0.05).settling_time == 0.0
+    y[-1] = 4.44                          # outside a ±0.05 N floor too
+    assert not step_response(t, y, 4.0, 4.5, min_band=0.05).settled
