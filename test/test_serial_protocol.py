@@ -148,3 +148,50 @@ def test_emulator_firmware_watchdog_switches_off_a_silent_host():
         driver.read()
         assert 'WATCHDOG' in driver.stats()['serial_last_rig_error']
         driver.close()
+
+
+def test_a_third_driver_is_one_new_file(tmp_path, monkeypatch):
+    (tmp_path / 'loopback_rig.py').write_text(
+        'from dataclasses import dataclass\n'
+        'from sma_hw.drivers.base import Reading, RigDriver\n\n\n'
+        '@dataclass(frozen=True)\n'
+        'class LoopbackOptions:\n'
+        '    gain: float = 2.0\n\n\n'
+        'class LoopbackDriver(RigDriver):\n'
+        '    NAME = "loopback"\n'
+        '    Options = LoopbackOptions\n'
+        '    value = 0.0\n'
+        '    def open(self): return "loopback"\n'
+        '    def read(self): return Reading(self.value * self.options.gain, False)\n'
+        '    def quantize(self, command): return command\n'
+        '    def write(self, command):\n'
+        '        self.value = command\n'
+        '        return command\n'
+        '    def close(self): pass\n')
+    monkeypatch.setattr(registry._package, '__path__',
+                        list(registry._package.__path__) + [str(tmp_path)])
+    cls = registry.driver_class('loopback')
+    driver = cls(cls.Options())
+    driver.write(1.5)
+    assert driver.read().signal == 3.0
+    from sma_hw.nodes.hardware_node import driver_specs
+    assert 'loopback.gain' in [s.name for s in driver_specs(registry.available())]
+
+
+def test_emulator_runs_as_a_module_and_serves_the_driver():
+    import subprocess
+    import sys
+    proc = subprocess.Popen([sys.executable, '-m', 'sma_hw.emulator', '--seed', '4'],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        first = proc.stdout.readline()
+        assert first.startswith('rig emulator on /dev/')
+        port = first.split()[-1]
+        hint = proc.stdout.readline()
+        assert f'serial.port:={port}' in hint and 'current_gain:=8190' in hint
+        driver = open_driver(port)
+        assert 3000 < driver.read().signal < 5000          # preload around 2.9 N
+        driver.close()
+    finally:
+        proc.terminate()
+        proc.wait(10)

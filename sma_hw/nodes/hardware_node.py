@@ -57,11 +57,13 @@ def hardware_specs(drivers: Dict[str, Type[RigDriver]]) -> List[ParamSpec]:
 class HardwareNode(RigNode):
     """The rig node on a real driver."""
 
-    def __init__(self) -> None:
+    def __init__(self, **node_kwargs) -> None:
+        """Create the node; ``node_kwargs`` go to rclpy (context, parameter_overrides)."""
         self._drivers = registry.available()
         self._configure_only = ['driver', 'current_gain', 'current_offset'] + [
             s.name for s in driver_specs(self._drivers)]
-        super().__init__('hardware', hardware_specs(self._drivers), autostart=False)
+        super().__init__('hardware', hardware_specs(self._drivers), autostart=False,
+                         **node_kwargs)
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.finish_startup()
 

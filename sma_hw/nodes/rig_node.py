@@ -75,8 +75,9 @@ def common_specs(autostart: bool) -> List[ParamSpec]:
 class RigNode(LifecycleNode):
     """A lifecycle node that samples a load cell and drives a wire's current."""
 
-    def __init__(self, name: str, extra_specs: List[ParamSpec], autostart: bool) -> None:
-        super().__init__(name)
+    def __init__(self, name: str, extra_specs: List[ParamSpec], autostart: bool,
+                 **node_kwargs) -> None:
+        super().__init__(name, **node_kwargs)
         self.backend: Optional[RigBackend] = None
         self.identity = ''
         self.supervisor: Optional[SafetySupervisor] = None

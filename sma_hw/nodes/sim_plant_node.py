@@ -66,7 +66,8 @@ def plant_specs(base: WireParams) -> List[ParamSpec]:
 class SimPlantNode(RigNode):
     """The rig node on the simulated wire."""
 
-    def __init__(self) -> None:
+    def __init__(self, **node_kwargs) -> None:
+        """Create the node; ``node_kwargs`` go to rclpy (context, parameter_overrides)."""
         self._lockstep = False
         self._sim_ns: Optional[int] = None     # stamp of the last lockstep sample
         self._waiting = False                  # lockstep: sample published, no command yet
@@ -76,7 +77,7 @@ class SimPlantNode(RigNode):
         self._lockstep_samples = 0
         self._run_start: Optional[tuple] = None  # (wall s, sim ns) at the lockstep start
         self._plant: Optional[ParameterSet] = None
-        super().__init__('sim_plant', sim_specs(), autostart=True)
+        super().__init__('sim_plant', sim_specs(), autostart=True, **node_kwargs)
         self._lockstep = bool(self.params.values['lockstep'])
         name = self.params.values['preset']
         try:
