@@ -1,4 +1,5 @@
-"""Bags for the tests: the project's writer (rosbags) and writers the project did not write.
+"""
+Bags for the tests: the project's writer (rosbags) and writers the project did not write.
 
 Independent writers: ``mcap`` + ``mcap-ros2-support`` for MCAP, and Python's
 ``sqlite3`` with the rosbag2 (Foxy-era) schema for .db3 files.
@@ -43,7 +44,7 @@ def _wrench(stamp_ns: int, fz: float, frame: str = 'load_cell'):
 def write_project_bag(path: Path, storage: str = 'mcap', n: int = 300,
                       force_topic: str = '/force', current_topic: Optional[str] = '/current',
                       frames=None, stamps=None, skip_force=False) -> Path:
-    """A bag as excite/ros2 bag record would write it, with rosbags' Writer."""
+    """Write a bag as excite/ros2 bag record would, with rosbags' Writer."""
     ts = typestore()
     t, f, c = signals(n)
     if stamps is not None:
@@ -63,7 +64,7 @@ def write_project_bag(path: Path, storage: str = 'mcap', n: int = 300,
 
 
 def write_mcap_independent(path: Path, n: int = 300) -> Path:
-    """A bare .mcap from mcap-ros2-support's writer (not rosbags)."""
+    """Write a bare .mcap with mcap-ros2-support's writer (not rosbags)."""
     from mcap_ros2.writer import Writer as McapRos2Writer
     ts = typestore()
     t, f, c = signals(n)
@@ -85,7 +86,7 @@ def write_mcap_independent(path: Path, n: int = 300) -> Path:
 
 
 def write_sqlite_independent(path: Path, n: int = 300) -> Path:
-    """A bare .db3 in rosbag2's original schema, written with Python's sqlite3."""
+    """Write a bare .db3 in rosbag2's original schema with Python's sqlite3."""
     ts = typestore()
     t, f, c = signals(n)
     con = sqlite3.connect(path)

@@ -23,7 +23,7 @@ def _check(series, n=300, current_topic='/current'):
 def test_project_bags_folder_and_bare_file(tmp_path, storage, suffix):
     bag = write_project_bag(tmp_path / 'b', storage)
     _check(read_bag(str(bag)))
-    bare = bag / f'b_0{suffix}' if (bag / f'b_0{suffix}').exists() else next(bag.glob('*' + suffix))
+    bare = next(bag.glob('*' + suffix))
     series = read_bag(str(bare))
     assert series.storage == storage
     _check(series)

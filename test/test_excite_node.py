@@ -1,4 +1,5 @@
-"""excite against a lockstep responder written here (a real rclpy node over DDS).
+"""
+excite against a lockstep responder written here (a real rclpy node over DDS).
 
 The responder plays a minimal sim_plant: it publishes /clock and a force
 sample, and publishes the next one only after the command for the previous

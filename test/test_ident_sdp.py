@@ -19,7 +19,8 @@ def test_sdp_then_parametric_fit_recovers_c0_c1(data):
     sdp = sdp_a1(y, u)
     assert sdp.converged and not sdp.binned
     shape = fit_polynomial(sdp, order=1)
-    model = refine(y, u, TvpModel(sdp.b1, shape.coefficients))
+    model, sim = refine(y, u, TvpModel(sdp.b1, shape.coefficients))
+    assert np.allclose(sim, model.simulate(u, y0=y[0]))
     c0, c1 = model.a1
     assert abs(c1 - TRUE.a1[1]) < 0.15 * abs(TRUE.a1[1])
     assert abs(c0 - TRUE.a1[0]) < 0.005 * abs(TRUE.a1[0])

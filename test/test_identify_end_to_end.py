@@ -1,4 +1,5 @@
-"""Record -> identify -> control, on the simulated wire, with the installed executables.
+"""
+Record -> identify -> control, on the simulated wire, with the installed executables.
 
 excite runs against sim_plant in lockstep on simulated time, identify fits
 the bag and writes the controller's parameter file, and controller loads that

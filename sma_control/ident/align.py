@@ -1,4 +1,5 @@
-"""Put force and current on one sample grid, following the project's timing convention.
+"""
+Put force and current on one sample grid, following the project's timing convention.
 
 The grid is the force samples' acquisition stamps t[k].  u[k] is the current
 in effect between t[k] and t[k+1]: the last current logged before t[k+1]
@@ -88,7 +89,6 @@ def align(stamps_ns: np.ndarray, force: np.ndarray, current_log_ns: np.ndarray,
     ends = np.append(stamps_ns[1:], stamps_ns[-1] + period_ns)
     last = np.searchsorted(c_t, ends, side='left') - 1      # last message before t[k+1]
     first_in = np.searchsorted(c_t, stamps_ns, side='left')  # first message at/after t[k]
-    held = int(np.sum(last < first_in))
     keep = last >= 0
     dropped = int(np.argmax(keep)) if keep.any() else len(keep)
     notes = []

@@ -1,4 +1,5 @@
-"""Read force and current series from rosbag2 bags (mcap or sqlite3) with ``rosbags``.
+"""
+Read force and current series from rosbag2 bags (mcap or sqlite3) with ``rosbags``.
 
 A bag is a folder with ``metadata.yaml`` or a bare ``.mcap``/``.db3`` file.
 rosbags 0.11 can silently return zero messages from a folder whose
@@ -114,7 +115,7 @@ def _decode_wrench(raws: List[bytes]) -> Tuple[np.ndarray, np.ndarray]:
 
 def _check_against_deserializer(raws: List[bytes], msgtype: str, values: np.ndarray,
                                 stamps: Optional[np.ndarray]) -> None:
-    """The fast path must agree with rosbags on the first and last message of the batch."""
+    """Check that the fast path agrees with rosbags on the first and last message of the batch."""
     ts = typestore()
     for i in (0, len(raws) - 1):
         msg = ts.deserialize_cdr(raws[i], msgtype)
@@ -154,7 +155,7 @@ def _open(path: Path) -> Reader:
     try:
         reader = Reader(path)
         reader.open()
-    except FileNotFoundError as exc:
+    except FileNotFoundError:
         if path.is_dir():
             files = sorted(str(p.name) for p in path.iterdir()
                            if p.suffix in ('.mcap', '.db3'))

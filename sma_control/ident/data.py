@@ -1,4 +1,5 @@
-"""Data checks and model units for identification.
+"""
+Data checks and model units for identification.
 
 A model is only as good as its data: NaNs, a constant input or a handful of
 samples give numbers that look like a model and are not, so they are refused
@@ -67,7 +68,7 @@ class Scaling:
 
 def scaling_for(force: np.ndarray, current: np.ndarray, normalize: bool,
                 input_name: str) -> Scaling:
-    """Scaling by eqs. (1)-(2) (min-max) when ``normalize``, else identity (N and A as recorded)."""
+    """Return the scaling of eqs. (1)-(2) when ``normalize``, else identity (N and A)."""
     if input_name not in INPUTS:
         raise DataError(f'input must be one of {list(INPUTS)}, got {input_name!r}')
     if not normalize:

@@ -1,4 +1,5 @@
-"""Open-loop excitation for identification: a multi-level pseudo-random sequence (PRS).
+"""
+Open-loop excitation for identification: a multi-level pseudo-random sequence (PRS).
 
 The paper excites the wire with a pseudo-random signal at several current
 levels so that the data cover the whole operating range, on both the heating

@@ -1,4 +1,5 @@
-"""The controller parameter file identify writes: loads as-is with ``--params-file``.
+"""
+The controller parameter file identify writes: loads as-is with ``--params-file``.
 
 The parameters go under ``/**`` so the file applies to the controller whatever
 its name or namespace.  Every float is written with a decimal point or an
@@ -30,7 +31,7 @@ def yaml_float(value: float) -> str:
 
 
 def model_parameters(b1: float, a1: Sequence[float], scaling: Scaling) -> Dict[str, Value]:
-    """The controller's model.* parameters for a model in ``scaling``'s units."""
+    """Return the controller's model.* parameters for a model in ``scaling``'s units."""
     return {
         'model.b1': float(b1),
         'model.a1': [float(c) for c in a1],

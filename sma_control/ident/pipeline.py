@@ -1,4 +1,5 @@
-"""The whole identification: data checks, scaling, structure search, SDP/TVP, comparison.
+"""
+The whole identification: data checks, scaling, structure search, SDP/TVP, comparison.
 
 For each input transform (``current`` and ``current_squared``, u = I^2 as
 Joule heating suggests) the same steps run on the same data, and the one
@@ -96,7 +97,7 @@ class Identification:
 
     @property
     def fit(self) -> InputFit:
-        """The chosen input's fit."""
+        """Return the chosen input's fit."""
         return self.fits[self.chosen]
 
 
@@ -119,11 +120,7 @@ def fit_input(force: np.ndarray, current: np.ndarray, input_name: str,
     sdp = sdp_a1(y, u, max_points=options.max_points)
     shape = fit_polynomial(sdp, options.a1_order)
     start = TvpModel(sdp.b1, shape.coefficients)
-    tvp = refine(y, u, start)
-    tvp_sim = tvp.simulate(u, y0=float(y[0]))
-    if not np.all(np.isfinite(tvp_sim)):   # refinement diverged: keep the SDP shape
-        tvp = start
-        tvp_sim = tvp.simulate(u, y0=float(y[0]))
+    tvp, tvp_sim = refine(y, u, start)
     a = linear.model.a[1]
     b = linear.model.b[0]
     lin_pred = -a * y[:-1] + b * u[:-1]

@@ -1,4 +1,5 @@
-"""Machine-readable summary and the paper's plots (Figs. 3 and 4, a1 against chi).
+"""
+Machine-readable summary and the paper's plots (Figs. 3 and 4, a1 against chi).
 
 Plots of an hour at 1 kHz would draw millions of points for nothing, so the
 time plots draw at most ``MAX_PLOT_POINTS`` evenly strided samples and say so
@@ -59,7 +60,7 @@ def fit_summary(fit: InputFit) -> dict:
 
 
 def summary(ident: Identification, provenance: Dict[str, object], written: str) -> dict:
-    """The whole summary (JSON-ready)."""
+    """Return the whole summary, ready for JSON."""
     return {
         'tool': 'sma_control identify',
         **provenance,
@@ -81,7 +82,7 @@ def write_json(path: str, data: dict) -> None:
 
 
 def write_sdp_csv(path: str, fit: InputFit) -> None:
-    """The SDP estimates: chi, a1, standard error, samples in each point."""
+    """Write the SDP estimates: chi, a1, standard error, samples in each point."""
     data = np.column_stack([fit.sdp.chi, fit.sdp.a1, fit.sdp.se, fit.sdp.counts])
     np.savetxt(path, data, delimiter=',', header='chi,a1,se,count', comments='',
                fmt=['%.10g', '%.10g', '%.6g', '%d'])

@@ -1,4 +1,5 @@
-"""State-dependent parameter (SDP) estimation of the paper's TVP model, eq. (8).
+"""
+State-dependent parameter (SDP) estimation of the paper's TVP model, eq. (8).
 
     y[k] = -a1(chi[k]) y[k-1] + b1 u[k-1] + e[k],   chi[k] = sqrt(max(y[k-1], 0))
 
@@ -52,24 +53,43 @@ class TvpModel:
         return pred
 
     def simulate(self, u: np.ndarray, y0: float = 0.0) -> np.ndarray:
-        """Simulate the model from y0, scheduled on its own output (not the measurement)."""
+        """
+        Simulate the model from y0, scheduled on its own output (not the measurement).
+
+        The recursion is nonlinear, so it is a Python loop over plain floats
+        (about 0.3 us a sample for the paper's first-order a1); a diverging
+        simulation stops and the rest is NaN.
+        """
         u_list = np.asarray(u, float).tolist()
+        n = len(u_list)
+        out = [0.0] * n
         coeffs = [float(c) for c in self.a1]
         b1 = float(self.b1)
-        out = [0.0] * len(u_list)
-        x = float(y0)
         sqrt = math.sqrt
-        for k in range(len(u_list)):
-            out[k] = x
-            chi = sqrt(x) if x > 0.0 else 0.0
-            a = 0.0
-            for c in reversed(coeffs):
-                a = a * chi + c
-            x = -a * x + b1 * u_list[k]
-            if not -1e12 < x < 1e12:  # diverging: stop, the rest is meaningless
-                out[k + 1:] = [float('nan')] * (len(u_list) - k - 1)
-                break
-        return np.asarray(out)
+        x = float(y0)
+        k = 0
+        if len(coeffs) <= 2:
+            c0 = coeffs[0]
+            c1 = coeffs[1] if len(coeffs) == 2 else 0.0
+            for k in range(n):
+                out[k] = x
+                x = -(c0 + c1 * (sqrt(x) if x > 0.0 else 0.0)) * x + b1 * u_list[k]
+                if not -1e12 < x < 1e12:
+                    break
+        else:
+            for k in range(n):
+                out[k] = x
+                chi = sqrt(x) if x > 0.0 else 0.0
+                a = 0.0
+                for c in reversed(coeffs):
+                    a = a * chi + c
+                x = -a * x + b1 * u_list[k]
+                if not -1e12 < x < 1e12:
+                    break
+        result = np.asarray(out)
+        if n and not -1e12 < x < 1e12:   # diverged: the rest is meaningless
+            result[k + 1:] = np.nan
+        return result
 
 
 @dataclass(frozen=True)
@@ -90,7 +110,7 @@ class SdpResult:
 
     @property
     def binned(self) -> bool:
-        """True when points are blocks of several samples."""
+        """Return True when points are blocks of several samples."""
         return bool(np.any(self.counts > 1))
 
 
@@ -178,7 +198,8 @@ def _best_nvr(stats, a0: float, p0: float, n: int,
 
 def sdp_a1(y: np.ndarray, u: np.ndarray, max_points: int = DEFAULT_MAX_POINTS,
            tol: float = 1e-3, max_iterations: int = 20) -> SdpResult:
-    """Estimate a1(chi) non-parametrically and b1 by back-fitting (see the module doc).
+    """
+    Estimate a1(chi) non-parametrically and b1 by back-fitting (see the module doc).
 
     Plain back-fitting converges slowly here because -y[k-1] and u[k-1] are
     strongly correlated (tens of sweeps); a back-fitting sweep is a map
@@ -279,20 +300,25 @@ def _shape_regressors(y: np.ndarray, u: np.ndarray, order: int) -> np.ndarray:
     return np.column_stack(cols)
 
 
-def refine(y: np.ndarray, u: np.ndarray, start: TvpModel, iterations: int = 3) -> TvpModel:
-    """Re-estimate c_i and b1 of the fixed-shape model by instrumental variables.
+def refine(y: np.ndarray, u: np.ndarray, start: TvpModel,
+           iterations: int = 1) -> Tuple[TvpModel, np.ndarray]:
+    """
+    Re-estimate c_i and b1 of the fixed-shape model by instrumental variables.
 
     The model is linear in its parameters; least squares on it would be biased
     by noise on the measured output (as ARX is), so the instruments are built
     from the model's own simulated output, as SRIV does for the linear model.
+    Returns the model and its simulation (from y[0]); if an update makes the
+    simulation diverge, the previous model is kept.  Each iteration costs a
+    simulation (a Python loop), so the default is one step from the SDP shape.
     """
     y = np.asarray(y, float)
     u = np.asarray(u, float)
     order = len(start.a1) - 1
     reg = _shape_regressors(y, u, order)
     model = start
+    x_hat = model.simulate(u, y0=float(y[0]))
     for _ in range(iterations):
-        x_hat = model.simulate(u, y0=float(y[0]))
         if not np.all(np.isfinite(x_hat)):
             break
         inst = _shape_regressors(x_hat, u, order)
@@ -300,5 +326,9 @@ def refine(y: np.ndarray, u: np.ndarray, start: TvpModel, iterations: int = 3) -
             theta = np.linalg.solve(inst.T @ reg, inst.T @ y[1:])
         except np.linalg.LinAlgError:
             break
-        model = TvpModel(float(theta[-1]), tuple(float(c) for c in theta[:-1]))
-    return model
+        candidate = TvpModel(float(theta[-1]), tuple(float(c) for c in theta[:-1]))
+        sim = candidate.simulate(u, y0=float(y[0]))
+        if not np.all(np.isfinite(sim)) and np.all(np.isfinite(x_hat)):
+            break
+        model, x_hat = candidate, sim
+    return model, x_hat

@@ -1,4 +1,5 @@
-"""Linear transfer functions estimated by the simplified refined instrumental variable method.
+"""
+Linear transfer functions estimated by the simplified refined instrumental variable method.
 
 Model with structure {n, m, delta} (CAPTAIN's [na nb nd]: m counts numerator
 parameters)::
@@ -34,7 +35,7 @@ class Structure:
 
     @property
     def n_params(self) -> int:
-        """Number of estimated parameters, n + m."""
+        """Return the number of estimated parameters, n + m."""
         return self.n + self.m
 
     @property
@@ -63,7 +64,7 @@ class TransferFunction:
         return lfilter(self.numerator(), np.asarray(self.a, float), np.asarray(u, float))
 
     def is_stable(self) -> bool:
-        """True if every pole is strictly inside the unit circle."""
+        """Return True if every pole is strictly inside the unit circle."""
         return bool(np.all(np.abs(np.roots(self.a)) < 1.0)) if len(self.a) > 1 else True
 
     def steady_state_gain(self) -> float:
@@ -89,7 +90,7 @@ class SrivResult:
 
     @property
     def std_errors(self) -> np.ndarray:
-        """Standard errors of theta."""
+        """Return the standard errors of theta."""
         return np.sqrt(np.abs(np.diag(self.covariance)))
 
 
@@ -111,12 +112,17 @@ def yic(sigma2: float, var_y: float, theta: np.ndarray, p_star: np.ndarray) -> f
 def _lagged_products(rows: Tuple[np.ndarray, ...], cols: Tuple[np.ndarray, ...],
                      rlags: Tuple[int, ...], clags: Tuple[int, ...], start: int,
                      stop: int) -> np.ndarray:
-    """Return sum_k r_i[k - rl_i] * c_j[k - cl_j] for k in [start, stop) without a big matrix."""
-    out = np.empty((len(rows), len(cols)))
-    for i, (r, rl) in enumerate(zip(rows, rlags)):
-        ri = r[start - rl:stop - rl]
-        for j, (c, cl) in enumerate(zip(cols, clags)):
-            out[i, j] = np.dot(ri, c[start - cl:stop - cl])
+    """Return sum_k r_i[k - rl_i] * c_j[k - cl_j] for k in [start, stop) (one BLAS product)."""
+    left = _lag_matrix(rows, rlags, start, stop)
+    right = left if rows is cols and rlags is clags else _lag_matrix(cols, clags, start, stop)
+    return left.T @ right
+
+
+def _lag_matrix(signals: Tuple[np.ndarray, ...], lags: Tuple[int, ...], start: int,
+                stop: int) -> np.ndarray:
+    out = np.empty((stop - start, len(signals)))
+    for j, (x, lag) in enumerate(zip(signals, lags)):
+        out[:, j] = x[start - lag:stop - lag]
     return out
 
 

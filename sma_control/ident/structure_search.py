@@ -1,4 +1,5 @@
-"""Search every {n, m, delta} in a range by SRIV and rank as the paper's Table I.
+"""
+Search every {n, m, delta} in a range by SRIV and rank as the paper's Table I.
 
 YIC rewards fit and penalises poorly defined parameters, so an
 over-parameterised model with the same R_T^2 ranks lower.  Models whose

@@ -1,4 +1,5 @@
-"""``excite``: the paper's identification experiment, recorded to a rosbag2 bag.
+"""
+``excite``: the paper's identification experiment, recorded to a rosbag2 bag.
 
 Open loop, it drives ``current_command`` with a multi-level pseudo-random
 sequence (``sma_control.ident.excitation``) and records ``force``,

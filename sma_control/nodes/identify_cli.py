@@ -1,4 +1,5 @@
-"""``identify``: fit the wire's models to a bag and write the controller's parameter file.
+"""
+``identify``: fit the wire's models to a bag and write the controller's parameter file.
 
 A short-lived rclpy node, so its options are ROS parameters like every other
 executable's (``--ros-args -p bag:=... -p output:=...``) and ``apply_to`` can
@@ -252,7 +253,7 @@ class IdentifyNode(Node):
 
 
 def _rt2(value: float) -> str:
-    return f'{value:.4f}' if value == value else 'undefined (the simulation diverges)'
+    return f'{value:.4f}' if value == value else 'undefined, it diverges,'
 
 
 def _terms(coeffs) -> List[str]:
