@@ -16,6 +16,9 @@ from sma_control.metrics import step_metrics, tracking_metrics
 #: floor of the 2 % settling band [N]: about two 2 g quanta of the rig's load
 #: cell plus its noise, so that a small step can settle at all
 SETTLING_FLOOR = 0.05
+#: smallest reference step scored [N]: on a smaller one the 2 g quanta and the
+#: hysteresis ripple (a few 0.01 N) read as tens of percent of overshoot
+SCORED_STEP = 1.0
 
 
 @dataclass
@@ -64,12 +67,13 @@ def _mean(values: List[float]) -> float:
 
 
 def score(trace: Trace, preset: str, trajectory: str, controller: str,
-          warmup: float, min_band: float = SETTLING_FLOOR) -> Score:
+          warmup: float, min_band: float = SETTLING_FLOOR,
+          min_step: float = SCORED_STEP) -> Score:
     """Score a run: steps after ``warmup`` and tracking error from ``warmup`` on."""
     start = trace.time[0] + warmup
     keep = trace.time >= start
     steps = step_metrics(trace.time[keep], trace.reference[keep], trace.force[keep],
-                         min_band=min_band)
+                         min_step=min_step, min_band=min_band)
     tracking = tracking_metrics(trace.time, trace.reference, trace.force, trace.current,
                                 start_time=start)
     if steps:

@@ -155,13 +155,14 @@ def paper_trajectories(quick: bool = False) -> Dict[str, Trajectory]:
     hold = 10.0 if quick else 15.0
     levels = (5.0, 8.0, 6.0) if quick else (5.0, 8.0, 4.5, 10.0, 6.0, 9.0)
     periods = 1 if quick else 2
-    warm = 10.0
+    first = 8.0   # s: the wire pulls up from its preload to the first level, then holds it
+    warm = 10.0   # s: half a period of the slower sine
     trajectories = (
         Trajectory('steps', Waveform('steps', levels=levels, period=hold),
-                   hold * len(levels), hold, 'steps across the range (Fig. 6)'),
+                   hold * len(levels), first, 'steps across the range (Fig. 6)'),
         Trajectory('random_steps',
                    Waveform('random_steps', offset=7.0, amplitude=3.0, period=hold, seed=3),
-                   hold * len(levels), hold, 'random step sequence'),
+                   hold * len(levels), first, 'random step sequence'),
         Trajectory('sine_0.05Hz', Waveform('sine', offset=7.0, amplitude=2.5, frequency=0.05),
                    warm + 20.0 * periods, warm, 'sine 0.05 Hz (Fig. 7)'),
         Trajectory('sine_0.1Hz', Waveform('sine', offset=7.0, amplitude=2.5, frequency=0.1),

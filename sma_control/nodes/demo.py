@@ -50,6 +50,8 @@ SPECS = (
               '(empty: the installed config/sim_linear.yaml)'),
     ParamSpec('tvp_file', '', 'controller params file of the gain-scheduled PI '
               '(empty: the installed config/sim_tvp.yaml)'),
+    ParamSpec('poles', [0.0], 'closed-loop poles [lambda1, lambda2] for every controller '
+              '([0.0]: those of the model files)', element_type=float),
     ParamSpec('plots', True, 'write the PNG plots'),
 )
 
@@ -68,6 +70,9 @@ def validate(values: Values) -> Optional[str]:
         return f'deadband must be a finite number > 0 N, not {values["deadband"]}'
     if values['seed'] < 0:
         return f'seed must be >= 0, not {values["seed"]}'
+    poles = values['poles']
+    if poles != [0.0] and (len(poles) != 2 or not all(0.0 < p < 1.0 for p in poles)):
+        return f'poles must be two numbers in (0, 1) (or [0.0]: the files\' poles), not {poles}'
     for name in ('linear_file', 'tvp_file'):
         if values[name] and not os.path.isfile(values[name]):
             return f'{name}: no such file {values[name]!r}'
@@ -168,6 +173,8 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
             params = controller_parameters(model_file(kind, preset, options))
             if deadband:
                 params['error_deadband'] = float(options['deadband'])
+            if options['poles'] != [0.0]:
+                params['poles'] = [float(p) for p in options['poles']]
             models[preset, controller] = params
     out = options['output_dir']
     os.makedirs(out, exist_ok=True)
