@@ -91,7 +91,7 @@ def yaml_file(header: List[str], model: dict) -> str:
     lines = []
     for h in header:
         lines += ['# ' + w for w in textwrap.wrap(h, 95, subsequent_indent='  ')]
-    lines += ['controller:', '  ros__parameters:', '    model:']
+    lines += ['/**/controller:', '  ros__parameters:', '    model:']
     for key in ('b1', 'a1', 'force_offset', 'force_scale', 'current_offset',
                 'current_scale', 'input'):
         value = model[key]

@@ -10,7 +10,7 @@
 # Gains at poles (0.8, 0.8): kp = 14.67, kI = 1.785 (normalised units), both > 0.
 # Regenerate: python bench/fit_sim_models.py (this file), or record an `excite` bag on sim_plant
 #   and run `identify`, which writes this format.
-controller:
+/**/controller:
   ros__parameters:
     model:
       b1: 0.0224036459

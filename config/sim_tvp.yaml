@@ -12,7 +12,7 @@
 # Gains at poles (0.8, 0.8) over y = 0-909 gf: kp = 2243.2-2426.2, kI = 288.37, all > 0.
 # Regenerate: python bench/fit_sim_models.py (this file), or record an `excite` bag on sim_plant
 #   and run `identify`, which writes this format.
-controller:
+/**/controller:
   ros__parameters:
     model:
       b1: 0.000138709573

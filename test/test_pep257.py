@@ -2,9 +2,11 @@
 import pytest
 from ament_pep257.main import main
 
+from lint_paths import LINT_PATHS
+
 
 @pytest.mark.linter
 @pytest.mark.pep257
 def test_pep257():
-    rc = main(argv=['.', 'test'])
+    rc = main(argv=LINT_PATHS)
     assert rc == 0, 'Found code style errors / warnings'
