@@ -45,11 +45,14 @@ def hardware_specs(drivers: Dict[str, Type[RigDriver]]) -> List[ParamSpec]:
                   'load cell: newtons per signal unit (N/V for nidaqmx, N/count for serial)'),
         ParamSpec('force_offset', 0.0,
                   'load cell: signal at zero force (tare), in signal units; set by ~/tare'),
+        # read-only like max_current: over the parameter service a larger gain would
+        # turn max_current amperes into a larger real current behind every limit
         ParamSpec('current_gain', 1.0,
                   'current driver: command units per ampere (V/A or counts/A), > 0 '
-                  '(read at configure)'),
+                  '(read-only: set at start)', read_only=True),
         ParamSpec('current_offset', 0.0,
-                  'current driver: command units at 0 A (read at configure)'),
+                  'current driver: command units at 0 A (read-only: set at start)',
+                  read_only=True),
         ParamSpec('tare_samples', 20, 'readings averaged by ~/tare', value_range=(1, 10000)),
     ] + driver_specs(drivers)
 
