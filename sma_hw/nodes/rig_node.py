@@ -96,6 +96,7 @@ class RigNode(LifecycleNode):
         self._last_log: Dict[str, float] = {}
         self.diagnostics = DiagnosticsPublisher(self, hardware_id=name)
         self._force_pub = self.create_publisher(WrenchStamped, topics.FORCE, SENSOR_QOS)
+        self._force_msg = WrenchStamped()
         self._current_pub = self.create_publisher(Float64, topics.CURRENT, SENSOR_QOS)
         self.params = ParameterSet(self, common_specs(autostart) + extra_specs,
                                    self._validate, self._apply)
@@ -340,7 +341,7 @@ class RigNode(LifecycleNode):
                 f'watchdog: no current_command for '
                 f'{self.supervisor.config.command_timeout:g} s: 0 A')
             self.set_current(0.0, now)
-        before = self.get_clock().now()
+        before = self.get_clock().now() if stamp is None else None
         try:
             sample = self.backend.sample(now)
         except DriverError as exc:
@@ -356,7 +357,7 @@ class RigNode(LifecycleNode):
         if self.supervisor.check_force(sample.force, sample.saturated):
             self.get_logger().error(f'{self.supervisor.fault}: 0 A until ~/reset_fault')
             self.set_current(0.0, now)
-        msg = WrenchStamped()
+        msg = self._force_msg                  # reused: building one costs more than the physics
         msg.header.stamp = stamp
         msg.header.frame_id = self.params.values['frame_id']
         msg.wrench.force.z = float(sample.force)
