@@ -26,6 +26,7 @@ from geometry_msgs.msg import WrenchStamped
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64
 import yaml
 
@@ -128,7 +129,9 @@ def run_closed_loop(setup: LoopSetup, progress: Optional[Progress] = None,
             '-r', f'{topics.CLOCK}:={namespace}/clock',
             '-r', f'{topics.DIAGNOSTICS}:={namespace}/diagnostics',
             '--log-level', 'warn']
-    rclpy.init(args=args)
+    # no rclpy signal handler: Ctrl-C raises KeyboardInterrupt here, and the nodes'
+    # shutdown hooks (0 A) still run on a live context
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: List[Node] = []
     executor = SingleThreadedExecutor()
     try:

@@ -183,23 +183,32 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     traces: Dict[Tuple[str, str], Dict[str, Trace]] = {}
     started = time.monotonic()
     samples = 0
+    interrupted = False
     for preset, trajectory, controller in runs:
         label = f'{preset} {trajectory.name} {controller}'
         setup = LoopSetup(preset, models[preset, controller],
                           trajectory.waveform, trajectory.duration, options['seed'])
         t0 = time.monotonic()
-        trace = run_closed_loop(
-            setup, lambda t, label=label, d=trajectory.duration: progress.show(label, t, d))
+        try:
+            trace = run_closed_loop(
+                setup, lambda t, label=label, d=trajectory.duration: progress.show(label, t, d))
+        except KeyboardInterrupt:
+            interrupted = True
+            stream.write(f'\n[demo] interrupted during {label}: results of the '
+                         f'{len(scores)} finished runs follow\n')
+            break
         progress.finished(label, len(trace), time.monotonic() - t0)
         samples += len(trace)
         traces.setdefault((preset, trajectory.name), {})[controller] = trace
         scores.append(score(trace, preset, trajectory.name, controller, trajectory.warmup))
     wall = time.monotonic() - started
+    if not scores:
+        raise KeyboardInterrupt
 
     table = format_table(scores)
     stream.write('\n' + table + '\n\n')
     stream.write(summary(scores) + '\n')
-    stream.write(f'{len(runs)} runs, {samples} samples ({samples * 0.05:.0f} s simulated at '
+    stream.write(f'{len(scores)} runs, {samples} samples ({samples * 0.05:.0f} s simulated at '
                  f'20 Hz) in {wall:.0f} s of wall time; tracking metrics leave out each '
                  'run\'s warm-up (the pull from the preload to the first level)\n')
     with open(os.path.join(out, 'table.md'), 'w') as f:
@@ -214,6 +223,8 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     stream.write(f'wrote {out}/table.md, metrics.csv, traces.npz'
                  + (' and one PNG per preset and trajectory' if options['plots'] else '')
                  + '\n')
+    if interrupted:
+        raise KeyboardInterrupt
     return scores
 
 
