@@ -19,6 +19,10 @@ from sma_hw.plant.params import WireParams
 from sma_hw.plant.wire import SmaWire
 
 
+#: longest stretch of simulated time integrated in one call [s]
+MAX_CATCH_UP = 60.0
+
+
 @dataclass(frozen=True)
 class ForceSample:
     """One load-cell acquisition."""
@@ -121,7 +125,9 @@ class SimulatedRig(RigBackend):
 
     def _advance(self, t: float) -> None:
         if self._time is not None and t > self._time:
-            self.wire.step(self._current, t - self._time)
+            # after a long inactive gap (wall time) a minute at the held current is
+            # already the steady state (time constants are seconds): integrate no more
+            self.wire.step(self._current, min(t - self._time, MAX_CATCH_UP))
         if self._time is None or t > self._time:
             self._time = t
 

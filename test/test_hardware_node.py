@@ -161,11 +161,17 @@ def test_closed_loop_with_controller_tracks_a_step_and_killing_it_trips_the_watc
         ctl.proc.send_signal(signal.SIGKILL)           # the command source dies
         ctl.proc.wait(5)
         assert ros.spin_until(lambda: emu.current == 0.0, 3.0)
-        times = [t for t, _ in emu.received]
         last_nonzero = max(t for t, a in emu.received if a > 0.0)
-        zeroed = min(t for t in times if t > last_nonzero)
-        # the watchdog runs at every sample: timeout plus one period, plus scheduling slack
-        assert zeroed - last_nonzero <= TIMEOUT + 1.0 / RATE + 0.1
+        zeroed = min(t for t, _ in emu.received if t > last_nonzero)
+        # The watchdog runs before each sample: the first sample taken when the last
+        # command is older than command_timeout writes 0 A.  So no sample acquired
+        # after that deadline may precede the zero (stamps: system clock -> monotonic).
+        offset = time.time() - time.monotonic()
+        stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - offset
+                  for m in rig.forces]
+        late = [t for t in stamps if last_nonzero + TIMEOUT + 0.005 < t < zeroed - 0.005]
+        assert late == [], (late, last_nonzero, zeroed)
+        assert zeroed - last_nonzero <= TIMEOUT + 1.0 / RATE + 0.5   # and no stall
         assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 1 and 'watchdog' in msg, 3.0)
         assert hw.alive()
 
