@@ -71,7 +71,7 @@ class FakePlant:
         self.ros.spin_for(0.3)
 
     def sample(self, force: float, stamp_ns: int = None) -> int:
-        """Publish one force sample (stamp: the next 20 ms tick unless given)."""
+        """Publish one force sample, stamped with the next 20 ms tick unless told."""
         if stamp_ns is None:
             self.t_ns += int(PERIOD * 1e9)
             stamp_ns = self.t_ns
@@ -222,8 +222,8 @@ def test_controller_and_plant_restarts_zero_the_current_and_resume_without_a_kic
         ctl = NodeProcess('controller')
         try:
             loop.run(8.0)
-            assert loop.mean_force(time.monotonic() - 2.0) == pytest.approx(REFERENCE,
-                                                                               abs=0.5)
+            tracked = loop.mean_force(time.monotonic() - 2.0)
+            assert tracked == pytest.approx(REFERENCE, abs=0.5)
             ctl.proc.send_signal(signal.SIGKILL)          # no clean 0 A from the controller
             ctl.proc.wait(5)
             killed = time.monotonic()
@@ -243,8 +243,8 @@ def test_controller_and_plant_restarts_zero_the_current_and_resume_without_a_kic
             # resumes from 0 A: the first command is the core law from a reset state
             expected = GainScheduledPI(config_from_parameters({})).step(first[2], first[1])
             assert first[8] == pytest.approx(expected.command, abs=1e-12)
-            assert loop.mean_force(time.monotonic() - 2.0) == pytest.approx(REFERENCE,
-                                                                               abs=0.5)
+            tracked = loop.mean_force(time.monotonic() - 2.0)
+            assert tracked == pytest.approx(REFERENCE, abs=0.5)
             assert sim.alive() and ctl.alive()
 
             sim.proc.send_signal(signal.SIGKILL)          # the plant dies under the controller
