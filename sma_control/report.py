@@ -127,7 +127,7 @@ def write_csv(scores: Sequence[Score], path: str) -> None:
             f.write(','.join(str(getattr(s, name)) for name, _, _ in _COLUMNS) + '\n')
 
 
-def plot_runs(traces: Dict[str, Trace], title: str, path: str) -> None:
+def plot_runs(traces: Dict[str, Trace], title: str, path: str, warmup: float = 0.0) -> None:
     """Draw reference, force and current over time, one colour per controller, to a PNG."""
     import matplotlib
     matplotlib.use('Agg')
@@ -142,6 +142,11 @@ def plot_runs(traces: Dict[str, Trace], title: str, path: str) -> None:
         line, = ax_f.plot(trace.time - t0, trace.force, lw=1.0, label=name)
         ax_i.step(trace.time - t0, trace.current * 1e3, where='post', lw=0.8,
                   color=line.get_color(), label=name)
+    if warmup > 0.0:
+        for ax in (ax_f, ax_i):
+            ax.axvspan(0.0, warmup, color='0.9', zorder=0)
+        ax_f.text(0.2, 0.02, 'warm-up (not scored)', transform=ax_f.get_xaxis_transform(),
+                  fontsize=7, color='0.4')
     ax_f.set_ylabel('force [N]')
     ax_f.set_title(title)
     ax_f.grid(True, alpha=0.3)

@@ -216,10 +216,11 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     write_csv(scores, os.path.join(out, 'metrics.csv'))
     _save_traces(traces, os.path.join(out, 'traces.npz'))
     if options['plots']:
-        titles = {t.name: t.title for t in paper_trajectories(options['quick']).values()}
+        chosen = paper_trajectories(options['quick'])
         for (preset, name), by_controller in traces.items():
             path = os.path.join(out, f'{preset}_{name}.png')
-            plot_runs(by_controller, f'{titles[name]} - {preset}', path)
+            plot_runs(by_controller, f'{chosen[name].title} - {preset}', path,
+                      chosen[name].warmup)
     stream.write(f'wrote {out}/table.md, metrics.csv, traces.npz'
                  + (' and one PNG per preset and trajectory' if options['plots'] else '')
                  + '\n')
