@@ -1,0 +1,97 @@
+"""
+Soak: the installed ``controller`` and ``sim_plant`` closed at 1 kHz for 5 minutes.
+
+Promises checked: resident memory of each node grows by less than 5 MiB
+after a 30 s warm-up, neither node dies, and no force sample is lost: the
+number of samples the plant took between its activation and its
+deactivation (its ``samples`` diagnostic) equals the number the controller
+received and answered (its ``force samples`` diagnostic).  The test itself
+subscribes to nothing at 1 kHz, so it takes no CPU from the loop: it drives
+the plant's lifecycle, reads ``/diagnostics`` and ``/proc``.
+
+``SMA_SOAK_SECONDS`` shortens the run for a local check; CI runs the full
+300 s (marked ``slow``).
+"""
+import os
+import time
+from typing import Dict
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+from std_msgs.msg import Float64
+
+from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.qos import SENSOR_QOS
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SECONDS = float(os.environ.get('SMA_SOAK_SECONDS', '300'))
+WARMUP = min(30.0, SECONDS / 5.0)
+RATE = 1000.0
+MIB = 1024 * 1024
+_PAGE = os.sysconf('SC_PAGE_SIZE')
+
+
+def rss(pid: int) -> int:
+    """Resident set size [bytes] of ``pid``."""
+    with open(f'/proc/{pid}/statm') as f:
+        return int(f.read().split()[1]) * _PAGE
+
+
+def test_one_khz_for_five_minutes_loses_no_sample_and_no_memory():
+    diag: Dict[str, Dict[str, str]] = {}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            diag[s.name.rsplit('/', 1)[-1]] = {kv.key: kv.value for kv in s.values}
+
+    with NodeProcess('controller') as ctl, \
+            NodeProcess('sim_plant', params={'sample_rate': RATE, 'autostart': False}) as sim, \
+            RosTestNode('soak') as ros:
+        ros.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
+        reference = ros.node.create_publisher(Float64, 'reference', SENSOR_QOS)
+        change = ros.node.create_client(ChangeState, '/sim_plant/change_state')
+
+        def transition(tid: int) -> bool:
+            assert change.wait_for_service(timeout_sec=20.0), sim.output()
+            future = change.call_async(ChangeState.Request(transition=Transition(id=tid)))
+            assert ros.spin_until(future.done, 10.0)
+            return future.result().success
+
+        assert ros.spin_until(lambda: reference.get_subscription_count() > 0, 30.0), \
+            ctl.output()
+        reference.publish(Float64(data=5.0))
+        assert transition(Transition.TRANSITION_CONFIGURE), sim.output()
+        ros.spin_for(2.0)                        # the controller and the plant discover
+        assert transition(Transition.TRANSITION_ACTIVATE), sim.output()
+        start = time.monotonic()
+        ros.spin_for(WARMUP)
+        base = {'sim_plant': rss(sim.proc.pid), 'controller': rss(ctl.proc.pid)}
+        peak = dict(base)
+        while time.monotonic() - start < SECONDS:
+            ros.spin_for(5.0)
+            assert sim.alive() and ctl.alive(), sim.output() + ctl.output()
+            peak['sim_plant'] = max(peak['sim_plant'], rss(sim.proc.pid))
+            peak['controller'] = max(peak['controller'], rss(ctl.proc.pid))
+            reference.publish(Float64(data=5.0 if int(time.monotonic() - start) % 20 < 10
+                                      else 6.0))
+        timeouts = int(diag.get('controller', {}).get('force timeouts', 0))
+        assert transition(Transition.TRANSITION_DEACTIVATE)
+        stopped = time.monotonic()
+        # the controller times out (0.5 s) and reports its final counts at once
+        assert ros.spin_until(lambda: time.monotonic() - stopped > 2.0
+                              and 'samples' in diag.get('sim_plant', {})
+                              and int(diag['controller']['force timeouts']) > timeouts,
+                              10.0), diag
+    taken = int(diag['sim_plant']['samples'])
+    answered = int(diag['controller']['force samples'])
+    achieved = float(diag['sim_plant'].get('sample_rate_achieved_Hz', 'nan'))
+    assert taken > 0.5 * RATE * SECONDS, (taken, achieved)
+    assert answered == taken, (f'{taken - answered} of {taken} force samples lost '
+                               f'(plant achieved {achieved:.0f} Hz)')
+    growth = {k: (peak[k] - base[k]) / MIB for k in base}
+    print(f'soak {SECONDS:g} s: {taken} samples at {achieved:.0f} Hz, {answered} answered, '
+          f'RSS growth after warm-up [MiB]: {growth}')
+    assert all(g < 5.0 for g in growth.values()), growth
