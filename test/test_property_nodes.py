@@ -1,0 +1,186 @@
+"""
+Random parameter sets sent to the running ``controller`` and ``sim_plant``.
+
+Hypothesis draws sets of one to four parameters (declared names and unknown
+ones) with values of any type: NaN, infinities, huge numbers, wrong types,
+empty and NaN-filled arrays, and sends them atomically or one by one
+through the nodes' parameter services, with force samples, references and
+commands flowing in between.  After every set: the node is alive, a refused
+set changed nothing, and every command (controller) or applied current
+(sim_plant) is a number inside [0, max_current].
+"""
+import math
+from typing import Dict, List
+
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from hypothesis import given, HealthCheck, settings, strategies as st
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from std_msgs.msg import Float64
+
+from node_process import NodeProcess, RosTestNode
+from sma_control.nodes.controller_node import SPECS as CONTROLLER_SPECS
+from sma_control.rosutil.qos import SENSOR_QOS
+from sma_hw.nodes.rig_node import common_specs
+from sma_hw.nodes.sim_plant_node import sim_specs
+
+pytestmark = pytest.mark.ros
+
+MAX_CURRENT = 0.4
+DEEP = QoSProfile(depth=10000)
+FUZZ = settings(max_examples=30, deadline=None, derandomize=True,
+                suppress_health_check=[HealthCheck.too_slow])
+
+numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                    st.sampled_from([0.0, -0.0, 1e308, -1e308, 5e-324, 0.4, 0.41, 1e3]))
+values = st.one_of(numbers, st.integers(-10 ** 6, 10 ** 6), st.booleans(), st.text(max_size=8),
+                   st.lists(numbers, max_size=4), st.lists(st.integers(-5, 5), max_size=3))
+
+
+class ParamClient:
+    """Parameter services of one node."""
+
+    def __init__(self, ros: RosTestNode, node: str) -> None:
+        self.ros = ros
+        n = ros.node
+        self._set = n.create_client(SetParameters, f'/{node}/set_parameters')
+        self._atomic = n.create_client(SetParametersAtomically,
+                                       f'/{node}/set_parameters_atomically')
+        self._get = n.create_client(GetParameters, f'/{node}/get_parameters')
+
+    def _call(self, client, request):
+        assert client.wait_for_service(timeout_sec=10.0), client.srv_name
+        future = client.call_async(request)
+        assert self.ros.spin_until(future.done, 10.0), client.srv_name
+        return future.result()
+
+    def get(self, names: List[str]) -> Dict[str, object]:
+        """Current values of declared ``names``."""
+        reply = self._call(self._get, GetParameters.Request(names=names))
+        return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+                for n, v in zip(names, reply.values)}
+
+    def set(self, params: Dict[str, object], atomic: bool) -> List[bool]:
+        """Send ``params``; return per-parameter success (one entry when atomic)."""
+        msgs = []
+        for name, value in params.items():
+            try:
+                msgs.append(Parameter(name, value=value).to_parameter_msg())
+            except (TypeError, ValueError):
+                continue            # not even expressible as a ROS parameter
+        if not msgs:
+            return []
+        if atomic:
+            return [self._call(self._atomic, SetParametersAtomically.Request(
+                parameters=msgs)).result.successful]
+        return [r.successful for r in self._call(self._set, SetParameters.Request(
+            parameters=msgs)).results]
+
+
+def _copy(v):
+    return list(v) if isinstance(v, (list, tuple)) or hasattr(v, 'tolist') else v
+
+
+def _same(a, b) -> bool:
+    a, b = _copy(a), _copy(b)
+    if isinstance(a, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and math.isnan(a):
+        return isinstance(b, float) and math.isnan(b)
+    return a == b
+
+
+def param_sets(names: List[str]):
+    """One to four (name, value) pairs, declared names mostly, an unknown one at times."""
+    name = st.one_of(st.sampled_from(names), st.sampled_from(['no_such_param', 'model.b2']))
+    return st.dictionaries(name, values, min_size=1, max_size=4)
+
+
+def check_set(client: ParamClient, names: List[str], params: Dict[str, object],
+              atomic: bool) -> None:
+    """Send a set; whatever it asked for, a refused parameter kept its value."""
+    known = [n for n in params if n in names]
+    before = client.get(known) if known else {}
+    results = client.set(params, atomic)
+    after = client.get(known) if known else {}
+    if atomic and results == [False]:
+        for n in known:
+            assert _same(before[n], after[n]), (n, before[n], after[n], params)
+
+
+# --- controller -------------------------------------------------------------------------------
+CONTROLLER_NAMES = [s.name for s in CONTROLLER_SPECS]
+
+
+@pytest.fixture(scope='module')
+def controller():
+    with RosTestNode('fuzz_controller') as ros, NodeProcess('controller') as proc:
+        commands: List[float] = []
+        ros.node.create_subscription(Float64, 'current_command',
+                                     lambda m: commands.append(m.data), DEEP)
+        force = ros.node.create_publisher(WrenchStamped, 'force', SENSOR_QOS)
+        reference = ros.node.create_publisher(Float64, 'reference', SENSOR_QOS)
+        assert ros.spin_until(lambda: force.get_subscription_count() > 0
+                              and reference.get_subscription_count() > 0, 20.0), proc.output()
+        yield ros, proc, ParamClient(ros, 'controller'), force, reference, commands
+
+
+@FUZZ
+@given(params=param_sets(CONTROLLER_NAMES), atomic=st.booleans(),
+       forces=st.lists(st.one_of(st.floats(0.0, 15.0), st.just(math.nan)), min_size=1,
+                       max_size=4),
+       ref=st.one_of(st.floats(-100.0, 100.0), st.just(math.nan)))
+def test_random_parameter_sets_never_break_the_controller(controller, params, atomic, forces,
+                                                          ref):
+    ros, proc, client, force, reference, commands = controller
+    check_set(client, CONTROLLER_NAMES, params, atomic)
+    reference.publish(Float64(data=ref))
+    for f in forces:
+        msg = WrenchStamped()
+        msg.header.stamp = ros.node.get_clock().now().to_msg()
+        msg.wrench.force.z = f
+        force.publish(msg)
+        ros.spin_for(0.01)
+    ros.spin_for(0.05)
+    assert proc.alive(), proc.output()
+    limits = client.get(['current_limits'])['current_limits']
+    assert 0.0 <= limits[0] < limits[1] <= MAX_CURRENT
+    bad = [c for c in commands if not (math.isfinite(c) and 0.0 <= c <= MAX_CURRENT)]
+    assert not bad, bad
+
+
+# --- sim_plant --------------------------------------------------------------------------------
+SIM_NAMES = ([s.name for s in common_specs(True)] + [s.name for s in sim_specs()]
+             + ['plant.max_current', 'plant.heat_transfer', 'plant.noise_std'])
+
+
+@pytest.fixture(scope='module')
+def sim_plant():
+    with RosTestNode('fuzz_sim') as ros, NodeProcess('sim_plant',
+                                                      params={'sample_rate': 50.0}) as proc:
+        currents: List[float] = []
+        ros.node.create_subscription(Float64, 'current', lambda m: currents.append(m.data),
+                                     DEEP)
+        command = ros.node.create_publisher(Float64, 'current_command', SENSOR_QOS)
+        assert ros.spin_until(lambda: command.get_subscription_count() > 0, 20.0), \
+            proc.output()
+        yield ros, proc, ParamClient(ros, 'sim_plant'), command, currents
+
+
+@FUZZ
+@given(params=param_sets(SIM_NAMES), atomic=st.booleans(),
+       amps=st.lists(numbers, min_size=1, max_size=4))
+def test_random_parameter_sets_never_break_sim_plant(sim_plant, params, atomic, amps):
+    ros, proc, client, command, currents = sim_plant
+    check_set(client, SIM_NAMES, params, atomic)
+    for a in amps:
+        command.publish(Float64(data=a))
+        ros.spin_for(0.01)
+    ros.spin_for(0.05)
+    assert proc.alive(), proc.output()
+    assert client.get(['max_current'])['max_current'] == MAX_CURRENT
+    bad = [c for c in currents if not (math.isfinite(c) and 0.0 <= c <= MAX_CURRENT)]
+    assert not bad, bad
