@@ -58,7 +58,7 @@ class ParamClient:
         return future.result()
 
     def get(self, names: List[str]) -> Dict[str, object]:
-        """Current values of declared ``names``."""
+        """Return the current values of declared ``names``."""
         reply = self._call(self._get, GetParameters.Request(names=names))
         return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
                 for n, v in zip(names, reply.values)}
@@ -159,8 +159,8 @@ SIM_NAMES = ([s.name for s in common_specs(True)] + [s.name for s in sim_specs()
 
 @pytest.fixture(scope='module')
 def sim_plant():
-    with RosTestNode('fuzz_sim') as ros, NodeProcess('sim_plant',
-                                                      params={'sample_rate': 50.0}) as proc:
+    params = {'sample_rate': 50.0}
+    with RosTestNode('fuzz_sim') as ros, NodeProcess('sim_plant', params=params) as proc:
         currents: List[float] = []
         ros.node.create_subscription(Float64, 'current', lambda m: currents.append(m.data),
                                      DEEP)
