@@ -128,7 +128,7 @@ def run_loop(tmp_path, preset: str, model: dict, offset: float, amplitude: float
 
 
 def check_model_in_use(record: LoopRecord, model: dict) -> None:
-    """The controller runs the shipped model: its kI is (1 - 0.8)^2 / b1."""
+    """Check that the controller runs the shipped model: its kI is (1 - 0.8)^2 / b1."""
     ki = record.column('ki')
     ki = ki[np.isfinite(ki)]
     assert len(ki) > 100
