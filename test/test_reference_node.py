@@ -21,8 +21,8 @@ class ReferenceListener:
         self.values: List[float] = []
         ros.node.create_subscription(Float64, 'reference', self._on_ref, SENSOR_QOS)
         self.clock = ros.node.create_publisher(Clock, '/clock', 10)
-        self.params = ros.node.create_client(SetParametersAtomically,
-                                               '/reference/set_parameters_atomically')
+        self.params = ros.node.create_client(
+            SetParametersAtomically, '/reference/set_parameters_atomically')
         self.sim_ns = 1_000_000_000
 
     def _on_ref(self, msg: Float64) -> None:
