@@ -10,6 +10,7 @@ report (each to a temporary name first, then renamed), then push to the
 controller if asked.  Exit status: 0 on success, 1 when the data or the
 controller refused, 2 for invalid parameters.
 """
+import math
 import os
 import sys
 import tempfile
@@ -214,7 +215,8 @@ class IdentifyNode(Node):
                   f'R_T^2 = {_rt2(fit.tvp_rt2_sim)} (simulation), '
                   f'{fit.tvp_rt2_one_step:.4f} (one step ahead); SDP NVR = {fit.sdp.nvr:.3g}')
         if len(ident.fits) > 1:
-            print(f'\nbetter input (TVP R_T^2 in simulation): {ident.chosen}'
+            better = max(ident.fits, key=lambda k: _finite_or_worst(ident.fits[k].tvp_rt2_sim))
+            print(f'\nbetter input (TVP R_T^2 in simulation): {better}'
                   + ('' if ident.options.input == 'auto'
                      else f'; writing input = {ident.options.input} as requested'))
 
@@ -309,3 +311,8 @@ def run(args: Optional[List[str]] = None) -> int:
 def main() -> None:
     """Console entry point."""
     sys.exit(run())
+
+
+def _finite_or_worst(value: float) -> float:
+    """Rank an undefined (diverging) R_T^2 below every finite one."""
+    return value if math.isfinite(value) else -math.inf
