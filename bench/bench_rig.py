@@ -79,6 +79,19 @@ def sampling(node: str, rate: float, seconds: float) -> Dict[str, object]:
             'stamp_max': float(np.max(np.abs(window - period)))}
 
 
+def sleep_loop(rate: float, seconds: float) -> Dict[str, float]:
+    """Baseline: a plain ``time.sleep`` loop at ``rate`` in this process, no ROS."""
+    ticks = []
+    next_tick = time.monotonic()
+    for _ in range(int(rate * seconds)):
+        next_tick += 1.0 / rate
+        time.sleep(max(0.0, next_tick - time.monotonic()))
+        ticks.append(time.monotonic())
+    window = np.diff(np.array(ticks)) * 1e3
+    return {'std': float(np.std(window)),
+            'max': float(np.max(np.abs(window - 1e3 / rate)))}
+
+
 def command_latency(count: int) -> Dict[str, float]:
     """Publish ``count`` distinct commands; time each until its serial frame."""
     with RigEmulator('paper_rig') as emu, RosTestNode('rig_bench') as ros, \
@@ -122,6 +135,10 @@ def main(argv: Optional[List[str]] = None) -> int:
                          f'{rate:g}', r['achieved'], r['jitter_rms'], r['jitter_max'],
                          r['misses'], r['samples'], r['stamp_std'], r['stamp_max']])
             print(f'  {node} at {rate:g} Hz done', flush=True)
+    for rate in args.rates:
+        r = sleep_loop(rate, args.seconds)
+        rows.append(['baseline: time.sleep loop, no ROS', f'{rate:g}', '', '', '', '', '',
+                     r['std'], r['max']])
     print(f'\nsampling, {args.seconds:g} s per run (node figures: /diagnostics window of '
           'the last 200 intervals; stamp figures: every interval of the run)')
     print(benchlib.table(['node', 'sample_rate Hz', 'achieved Hz', 'jitter RMS ms',
