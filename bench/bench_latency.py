@@ -176,8 +176,32 @@ def match_samples(kind: str, values: List[float], sources: List[int], states: Li
     return out
 
 
-def run_once(kind: str, rate: float, seconds: float) -> RunResult:
-    """Start ``kind`` and a source, record every command, stop both; return the figures."""
+def match_by_order(received: List[int], stamps: List[int]) -> List[Optional[int]]:
+    """
+    Match commands to samples by order, for a run without ``~/state``.
+
+    Only exact when no sample was dropped: then the commands received from
+    the first measured stamp on are the answers in order.  Commands after
+    ``last stamp + 0.3 s`` are the controller's watchdog (it fires after
+    0.375 s of silence), not answers.
+    """
+    start, end = stamps[0], stamps[-1] + 300_000_000
+    window = [j for j, t in enumerate(received) if start <= t <= end]
+    out: List[Optional[int]] = [None] * len(received)
+    if len(window) == len(stamps):
+        for i, j in enumerate(window):
+            out[j] = i
+    return out
+
+
+def run_once(kind: str, rate: float, seconds: float, state: bool = True) -> RunResult:
+    """
+    Start ``kind`` and a source, record every command, stop both; return the figures.
+
+    ``state`` False: the controller's ``~/state`` has no subscriber (as when
+    nobody records it) and commands are matched by order, which needs a run
+    without a single dropped sample; otherwise the run has no latency figures.
+    """
     received: List[int] = []
     values: List[float] = []
     sources: List[int] = []
@@ -196,11 +220,12 @@ def run_once(kind: str, rate: float, seconds: float) -> RunResult:
             node_process(kind) as proc:
         commands = ros.node.create_subscription(Float64, 'current_command', on_command,
                                                 PROBE_QOS)
-        state = ros.node.create_subscription(Float64MultiArray, '/controller/state',
-                                             on_state, PROBE_QOS)
+        watch = state and kind != 'echo'
+        state_sub = (ros.node.create_subscription(Float64MultiArray, '/controller/state',
+                                                  on_state, PROBE_QOS) if watch else None)
         # every reply path matched before the first sample, or early replies are lost
         if not ros.spin_until(lambda: commands.get_publisher_count() > 0 and (
-                kind == 'echo' or state.get_publisher_count() > 0), 30.0):
+                not watch or state_sub.get_publisher_count() > 0), 30.0):
             raise RuntimeError(f'{kind} did not come up:\n{proc.output()}')
         out = os.path.join(tmp, 'source.json')
         source = subprocess.Popen(
@@ -215,9 +240,15 @@ def run_once(kind: str, rate: float, seconds: float) -> RunResult:
         with open(out) as f:
             src = json.load(f)
     stamps = src['stamps']
-    index = match_samples(kind, values, sources, states, src['warmup'], stamps)
+    if kind == 'echo' or state:
+        index = match_samples(kind, values, sources, states, src['warmup'], stamps)
+    else:
+        index = match_by_order(received, stamps)
     latencies = [received[j] - stamps[i] for j, i in enumerate(index) if i is not None]
     answered = len({i for i in index if i is not None})
+    if kind != 'echo' and not state and answered == 0:
+        # order matching failed: count the answers in the window, no latency figures
+        answered = sum(1 for t in received if stamps[0] <= t <= stamps[-1] + 300_000_000)
     result = RunResult(node=kind, rate=rate, sent=len(stamps), received=answered,
                        latencies_ns=latencies,
                        cpu_percent=100.0 * src['node_cpu'] / src['wall'],
@@ -240,6 +271,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help='measured window at rates of 100 Hz and above [s]')
     parser.add_argument('--nodes', nargs=2, default=['controller', 'echo'],
                         metavar=('A', 'B'), help='the pair: controller | echo')
+    parser.add_argument('--no-state', action='store_true',
+                        help='do not subscribe to the controller\'s ~/state (match commands '
+                             'by order: latency only for runs without a dropped sample)')
     parser.add_argument('--source', nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.source:
@@ -253,7 +287,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         for pair in range(args.pairs):
             order = args.nodes if pair % 2 == 0 else args.nodes[::-1]
             for kind in order:
-                r = run_once(kind, rate, seconds)
+                r = run_once(kind, rate, seconds, state=not args.no_state)
                 results.append(r)
                 print(f'  {kind:10s} {rate:6g} Hz pair {pair}: p50 {r.stats["p50"]:.3f} ms, '
                       f'missed {r.missed}/{r.sent}', flush=True)

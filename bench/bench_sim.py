@@ -52,8 +52,10 @@ def open_loop(name: str, rate: float, samples: int, seed: int = 1) -> Dict[str, 
 
 
 def _echo_process() -> NodeProcess:
+    # on simulated time like the controller, so that both also take /clock
     script = os.path.join(benchlib.BENCH, 'echo_node.py')
-    return NodeProcess('echo', command=[sys.executable, script])
+    return NodeProcess('echo', command=[sys.executable, script],
+                       params={'use_sim_time': True})
 
 
 def lockstep(kind: str, rate: float, seconds: float) -> Dict[str, float]:
