@@ -88,9 +88,13 @@ class RigClient:
 
     def wait_connected(self, timeout: float = 15.0) -> bool:
         """Wait until the node sees our command publisher and we see its force publisher."""
-        return self.ros.spin_until(
+        ready = self.ros.spin_until(
             lambda: self.command_pub.get_subscription_count() > 0
             and self._change.service_is_ready(), timeout)
+        # A service is 'ready' once its request topic matched; its response
+        # topic may match a moment later, and a reply sent before that is lost.
+        self.ros.spin_for(0.5)
+        return ready
 
     def last_force(self) -> Optional[float]:
         """Return the newest force [N]."""
