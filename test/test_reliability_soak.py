@@ -92,6 +92,6 @@ def test_one_khz_for_five_minutes_loses_no_sample_and_no_memory():
     assert answered == taken, (f'{taken - answered} of {taken} force samples lost '
                                f'(plant achieved {achieved:.0f} Hz)')
     growth = {k: (peak[k] - base[k]) / MIB for k in base}
-    print(f'soak {SECONDS:g} s: {taken} samples ({taken / SECONDS:.0f} per s), {answered} answered, '
-          f'RSS growth after warm-up [MiB]: {growth}')
+    print(f'soak {SECONDS:g} s: {taken} samples ({taken / SECONDS:.0f} per s), '
+          f'{answered} answered, RSS growth after warm-up [MiB]: {growth}')
     assert all(g < 5.0 for g in growth.values()), growth
