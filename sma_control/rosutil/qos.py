@@ -8,8 +8,9 @@ one machine a 20 Hz-1 kHz stream costs nothing extra for reliability.
 
 Depth: a reader whose process is descheduled for longer than ``depth``
 samples loses the oldest ones.  At 1 kHz on a loaded 2-core machine, stalls
-of tens to hundreds of milliseconds are common, and depth 10 lost 12 % of
-the force samples in a closed loop (test/test_reliability_soak.py); 500 is
+of tens to hundreds of milliseconds are common: in 45 s soaks of the closed
+loop (test/test_reliability_soak.py, A/B alternated) depth 10 lost 1.2 % and
+2.0 % of the force samples, depth 500 none.  500 is
 half a second at 1 kHz, the default watchdog time of the rig and the
 controller, so a node that falls behind by less than its watchdog loses
 nothing.  It costs memory only (500 small messages) and changes no latency.
