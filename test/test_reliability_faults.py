@@ -4,7 +4,8 @@ Faults a wire rig meets, against the installed executables over real DDS.
 * force dropouts (shorter and longer than ``force_timeout``) and bursts of
   NaN samples: the controller's commands are replayed exactly by the core
   law with the same samples (NaN samples absent, a reset at the timeout);
-* duplicated and out-of-order stamps: safe, bounded, the loop goes on;
+* duplicated and out-of-order stamps: ignored (no command, a WARN), the loop
+  goes on; an unstamped sample or a restarted time base is answered;
 * a 10 kHz reference flood: every force sample is still answered;
 * the controller killed and restarted under a running ``sim_plant``: the
   plant's watchdog writes 0 A, the new controller resumes from 0 A without
@@ -138,11 +139,16 @@ def test_duplicated_and_out_of_order_stamps_stay_safe_and_control_goes_on():
             sent.append(plant.sample(force, stamp))         # dup, older, tiny step, epoch,
             ros.spin_for(PERIOD)                            # far future, back again
         plant.stream([3.0 + 0.1 * k for k in range(10)])
-        ros.spin_until(lambda: len(plant.states) >= 22, 3.0)
+        ros.spin_until(lambda: len(plant.states) >= 19, 3.0)
+        ros.spin_for(0.5)                                   # nothing more may come
         assert ctl.alive(), ctl.output()
-    stamps = [round(s[0] * 1e9) for s in plant.states[5:12]]
-    assert stamps == pytest.approx(sent, abs=1000)          # answered, in arrival order
-    assert len(plant.states) == 22
+        assert 'duplicated or out of order' in ctl.output()
+    # the repeat of the last stamp, its duplicate and the 40 ms older sample
+    # are ignored; the rest (newer, unstamped, far future, a restarted time
+    # base far in the past) are answered in arrival order
+    stamps = [round(s[0] * 1e9) for s in plant.states[5:9]]
+    assert stamps == pytest.approx(sent[3:], abs=1000)
+    assert len(plant.states) == 19
     assert_commands_safe(plant.commands)
     assert all(math.isfinite(v) for s in plant.states for v in s if not math.isnan(v))
 

@@ -144,8 +144,9 @@ class ControllerNode(Node):
         self._silent_ticks = 0
         self._last_step = None
         self._kp_warning: Optional[str] = None
-        self._counts = dict(samples=0, nan_force=0, nan_reference=0, clamped=0,
-                            saturated=0, timeouts=0)
+        self._last_stamp = 0.0   # s, newest accepted force stamp (0: none / unstamped)
+        self._counts = dict(samples=0, nan_force=0, stale_force=0, nan_reference=0,
+                            clamped=0, saturated=0, timeouts=0)
         self._counts_at_tick = dict(self._counts)
 
         self._command_msg = Float64()
@@ -204,6 +205,10 @@ class ControllerNode(Node):
                 f'ignored a non-finite force sample ({force}): no command for it',
                 throttle_duration_sec=WARN_THROTTLE)
             return
+        stamp = msg.header.stamp
+        t = stamp.sec + stamp.nanosec * 1e-9
+        if not self._is_new_sample(t):
+            return
         self._silent_ticks = 0
         if self._timed_out:
             self._timed_out = False
@@ -211,14 +216,13 @@ class ControllerNode(Node):
             self._refresh_status()
         counts = self._counts
         counts['samples'] += 1
-        stamp = msg.header.stamp
         reference = self._reference
         if reference is None or not self._enabled:
             self._command_msg.data = 0.0
             self._publish_command(self._command_msg)
             nan = math.nan
             self._state_msg.data = array('d', (
-                stamp.sec + stamp.nanosec * 1e-9, nan if reference is None else reference,
+                t, nan if reference is None else reference,
                 force, nan, nan, nan, nan, nan, 0.0, 0.0, 1.0 if self._enabled else 0.0))
             self._publish_state(self._state_msg)
             return
@@ -229,9 +233,35 @@ class ControllerNode(Node):
             counts['saturated'] += 1
         self._last_step = step
         self._state_msg.data = array('d', (
-            stamp.sec + stamp.nanosec * 1e-9, reference, force, step.error, step.chi,
+            t, reference, force, step.error, step.chi,
             step.a1, step.kp, step.ki, step.command, 1.0 if step.saturated else 0.0, 1.0))
         self._publish_state(self._state_msg)
+
+    def _is_new_sample(self, t: float) -> bool:
+        """
+        Accept a force sample unless it repeats or predates the last one.
+
+        A duplicated or late sample answered as new would apply its integral
+        increment twice.  Unstamped samples (0 s) are taken in arrival order;
+        a stamp older by more than ``force_timeout`` is a restarted source
+        (e.g. a lockstep simulator starting again at 0 s): a new time base.
+        """
+        last = self._last_stamp
+        if t == 0.0 or last == 0.0 or t > last:
+            self._last_stamp = t
+            return True
+        if last - t >= self._force_timeout:
+            self.get_logger().info(
+                f'force stamps went back {last - t:.3f} s (> force_timeout): '
+                'a restarted source, new time base')
+            self._last_stamp = t
+            return True
+        self._counts['stale_force'] += 1
+        self.get_logger().warning(
+            f'ignored a force sample stamped {t:.6f} s, not newer than the last one '
+            f'({last:.6f} s): duplicated or out of order, no command for it',
+            throttle_duration_sec=WARN_THROTTLE)
+        return False
 
     def _on_reference(self, msg: Float64) -> None:
         value = msg.data
@@ -305,6 +335,7 @@ class ControllerNode(Node):
     def _refresh_status(self) -> None:
         counts, before = self._counts, self._counts_at_tick
         new_nan_force = counts['nan_force'] - before['nan_force']
+        new_stale_force = counts['stale_force'] - before['stale_force']
         new_nan_reference = counts['nan_reference'] - before['nan_reference']
         if self._timed_out:
             level, message = ERROR, self._timeout_text()
@@ -315,6 +346,9 @@ class ControllerNode(Node):
         elif new_nan_force or new_nan_reference:
             level, message = WARN, (f"ignored non-finite inputs: {counts['nan_force']} force, "
                                     f"{counts['nan_reference']} reference samples so far")
+        elif new_stale_force:
+            level, message = WARN, (f"ignored duplicated or out-of-order force samples: "
+                                    f"{counts['stale_force']} so far")
         elif self._clamped:
             level, message = WARN, (f'reference {self._reference_raw:g} N clamped to '
                                     f'{self._reference:g} N (reference_limits)')
@@ -326,6 +360,7 @@ class ControllerNode(Node):
         values = {
             'force samples': counts['samples'],
             'non-finite force samples ignored': counts['nan_force'],
+            'stale force samples ignored': counts['stale_force'],
             'non-finite references ignored': counts['nan_reference'],
             'references clamped': counts['clamped'],
             'saturated samples': counts['saturated'],

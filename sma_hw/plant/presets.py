@@ -19,7 +19,7 @@ _CHANGES: Dict[str, Dict[str, float]] = {
     'flexinol_ht': dict(
         heat_transfer=64.0,
     ),
-    # The paper's rig.  Its three figures fix two things (the README (section "The simulated wire")):
+    # The paper's rig.  Its three figures fix two things (README, "The simulated wire"):
     # a 1.5 s time constant needs h ~ 150 (natural convection alone gives
     # 60-90), and at that h 400 mA heats the wire only to ~70 degC, so the
     # 9 N of force the rig makes (275 MPa, i.e. 27 K of Clausius-Clapeyron
