@@ -12,7 +12,6 @@ import os
 import time
 from typing import List
 
-from geometry_msgs.msg import WrenchStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 import numpy as np
@@ -41,9 +40,7 @@ class LoopRecord:
     """What the test saw on the loop's topics."""
 
     state: List[List[float]] = field(default_factory=list)
-    commands: List[float] = field(default_factory=list)
     currents: List[float] = field(default_factory=list)
-    forces: List[float] = field(default_factory=list)
     last_stamp: float = -1.0
     wall: float = 0.0          # s from the first to the last force sample
 
@@ -94,12 +91,11 @@ def run_loop(tmp_path, preset: str, model: dict, offset: float, amplitude: float
         node = ros.node
         qos = RECORD_QOS
         node.create_subscription(Float64MultiArray, f'{ns}/controller/state', on_state, qos)
-        node.create_subscription(Float64, f'{ns}/current_command',
-                                 lambda m: record.commands.append(m.data), qos)
+        # ~/state carries each sample's force and command: the recorder takes
+        # only it and the applied current, so on 2 busy cores it keeps up
+        # with a lockstep loop it is not part of.
         node.create_subscription(Float64, f'{ns}/current',
                                  lambda m: record.currents.append(m.data), qos)
-        node.create_subscription(WrenchStamped, f'{ns}/force',
-                                 lambda m: record.forces.append(m.wrench.force.z), qos)
         with NodeProcess('controller', params=sim_time,
                          ros_args=['--params-file', params_file] + remaps) as controller, \
                 NodeProcess('reference', ros_args=remaps, params=dict(
@@ -132,16 +128,14 @@ def check_model_in_use(record: LoopRecord, model: dict) -> None:
     ki = record.column('ki')
     ki = ki[np.isfinite(ki)]
     assert len(ki) > 100
-    assert np.allclose(ki, 0.04 / model['model']['b1'], rtol=1e-9), ki[:3]
+    assert np.allclose(ki, 0.04 / model['model.b1'], rtol=1e-9), ki[:3]
 
 
 def check_limits(record: LoopRecord) -> None:
     """Every command and every applied current stays inside [0, max_current]."""
-    for name, values in (('current_command', record.commands), ('current', record.currents),
-                         ('state command', record.column('command'))):
+    for name, values in (('current', record.currents), ('command', record.column('command'))):
         values = np.asarray(values)
-        assert len(values) > 100, (name, len(record.state), len(record.commands),
-                                   len(record.currents), len(record.forces))
+        assert len(values) > 100, (name, len(record.state), len(record.currents))
         assert np.all(np.isfinite(values)), name
         assert values.min() >= 0.0 and values.max() <= MAX_CURRENT, \
             f'{name} outside [0, {MAX_CURRENT}] A: {values.min()}..{values.max()}'
@@ -174,7 +168,7 @@ def test_flexinol_ht_stays_bounded_and_tracks_a_60_s_step(tmp_path):
                       duration=warm + hold + 0.5)
     check_model_in_use(record, model)
     check_limits(record)
-    forces = np.asarray(record.forces)
+    forces = record.column('force')
     assert np.all(np.isfinite(forces)) and 0.0 <= forces.min() and forces.max() < 15.0
     t, r, y = record.column('stamp'), record.column('reference'), record.column('force')
     step_at = t[np.flatnonzero(r == 8.0)[0]]

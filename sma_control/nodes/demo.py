@@ -21,6 +21,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 import yaml
 
+from sma_control.core.parameters import load_params_file
 from sma_control.report import format_table, plot_runs, Score, score, Trace, write_csv
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.runner import ConfigurationError
@@ -102,16 +103,11 @@ def installed_config(name: str) -> str:
 
 
 def controller_parameters(path: str) -> Dict[str, object]:
-    """Read the controller's ``ros__parameters`` from a params file."""
+    """Read the parameters a params file gives ``controller`` (dotted names)."""
     try:
-        with open(path) as f:
-            content = yaml.safe_load(f) or {}
-    except (OSError, yaml.YAMLError) as exc:
+        return load_params_file(path)
+    except (OSError, ValueError, yaml.YAMLError) as exc:
         raise ConfigurationError(f'cannot read controller parameters {path}: {exc}') from exc
-    for key, section in content.items():
-        if key.strip('/').split('/')[-1] in ('controller', '**') and 'ros__parameters' in section:
-            return dict(section['ros__parameters'])
-    raise ConfigurationError(f'{path} has no controller: ros__parameters: section')
 
 
 def model_file(kind: str, preset: str, options: Values) -> str:
