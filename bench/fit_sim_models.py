@@ -1,19 +1,25 @@
 """
-Fit the controller models of the simulated rig and write config/sim_{tvp,linear}.yaml.
+Cross-check the shipped simulator models with an independent fit.
 
-    python bench/fit_sim_models.py [--preset paper_rig] [--seed 1] [--out config] [--dry-run]
-                                   [--check]
+    python bench/fit_sim_models.py [--preset paper_rig] [--seed 1] [--out DIR] [--check]
 
-The data come from the simulator itself: the paper's identification
-experiment (a pseudo-random multi-level current through 0-0.4 A, 20 Hz,
-4047 samples) on the chosen preset.  The fits are plain least squares,
-refined on the simulation (output) error, which is enough until ``identify``
-(SRIV and the SDP/TVP estimate) regenerates these files from a bag.
+``config/sim_tvp.yaml`` and ``config/sim_linear.yaml`` are written by
+``identify`` (``tools/regenerate_sim_models.sh``: SRIV and the SDP/TVP
+estimate on an ``excite`` bag of ``sim_plant``).  This script fits the same
+model forms another way, so that a fault in ``identify`` would show as a
+disagreement: the paper's identification experiment (a pseudo-random
+multi-level current through 0-0.4 A, 20 Hz, 4047 samples, its own seed) on
+the preset, plain least squares refined on the simulation (output) error,
+and then the steady-state force of its TVP model against the shipped one's.
 
 - linear: the paper's eq. (6), y[k+1] = -a1 y[k] + b1 u[k], on data normalised
   as its eqs. (1)-(2) (u = normalised current);
 - TVP: the paper's eq. (8), a1(chi) = c0 + c1 chi, chi = sqrt(y), with y in gf
   above the lowest force and u = I [mA] or I^2 [mA^2], whichever fits better.
+
+``--out DIR`` writes its two fits as controller parameter files there;
+``--check`` also runs identify's pipeline on excite's sequence and a
+4 -> 8 N closed-loop step with the shipped files (or those of ``--out``).
 """
 import argparse
 from dataclasses import dataclass
@@ -31,6 +37,7 @@ from sma_hw.plant.params import GRAM_FORCE
 from sma_hw.plant.presets import preset
 
 POLES = (0.8, 0.8)
+CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config')
 
 
 @dataclass(frozen=True)
@@ -112,8 +119,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--preset', default='paper_rig')
     parser.add_argument('--seed', type=int, default=1, help='PRS and noise seed of the fit data')
-    parser.add_argument('--out', default=os.path.join(os.path.dirname(__file__), '..', 'config'))
-    parser.add_argument('--dry-run', action='store_true', help='print, write nothing')
+    parser.add_argument('--out', default=None,
+                        help='folder to write the two fits into (default: write nothing)')
     parser.add_argument('--check', action='store_true',
                         help="also run identify's SRIV/TVP pipeline on excite's default sequence "
                         'and a 4 -> 8 N closed-loop step with the written files')
@@ -170,8 +177,8 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 1
 
-    regenerate = ('Regenerate: python bench/fit_sim_models.py (this file), or record an '
-                  '`excite` bag on sim_plant and run `identify`, which writes this format.')
+    regenerate = ('Written by python bench/fit_sim_models.py --out (a cross-check); the '
+                  'shipped files come from identify: tools/regenerate_sim_models.sh.')
     lin_header = [
         'Fixed-gain (linear) PI model of the SIMULATED rig (sim_plant, ' + args.preset + ').',
         'Fitted to the simulator\'s own data: ' + source + '.',
@@ -209,32 +216,64 @@ def main(argv=None) -> int:
     outputs = {'sim_linear.yaml': yaml_file(lin_header, lin_model),
                'sim_tvp.yaml': yaml_file(tvp_header, tvp_model)}
     for name, text in outputs.items():
-        if args.dry_run:
-            print(f'--- {name} ---\n{text}', end='')
+        if args.out is None:
             continue
         path = os.path.join(args.out, name)
         with open(path, 'w') as f:
             f.write(text)
         print('wrote', os.path.normpath(path))
+    compare_steady_state(tvp, chosen, f_min)
     if args.check:
         cross_check(args.preset)
-        step_check(args.out if not args.dry_run else None)
+        step_check(args.out)
     return 0
+
+
+def steady_force_tvp(fit: TvpFit, input_name: str, f_min: float, current: float) -> float:
+    """Steady force [N] of this script's TVP fit at a constant current."""
+    u = (current / 1e-3) ** (2 if input_name == 'current_squared' else 1)
+    y = simulate_tvp((fit.c0, fit.c1, fit.b1), 0.0, np.full(3000, u))[-1]
+    return f_min + y * GRAM_FORCE
+
+
+def compare_steady_state(fit: TvpFit, input_name: str, f_min: float) -> None:
+    """Print the steady force of this fit, of the shipped (identify) TVP file and of the plant."""
+    from sma_control.core.parameters import config_from_parameters, load_params_file
+    from sma_hw.plant.wire import SmaWire
+
+    shipped = config_from_parameters(load_params_file(os.path.join(CONFIG, 'sim_tvp.yaml')))
+    model = shipped.model
+    print('steady force [N] at constant current: plant | shipped sim_tvp.yaml (identify) | '
+          'this least-squares fit')
+    for current in (0.1, 0.2, 0.3, 0.35, 0.4):
+        wire = SmaWire(preset('paper_rig'))
+        for _ in range(1200):
+            wire.step(current, SAMPLE_TIME)
+        v = (current - model.current_offset) / model.current_scale
+        u = v * v if model.input == 'current_squared' else v
+        y = 0.0
+        for _ in range(3000):
+            y = -model.a1_of_y(y) * y + model.b1 * u
+        print(f'  {current:.2f} A: {wire.tension:6.3f} | {model.y_to_force(y):6.3f} | '
+              f'{steady_force_tvp(fit, input_name, f_min, current):6.3f}')
 
 
 def cross_check(name: str) -> None:
     """Identify the preset with the project's own pipeline on excite's default PRS."""
     from sma_control.ident.excitation import prs_levels
-    from sma_control.ident.pipeline import identify
+    from sma_control.ident.pipeline import identify, Options
 
     current = prs_levels(4047, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=0)
     force = run_open_loop(preset(name), current, seed=0)
-    result = identify(force, current, SAMPLE_TIME)
-    for input_name, fit in result.fits.items():
-        a1, b1 = fit.linear.model.a[1], fit.linear.model.b[0]
-        print(f'identify, u = {input_name}: SRIV {{1,1,1}} a1 = {a1:.4f}, b1 = {b1:.4g}, '
-              f'R_T^2 = {fit.linear.rt2:.3f}; TVP simulation R_T^2 = {fit.tvp_rt2_sim:.3f}')
-    print(f'identify chooses u = {result.chosen}')
+    for order in (1, 2):
+        result = identify(force, current, SAMPLE_TIME, Options(a1_order=order))
+        for input_name, fit in result.fits.items():
+            a1, b1 = fit.linear.model.a[1], fit.linear.model.b[0]
+            print(f'identify, a1 order {order}, u = {input_name}: SRIV {{1,1,1}} a1 = {a1:.4f}, '
+                  f'b1 = {b1:.4g}, R_T^2 = {fit.linear.rt2:.3f}; TVP simulation R_T^2 = '
+                  f'{fit.tvp_rt2_sim:.3f}, steady state up to u = '
+                  f'{fit.tvp_steady_input_limit:.3g} (data: {float(np.max(fit.u)):.3g})')
+        print(f'identify, a1 order {order}, chooses u = {result.chosen}')
 
 
 def step_check(directory) -> None:
@@ -244,7 +283,7 @@ def step_check(directory) -> None:
     from sma_hw.plant.presets import PRESETS
     from sma_hw.plant.wire import SmaWire
 
-    directory = directory or os.path.join(os.path.dirname(__file__), '..', 'config')
+    directory = directory or CONFIG
     for file in ('sim_tvp', 'sim_linear'):
         cfg = config_from_parameters(load_params_file(os.path.join(directory, file + '.yaml')))
         for name in PRESETS:

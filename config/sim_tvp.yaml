@@ -1,26 +1,22 @@
-# Gain-scheduled PI model (TVP) of the SIMULATED rig (sim_plant, paper_rig).
-# Fitted to the simulator's own data: paper_rig preset, PRS seed 1: 4047 samples at 20 Hz, 0-0.4
-#   A, 2.885-11.803 N.
-# Form: the paper's eq. (8), y[k+1] = -a1(chi) y[k] + b1 u[k], a1 = c0 + c1 chi,
-# chi = sqrt(y), y = (F - F_min) / 9.80665e-3 N (gf above the lowest force),
-# u = (I / 1 mA)^2 [mA^2].
-# Input current_squared chosen: it fits better (simulation R_T^2 0.987 against 0.929 with
-#   current).
-# Fit: least squares on the one-step regression, refined on simulation error.
-# R_T^2 (simulation) = 0.987 on the fit data, 0.979 on a fresh PRS (seed 101); one-step-ahead
-#   0.9999.
-# Gains at poles (0.8, 0.8) over y = 0-909 gf: kp = 2243.2-2426.2, kI = 288.37, all > 0.
-# Regenerate: python bench/fit_sim_models.py (this file), or record an `excite` bag on sim_plant
-#   and run `identify`, which writes this format.
-/**/controller:
+# Simulated rig (sim_plant preset paper_rig, seed 0, lockstep), excite default PRS of 4047 samples at 20 Hz; remake with tools/regenerate_sim_models.sh
+# Controller parameters written by sma_control identify; load with
+#   controller --ros-args --params-file <this file>
+# bag: /tmp/tmp.8Fx6X0ZfIS/prs_bag (mcap)
+# topics: /force (force), /current (current)
+# samples: 4047, sampling time 0.05 s (20 Hz); the controller must run at this rate
+# input: current_squared (auto choice)
+# units: y = (F - force_offset)/force_scale [N], v = (I - current_offset)/current_scale [A], u = v^2
+# model: TVP a1(chi) = -0.909832 + -0.148065*chi + 0.0833993*chi^2, chi = sqrt(y), R_T^2 = 0.9898 (simulation), 0.9999 (one step ahead)
+#        linear {1,1,1} for comparison: R_T^2 = 0.9540 (simulation)
+# other input current: TVP R_T^2 = 0.9467 (simulation)
+/**:
   ros__parameters:
     model:
-      b1: 0.000138709573
-      a1: [-0.9511469, -0.000842160922]
-      force_offset: 2.885013
-      force_scale: 0.00980665
+      b1: 0.023942356405559036
+      a1: [-0.9098323900055788, -0.1480647309774752, 0.08339929422289116]
+      force_offset: 2.8850130004882812
+      force_scale: 8.667010009765626
       current_offset: 0.0
-      current_scale: 0.001
+      current_scale: 0.4
       input: current_squared
     poles: [0.8, 0.8]
-    current_limits: [0.0, 0.4]

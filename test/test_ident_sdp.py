@@ -1,4 +1,6 @@
 """SDP/TVP estimation on data from a known state-dependent model."""
+import math
+
 import numpy as np
 import pytest
 
@@ -50,3 +52,23 @@ def test_diverging_simulation_is_nan_not_overflow():
     unstable = TvpModel(b1=1.0, a1=(-1.2,))
     sim = unstable.simulate(np.ones(2000))
     assert np.isnan(sim[-1])
+
+
+def test_steady_input_limit_is_the_peak_of_the_static_map():
+    # g(y) = y (1 + c0 + c1 sqrt(y)) peaks where sqrt(y) = 2 (1 + c0) / (-3 c1)
+    c0, c1, b1 = -0.95, -0.03, 0.024
+    root = 2 * (1 + c0) / (-3 * c1)
+    peak = root ** 2 * (1 + c0 + c1 * root)
+    model = TvpModel(b1, (c0, c1))
+    assert model.steady_input_limit(4.0) == pytest.approx(peak / b1, rel=1e-4)
+    # below the limit the simulation settles, above it runs away
+    settled = model.simulate(np.full(5000, 0.95 * peak / b1))
+    assert abs(settled[-1] - settled[-2]) < 1e-9 and settled[-1] < root ** 2
+    assert not np.isfinite(model.simulate(np.full(5000, 1.05 * peak / b1))[-1])
+
+
+def test_steady_input_limit_without_a_peak_and_refusals():
+    assert TvpModel(0.02, (-0.95,)).steady_input_limit(10.0) == math.inf
+    assert TvpModel(0.02, (-1.01,)).steady_input_limit(10.0) == 0.0   # unstable at y = 0
+    with pytest.raises(ValueError, match='y_limit'):
+        TvpModel(0.02, (-0.95,)).steady_input_limit(float('nan'))

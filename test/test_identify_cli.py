@@ -60,6 +60,14 @@ def test_linear_model_file(bag, tmp_path):
     assert len(load_params_file(str(out))['model.a1']) == 1
 
 
+def test_comment_heads_the_file_and_it_still_loads(bag, tmp_path):
+    out = tmp_path / 'model.yaml'
+    res = identify(f'bag:={bag}', f'output:={out}', 'comment:=left wire (0.15 mm), rig 2')
+    assert res.returncode == 0, res.stderr
+    assert out.read_text().startswith('# left wire (0.15 mm), rig 2\n# Controller parameters')
+    assert set(MODEL_KEYS) <= set(load_params_file(str(out)))
+
+
 def test_existing_output_refused_and_nothing_written(bag, tmp_path):
     out, rep = tmp_path / 'model.yaml', tmp_path / 'report'
     out.write_text('keep')
@@ -78,6 +86,7 @@ def test_existing_output_refused_and_nothing_written(bag, tmp_path):
     (['input:=voltage'], 2, 'input must be one of'),
     (['structure_min:=[2,1,1]', 'structure_max:=[1,1,1]'], 2, 'exceeds structure_max'),
     (['poles:=[0.8, 1.2]'], 2, 'poles must be two numbers in (0, 1)'),
+    (['comment:="one\\ntwo"'], 2, 'comment must be a single line'),
 ])
 def test_errors_exit_nonzero_with_reason_and_write_nothing(bag, tmp_path, params, code,
                                                            message):

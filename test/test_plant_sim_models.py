@@ -1,4 +1,4 @@
-"""config/sim_{tvp,linear}.yaml: valid for the controller core, fitted to this simulator."""
+"""config/sim_{tvp,linear}.yaml: written by identify, valid, true to the plant."""
 import importlib.util
 from pathlib import Path
 
@@ -35,7 +35,7 @@ def test_model_forms():
     linear, tvp = config('sim_linear').model, config('sim_tvp').model
     assert len(linear.a1) == 1 and linear.input == 'current'
     assert linear.current_scale == pytest.approx(0.4)
-    assert len(tvp.a1) == 2 and tvp.a1[1] != 0.0
+    assert len(tvp.a1) >= 2 and tvp.a1[1] != 0.0
     assert tvp.input in ('current', 'current_squared')
     for model in (linear, tvp):
         assert model.force_offset == pytest.approx(preset('paper_rig').preload, abs=0.05)
@@ -94,15 +94,51 @@ def test_step_on_the_simulator_settles(name):
     assert np.all(np.abs(after[-200:] - 8.0) < 0.02 * 8.0)    # within 2 % after 20 s
 
 
-def test_fit_script_reproduces_the_shipped_files(tmp_path):
+def identified_from_excite(a1_order: int):
+    """identify's core on excite's default sequence run through the paper_rig plant, seed 0."""
+    from sma_control.ident.excitation import prs_levels
+    from sma_control.ident.pipeline import identify, Options
+    from sma_hw.plant.characterize import run_open_loop, SAMPLE_TIME
+
+    current = prs_levels(4047, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=0)
+    force = run_open_loop(preset('paper_rig'), current, seed=0)
+    return identify(force, current, SAMPLE_TIME, Options(a1_order=a1_order))
+
+
+def test_shipped_files_are_what_identify_computes_on_the_simulator():
+    # tools/regenerate_sim_models.sh records excite on sim_plant (seed 0,
+    # lockstep) and runs identify; the same data through identify's core
+    # must give the shipped numbers.
+    for name in FILES:
+        assert 'written by sma_control identify' in (REPO / 'config' / f'{name}.yaml').read_text()
+    ident = identified_from_excite(a1_order=2)
+    tvp, linear = config('sim_tvp').model, config('sim_linear').model
+    assert ident.chosen == tvp.input == 'current_squared'
+    assert tvp.a1 == pytest.approx(ident.fit.tvp.a1, rel=1e-6)
+    assert tvp.b1 == pytest.approx(ident.fit.tvp.b1, rel=1e-6)
+    assert ident.fit.tvp_statically_sound
+    first_order = ident.fits['current'].linear.model
+    assert linear.a1 == pytest.approx((first_order.a[1],), rel=1e-6)
+    assert linear.b1 == pytest.approx(first_order.b[0], rel=1e-6)
+    for model in (tvp, linear):
+        assert model.force_scale == pytest.approx(ident.fit.scaling.force_scale, rel=1e-9)
+
+
+def test_first_order_tvp_of_this_simulator_is_flagged_unsound_at_full_current():
+    # why the shipped TVP file has a1 of order 2: order 1 (the paper's form)
+    # has no steady state near 0.4 A on this plant, and identify says so.
+    ident = identified_from_excite(a1_order=1)
+    assert not ident.fit.tvp_statically_sound
+    assert ident.fit.tvp_steady_input_limit < 1.0
+    assert 'no steady state' in ident.static_warning()
+    assert identified_from_excite(a1_order=2).static_warning() is None
+
+
+def test_independent_fit_script_runs_and_writes_loadable_files(tmp_path):
     spec = importlib.util.spec_from_file_location('fit_sim_models',
                                                   REPO / 'bench' / 'fit_sim_models.py')
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
     assert script.main(['--out', str(tmp_path)]) == 0
     for name in FILES:
-        fresh, shipped = config(name, tmp_path).model, config(name).model
-        assert fresh.input == shipped.input
-        assert fresh.b1 == pytest.approx(shipped.b1, rel=1e-6)
-        assert fresh.a1 == pytest.approx(shipped.a1, rel=1e-6)
-        assert fresh.force_offset == pytest.approx(shipped.force_offset, rel=1e-9)
+        assert validate_config(config(name, tmp_path)) is None

@@ -20,8 +20,10 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 plant=$!
 trap 'kill -INT $plant 2>/dev/null || true; wait $plant 2>/dev/null || true' EXIT
 "$lib/excite" --ros-args -p output:="$work/prs_bag" -p use_sim_time:=true
+# (ROS parses a -p value as YAML: no ": " or leading quote in it)
+origin="Simulated rig (sim_plant preset paper_rig, seed 0, lockstep), excite default PRS of 4047 samples at 20 Hz; remake with tools/regenerate_sim_models.sh"
 "$lib/identify" --ros-args -p bag:="$work/prs_bag" -p model:=tvp -p input:=auto \
-  -p output:="$out/sim_tvp.yaml" -p report:="$report" -p overwrite:=true
+  -p a1_order:=2 -p comment:="$origin" -p output:="$out/sim_tvp.yaml" -p report:="$report" -p overwrite:=true
 "$lib/identify" --ros-args -p bag:="$work/prs_bag" -p model:=linear -p input:=current \
-  -p output:="$out/sim_linear.yaml" -p overwrite:=true
+  -p comment:="$origin" -p output:="$out/sim_linear.yaml" -p overwrite:=true
 echo "wrote $out/sim_tvp.yaml, $out/sim_linear.yaml and $report"

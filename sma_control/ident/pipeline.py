@@ -82,6 +82,12 @@ class InputFit:
     linear_rt2_one_step: float
     tvp_rt2_sim: float
     tvp_rt2_one_step: float
+    tvp_steady_input_limit: float   # largest u with a steady state (TvpModel.steady_input_limit)
+
+    @property
+    def tvp_statically_sound(self) -> bool:
+        """Return True when the TVP model has a steady state for every input in the data."""
+        return self.tvp_steady_input_limit >= float(np.max(self.u))
 
 
 @dataclass
@@ -99,6 +105,18 @@ class Identification:
     def fit(self) -> InputFit:
         """Return the chosen input's fit."""
         return self.fits[self.chosen]
+
+    def static_warning(self) -> Optional[str]:
+        """Say why the chosen TVP model is unsound open loop at the top of the data, or None."""
+        fit = self.fit
+        if fit.tvp_statically_sound:
+            return None
+        order = len(fit.tvp.a1) - 1
+        hint = (f'; a1_order:={order + 1} may capture the saturation' if order < 5 else '')
+        return (f'the TVP model (u = {fit.input}, a1 of order {order}) has no steady state for '
+                f'inputs above u = {fit.tvp_steady_input_limit:.4g} (the data reach '
+                f'{float(np.max(fit.u)):.4g}): held there, its output runs away. Its gains '
+                f'stay usable; its feedforward and open-loop predictions there are not{hint}')
 
 
 def _finite_or(value: float, default: float) -> float:
@@ -130,7 +148,17 @@ def fit_input(force: np.ndarray, current: np.ndarray, input_name: str,
         linear_sim=linear.model.simulate(u), tvp_sim=tvp_sim,
         linear_rt2_one_step=rt2(y[1:], lin_pred),
         tvp_rt2_sim=rt2(y, tvp_sim),
-        tvp_rt2_one_step=rt2(y[1:], tvp.one_step(y, u)[1:]))
+        tvp_rt2_one_step=rt2(y[1:], tvp.one_step(y, u)[1:]),
+        tvp_steady_input_limit=_steady_limit(tvp, y))
+
+
+def _steady_limit(tvp: TvpModel, y: np.ndarray) -> float:
+    """Steady-state input limit of ``tvp`` over twice the output range of the data."""
+    span = 2.0 * float(np.max(np.abs(y)))
+    try:
+        return tvp.steady_input_limit(span if span > 0.0 else 1.0)
+    except ValueError:
+        return -math.inf
 
 
 def identify(force: np.ndarray, current: np.ndarray, period: float,

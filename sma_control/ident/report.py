@@ -55,7 +55,10 @@ def fit_summary(fit: InputFit) -> dict:
                             'std_errors': [_f(v) for v in fit.sdp_fit.std_errors]}},
         'tvp': {'b1': fit.tvp.b1, 'a1': list(fit.tvp.a1),
                 'rt2_simulation': _f(fit.tvp_rt2_sim),
-                'rt2_one_step': _f(fit.tvp_rt2_one_step)},
+                'rt2_one_step': _f(fit.tvp_rt2_one_step),
+                # largest input with a steady state; null: none up to twice the data's range
+                'steady_input_limit': _f(fit.tvp_steady_input_limit),
+                'statically_sound': fit.tvp_statically_sound},
     }
 
 

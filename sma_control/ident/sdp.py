@@ -91,6 +91,27 @@ class TvpModel:
             result[k + 1:] = np.nan
         return result
 
+    def steady_input_limit(self, y_limit: float, points: int = 4001) -> float:
+        """
+        Return the largest input u with a stable steady state y in [0, y_limit].
+
+        The steady state solves g(y) = y (1 + a1(chi)) = b1 u.  Where a1 grows
+        towards -1 with y (c1 < 0, as on a wire whose gain rises with force),
+        g peaks and then falls: above that peak the model has no steady state
+        and its open-loop output runs away.  A model used for feedforward or
+        simulation is only sound for inputs below this limit; ``inf`` when g
+        keeps rising up to ``y_limit``.
+        """
+        if not (math.isfinite(y_limit) and y_limit > 0.0) or self.b1 == 0.0:
+            raise ValueError(f'y_limit must be positive and b1 non-zero, got {y_limit}, '
+                             f'{self.b1}')
+        y = np.linspace(0.0, float(y_limit), points)
+        g = y * (1.0 + self.a1_at(np.sqrt(y)))
+        falling = np.nonzero(np.diff(g) <= 0.0)[0]
+        if len(falling) == 0:
+            return math.inf
+        return float(g[falling[0]] / self.b1)
+
 
 @dataclass(frozen=True)
 class SdpResult:

@@ -54,6 +54,8 @@ SPECS = [
     ParamSpec('poles', [0.8, 0.8], 'closed-loop poles written to output (each in (0, 1))'),
     ParamSpec('output', '', "controller parameter file to write ('' = none)"),
     ParamSpec('report', '', "folder for summary.json, sdp_a1.csv and plots ('' = none)"),
+    ParamSpec('comment', '', "a line of provenance written at the top of output "
+              "(e.g. which rig and wire the bag came from)"),
     ParamSpec('overwrite', False, 'replace an existing output file or report files'),
     ParamSpec('apply_to', '', "controller node to push the model to, e.g. 'controller' or "
               "'/left_wire/controller' ('' = none)"),
@@ -77,6 +79,8 @@ def _validate(v: Values) -> Optional[str]:
         return f'input must be one of {list(CHOICES)}, got {v["input"]!r}'
     if v['model'] not in MODELS:
         return f'model must be one of {list(MODELS)}, got {v["model"]!r}'
+    if any(c in v['comment'] for c in '\r\n'):
+        return 'comment must be a single line (no line breaks)'
     poles = v['poles']
     if len(poles) != 2 or not all(0.0 < p < 1.0 for p in poles):
         return f'poles must be two numbers in (0, 1), got {list(poles)}'
@@ -173,7 +177,9 @@ class IdentifyNode(Node):
     def _comments(self, ident: Identification, prov: Dict[str, object]) -> List[str]:
         fit = ident.fit
         which = self.params.values['model']
-        lines = [
+        comment = self.params.values['comment']
+        lines = [comment] if comment else []
+        lines += [
             'Controller parameters written by sma_control identify; load with',
             '  controller --ros-args --params-file <this file>',
             f'bag: {prov["bag"]} ({prov["storage"]})',
@@ -194,6 +200,9 @@ class IdentifyNode(Node):
                          f'{fit.tvp_rt2_one_step:.4f} (one step ahead)')
             lines.append(f'       linear {{1,1,1}} for comparison: R_T^2 = '
                          f'{fit.linear.rt2:.4f} (simulation)')
+            warning = ident.static_warning()
+            if warning:
+                lines.append(f'warning: {warning}')
         for name, other in ident.fits.items():
             if name != fit.input:
                 lines.append(f'other input {name}: TVP R_T^2 = {_rt2(other.tvp_rt2_sim)} '
@@ -214,6 +223,9 @@ class IdentifyNode(Node):
             print(f'  TVP: a1(chi) = {" + ".join(_terms(fit.tvp.a1))}, b1 = {fit.tvp.b1:.6g}, '
                   f'R_T^2 = {_rt2(fit.tvp_rt2_sim)} (simulation), '
                   f'{fit.tvp_rt2_one_step:.4f} (one step ahead); SDP NVR = {fit.sdp.nvr:.3g}')
+        warning = ident.static_warning()
+        if warning and self.params.values['model'] == 'tvp':
+            print(f'\nwarning: {warning}')
         if len(ident.fits) > 1:
             better = max(ident.fits, key=lambda k: _finite_or_worst(ident.fits[k].tvp_rt2_sim))
             print(f'\nbetter input (TVP R_T^2 in simulation): {better}'
