@@ -95,7 +95,7 @@ def test_step_on_the_simulator_settles(name):
 
 
 def identified_from_excite(a1_order: int):
-    """identify's core on excite's default sequence run through the paper_rig plant, seed 0."""
+    """Run identify's core on excite's default sequence through the paper_rig plant, seed 0."""
     from sma_control.ident.excitation import prs_levels
     from sma_control.ident.pipeline import identify, Options
     from sma_hw.plant.characterize import run_open_loop, SAMPLE_TIME
