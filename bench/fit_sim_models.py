@@ -218,6 +218,7 @@ def main(argv=None) -> int:
     for name, text in outputs.items():
         if args.out is None:
             continue
+        os.makedirs(args.out, exist_ok=True)
         path = os.path.join(args.out, name)
         with open(path, 'w') as f:
             f.write(text)
