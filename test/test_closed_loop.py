@@ -164,16 +164,20 @@ def test_paper_rig_step_4_to_8_N_settles_within_20_s_faster_than_real_time(tmp_p
 def test_flexinol_ht_stays_bounded_and_tracks_a_60_s_step(tmp_path):
     warm, hold = 20.0, 60.0
     model = shipped_model('flexinol_ht')
+    # the reference's trajectory starts at its first tick on simulated time,
+    # which may come a few simulated seconds after the plant's first sample
+    # (discovery of /clock): 10 s of margin, and the hold is checked below
     record = run_loop(tmp_path, 'flexinol_ht', model, 4.0, 4.0, step_time=warm,
-                      duration=warm + hold + 0.5)
+                      duration=warm + hold + 10.0)
     check_model_in_use(record, model)
     check_limits(record)
     forces = record.column('force')
     assert np.all(np.isfinite(forces)) and 0.0 <= forces.min() and forces.max() < 15.0
     t, r, y = record.column('stamp'), record.column('reference'), record.column('force')
     step_at = t[np.flatnonzero(r == 8.0)[0]]
+    assert t[-1] >= step_at + hold, f'the step came at {step_at:.2f} s: too late to score'
     last = (t >= step_at + hold - 10.0) & (t < step_at + hold)
-    assert last.sum() >= 150                  # 10 s at 20 Hz, give or take lost samples
+    assert last.sum() >= 150, (last.sum(), step_at)   # 10 s at 20 Hz, give or take lost samples
     mean_error = float(np.mean(r[last] - y[last]))
     assert abs(mean_error) < 0.2, f'mean error over the last 10 s: {mean_error:.3f} N'
-    assert record.wall < warm + hold
+    assert record.wall < warm + hold + 10.0
