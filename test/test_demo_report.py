@@ -53,3 +53,27 @@ def test_plot_is_a_png(tmp_path):
 def test_trace_columns_must_match():
     with pytest.raises(ValueError, match='equal lengths'):
         Trace([0.0, 1.0], [1.0], [1.0, 2.0], [0.0, 0.0])
+
+
+def test_demo_steps_script_reports_the_current_when_the_force_arrives(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / 'bench' / 'demo_steps.py'
+    spec = importlib.util.spec_from_file_location('demo_steps', path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    run = staircase_trace(overshoot=0.4)
+    traces = tmp_path / 'traces.npz'
+    np.savez(traces, **{f'paper_rig/steps/linear/{c}': getattr(run, c)
+                        for c in ('time', 'reference', 'force', 'current')})
+    assert script.main([str(traces), '--trajectory', 'steps']) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith('|  ')]
+    assert len(rows) == 1
+    cells = [c.strip() for c in rows[0].strip('|').split('|')]
+    peak = float(np.max(run.force))
+    assert cells[0] == '10.00' and cells[1].split() == ['4.000', '->', '8.000']
+    assert float(cells[2]) == pytest.approx((peak - 8.0) / 4.0 * 100.0, abs=0.05)
+    assert cells[3].endswith('0.350 A') and float(cells[4]) == pytest.approx(peak, abs=5e-4)
+    assert script.main([str(traces), '--trajectory', 'sine_0.1Hz']) == 1
+    assert 'no run paper_rig/sine_0.1Hz' in capsys.readouterr().err

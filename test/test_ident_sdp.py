@@ -72,3 +72,5 @@ def test_steady_input_limit_without_a_peak_and_refusals():
     assert TvpModel(0.02, (-1.01,)).steady_input_limit(10.0) == 0.0   # unstable at y = 0
     with pytest.raises(ValueError, match='y_limit'):
         TvpModel(0.02, (-0.95,)).steady_input_limit(float('nan'))
+    with pytest.raises(ValueError, match='finite'):
+        TvpModel(0.02, (-0.95, float('nan'))).steady_input_limit(1.0)

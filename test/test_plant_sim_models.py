@@ -142,3 +142,19 @@ def test_independent_fit_script_runs_and_writes_loadable_files(tmp_path):
     assert script.main(['--out', str(tmp_path)]) == 0
     for name in FILES:
         assert validate_config(config(name, tmp_path)) is None
+
+
+def test_a_non_finite_tvp_model_is_called_unusable():
+    import dataclasses
+    import math
+
+    from sma_control.ident.pipeline import _steady_limit
+    from sma_control.ident.sdp import TvpModel
+
+    ident = identified_from_excite(a1_order=1)
+    broken = TvpModel(float('nan'), (-0.95, -0.02))
+    fit = dataclasses.replace(ident.fit, tvp=broken,
+                              tvp_steady_input_limit=_steady_limit(broken, ident.fit.y))
+    assert fit.tvp_steady_input_limit == -math.inf and not fit.tvp_statically_sound
+    ident.fits[ident.chosen] = fit
+    assert 'is not finite' in ident.static_warning()

@@ -112,6 +112,9 @@ class Identification:
         if fit.tvp_statically_sound:
             return None
         order = len(fit.tvp.a1) - 1
+        if fit.tvp_steady_input_limit == -math.inf:
+            return (f'the TVP model (u = {fit.input}, a1 of order {order}) is not finite: '
+                    f'b1 = {fit.tvp.b1}, a1 = {list(fit.tvp.a1)}; do not use it')
         hint = (f'; a1_order:={order + 1} may capture the saturation' if order < 5 else '')
         return (f'the TVP model (u = {fit.input}, a1 of order {order}) has no steady state for '
                 f'inputs above u = {fit.tvp_steady_input_limit:.4g} (the data reach '
@@ -153,7 +156,7 @@ def fit_input(force: np.ndarray, current: np.ndarray, input_name: str,
 
 
 def _steady_limit(tvp: TvpModel, y: np.ndarray) -> float:
-    """Steady-state input limit of ``tvp`` over twice the output range of the data."""
+    """Steady-state input limit of ``tvp`` over twice the data's output range; -inf if unusable."""
     span = 2.0 * float(np.max(np.abs(y)))
     try:
         return tvp.steady_input_limit(span if span > 0.0 else 1.0)

@@ -102,9 +102,11 @@ class TvpModel:
         simulation is only sound for inputs below this limit; ``inf`` when g
         keeps rising up to ``y_limit``.
         """
-        if not (math.isfinite(y_limit) and y_limit > 0.0) or self.b1 == 0.0:
-            raise ValueError(f'y_limit must be positive and b1 non-zero, got {y_limit}, '
-                             f'{self.b1}')
+        if not (math.isfinite(y_limit) and y_limit > 0.0):
+            raise ValueError(f'y_limit must be a positive number, got {y_limit}')
+        if not all(math.isfinite(c) for c in (self.b1,) + tuple(self.a1)) or self.b1 == 0.0:
+            raise ValueError(f'the model must be finite with b1 != 0, got b1 = {self.b1}, '
+                             f'a1 = {list(self.a1)}')
         y = np.linspace(0.0, float(y_limit), points)
         g = y * (1.0 + self.a1_at(np.sqrt(y)))
         falling = np.nonzero(np.diff(g) <= 0.0)[0]
