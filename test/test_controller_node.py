@@ -265,11 +265,21 @@ def test_enable_service_zero_current_and_bumpless_return(rig):
     (dict(current_limits=[0.0, 0.5]), 'exceeds max_current'),
     (dict(model__input='voltage'), 'model.input must be one of'),
     (dict(reference_limits=[8.0, 2.0]), 'reference_limits'),
+    (dict(use_sim_time=True), 'use_sim_time is fixed at start'),
 ])
 def test_invalid_parameters_are_refused_with_reason(rig, change, words):
     loop, _, _ = rig
     (result,) = loop.set(**change)
     assert not result.successful and words in result.reason
+
+
+def test_clock_source_is_fixed_at_start(rig):
+    loop, _, _ = rig
+    (result,) = loop.set(use_sim_time=True)
+    assert not result.successful and 'switching the clock' in result.reason
+    assert loop.get('use_sim_time') == [False]
+    (result,) = loop.set(use_sim_time=False)       # no change: accepted
+    assert result.successful
 
 
 def test_refused_atomic_set_changes_nothing_and_a_valid_set_is_bumpless(rig):

@@ -102,6 +102,10 @@ def parameter_attacks(attacker: Attacker, rig: RigClient) -> None:
     assert not rig.set_param('max_current_override', 1.0).successful   # undeclared
     assert not rig.set_param('command_timeout', math.inf).successful
     assert not rig.set_param('command_timeout', math.nan).successful
+    # the watchdog's clock cannot be swapped under it
+    result = rig.set_param('use_sim_time', True)
+    assert not result.successful and 'use_sim_time is fixed at start' in result.reason
+    assert rig.get_param('use_sim_time') is False
     assert rig.get_param('max_current') == MAX
 
 

@@ -85,6 +85,10 @@ def _plain(value: Any) -> Any:
         return value
 
 
+#: rclpy's own clock-source parameter: settable at start only (see ParameterSet)
+USE_SIM_TIME = 'use_sim_time'
+
+
 class ParameterSet:
     """Declare ``specs`` on ``node`` and guard every change with ``validate``."""
 
@@ -114,8 +118,14 @@ class ParameterSet:
     def _on_set(self, params: List[Parameter]) -> SetParametersResult:
         candidate = dict(self.values)
         for p in params:
+            if p.name == USE_SIM_TIME and p.value != self._node.get_parameter(p.name).value:
+                reason = (f'{USE_SIM_TIME} is fixed at start (-p {USE_SIM_TIME}:=true): '
+                          f'switching the clock of a running node would stall its timers '
+                          f'and watchdog')
+                self._node.get_logger().warning(f'parameter change refused: {reason}')
+                return SetParametersResult(successful=False, reason=reason)
             if p.name not in self._specs:
-                continue  # use_sim_time and other rclpy-owned parameters
+                continue  # other rclpy-owned parameters
             spec = self._specs[p.name]
             if spec.read_only:
                 return SetParametersResult(
