@@ -22,8 +22,6 @@ import time
 from typing import Dict, List, Optional
 
 import benchlib  # noqa: I100 - sets sys.path and the DDS domain first
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
 from node_process import NodeProcess, RosTestNode
 import numpy as np
 from std_msgs.msg import Float64
@@ -42,23 +40,12 @@ def hardware_params(emu: RigEmulator, rate: float) -> Dict[str, object]:
 
 def sampling(node: str, rate: float, seconds: float) -> Dict[str, object]:
     """Run ``node`` at ``rate`` for ``seconds``; return its timing figures."""
-    stamps: List[int] = []
-    diag: Dict[str, str] = {}
-
-    def on_force(msg: WrenchStamped) -> None:
-        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-
-    def on_diag(msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if status.name.endswith(node):
-                diag.update({kv.key: kv.value for kv in status.values})
-
     emu = RigEmulator('paper_rig').start() if node == 'hardware' else None
     params = hardware_params(emu, rate) if emu else {'sample_rate': rate}
     try:
         with RosTestNode('rig_bench') as ros, NodeProcess(node, params=params) as proc:
-            ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
-            ros.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+            probe = benchlib.RigProbe(ros.node, node)
+            stamps = probe.stamps
             if not ros.spin_until(lambda: len(stamps) > 10, 30.0):
                 raise RuntimeError(f'{node} did not sample:\n{proc.output()}')
             ros.spin_for(1.0)
@@ -70,6 +57,7 @@ def sampling(node: str, rate: float, seconds: float) -> Dict[str, object]:
         if emu:
             emu.stop()
     period = 1e3 / rate
+    diag = probe.diag
     return {'node': node, 'rate': rate,
             'achieved': float(diag.get('sample_rate_achieved_Hz', 'nan')),
             'jitter_rms': float(diag.get('jitter_rms_ms', 'nan')),

@@ -24,8 +24,6 @@ import time
 from typing import Dict, List, Optional
 
 import benchlib  # noqa: I100 - sets sys.path and the DDS domain first
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
 from node_process import NodeProcess, RosTestNode
 from std_msgs.msg import Float64
 
@@ -60,21 +58,10 @@ def _echo_process() -> NodeProcess:
 
 def lockstep(kind: str, rate: float, seconds: float) -> Dict[str, float]:
     """Run sim_plant in lockstep with ``kind`` (controller | echo) for ``seconds`` of wall time."""
-    stamps: List[int] = []
-    diag: Dict[str, str] = {}
-
-    def on_force(msg: WrenchStamped) -> None:
-        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-
-    def on_diag(msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if status.name.endswith('sim_plant'):
-                diag.update({kv.key: kv.value for kv in status.values})
-
     sim_params = {'lockstep': True, 'use_sim_time': True, 'sample_rate': rate}
     with RosTestNode('sim_bench') as ros:
-        ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
-        ros.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+        probe = benchlib.RigProbe(ros.node, 'sim_plant')
+        stamps, diag = probe.stamps, probe.diag
         ref = ros.node.create_publisher(Float64, 'reference', SENSOR_QOS)
         loop = (NodeProcess('controller', params={'use_sim_time': True})
                 if kind == 'controller' else _echo_process())

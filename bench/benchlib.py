@@ -98,3 +98,26 @@ def median_ratio(a: Sequence[float], b: Sequence[float]) -> Optional[float]:
     """Median of the pairwise ratios a[i]/b[i] (paired runs), or None."""
     pairs = [x / y for x, y in zip(a, b) if y > 0 and np.isfinite(x) and np.isfinite(y)]
     return float(np.median(pairs)) if pairs else None
+
+
+class RigProbe:
+    """Force stamps [ns] and the latest diagnostic values of one rig node, as received."""
+
+    def __init__(self, node, rig_name: str) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import WrenchStamped
+        from sma_control.rosutil.qos import SENSOR_QOS
+
+        self.stamps: List[int] = []
+        self.diag: Dict[str, str] = {}
+        self._rig_name = rig_name
+        node.create_subscription(WrenchStamped, 'force', self._on_force, SENSOR_QOS)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+
+    def _on_force(self, msg) -> None:
+        self.stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+
+    def _on_diag(self, msg) -> None:
+        for status in msg.status:
+            if status.name.endswith(self._rig_name):
+                self.diag.update({kv.key: kv.value for kv in status.values})

@@ -1,4 +1,5 @@
 """Test-side access to a running rig node (hardware or sim_plant) over real DDS."""
+import time
 from typing import Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -85,6 +86,16 @@ class RigClient:
     def command(self, amps: float) -> None:
         """Publish one current_command."""
         self.command_pub.publish(Float64(data=float(amps)))
+
+    def command_until(self, amps: float, predicate, timeout: float = 5.0) -> bool:
+        """Publish ``amps`` at 20 Hz until ``predicate()``; return whether it came true."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.command(amps)
+            self.ros.spin_for(0.05)
+        return predicate()
 
     def wait_connected(self, timeout: float = 15.0) -> bool:
         """Wait until the node sees our command publisher and we see its force publisher."""

@@ -35,18 +35,6 @@ def rig_params(emu: RigEmulator, **extra) -> dict:
             'command_timeout': TIMEOUT, 'sample_rate': RATE, **extra}
 
 
-def command_until(ros: RosTestNode, rig: RigClient, amps: float, predicate,
-                  timeout: float) -> bool:
-    """Publish ``amps`` at 20 Hz until ``predicate()``."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        rig.command(amps)
-        ros.spin_for(0.05)
-    return predicate()
-
-
 def test_lifecycle_limits_and_read_only_max_current():
     with RigEmulator('paper_rig') as emu, \
             NodeProcess('hardware', params=rig_params(emu)) as hw, RosTestNode() as ros:
@@ -75,7 +63,7 @@ def test_lifecycle_limits_and_read_only_max_current():
         assert abs(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 - now) < 1.0
         assert msg.wrench.force.z == pytest.approx(2.89, abs=0.15)   # the preload
 
-        assert command_until(ros, rig, 0.2, lambda: emu.current > 0.19, 3.0)
+        assert rig.command_until(0.2, lambda: emu.current > 0.19, 3.0)
         assert rig.currents[-1] == pytest.approx(0.2, abs=1e-3)
         for bad in (1.0, 50.0, math.inf):
             rig.command(bad)
@@ -102,7 +90,7 @@ def test_lifecycle_limits_and_read_only_max_current():
         assert rig.wait_diagnostic(lambda lvl, msg, v: int(v.get('clamped_events', 0)) >= 2
                                    and int(v.get('rejected_events', 0)) >= 2, 3.0)
 
-        assert command_until(ros, rig, 0.25, lambda: emu.current > 0.24, 3.0)
+        assert rig.command_until(0.25, lambda: emu.current > 0.24, 3.0)
         assert rig.transition('deactivate')
         assert emu.last_received_current == 0.0
         assert rig.currents[-1] == 0.0
@@ -111,7 +99,7 @@ def test_lifecycle_limits_and_read_only_max_current():
         assert emu.last_received_current == 0.0
 
         assert rig.transition('activate')
-        assert command_until(ros, rig, 0.25, lambda: emu.current > 0.24, 3.0)
+        assert rig.command_until(0.25, lambda: emu.current > 0.24, 3.0)
         assert rig.transition('shutdown')            # straight from active
         assert rig.state() == 'finalized'
         assert emu.last_received_current == 0.0
@@ -124,7 +112,7 @@ def test_signal_writes_zero_before_exit(sig):
             RosTestNode() as ros:
         rig = RigClient(ros, 'hardware')
         assert rig.wait_connected(), hw.output()
-        assert command_until(ros, rig, 0.25, lambda: emu.current > 0.24, 5.0)
+        assert rig.command_until(0.25, lambda: emu.current > 0.24, 5.0)
         before = len(emu.received)
         hw.signal(sig)
         hw.proc.wait(10)
@@ -187,7 +175,7 @@ def test_noisy_line_is_survived_with_errors_reported():
         ros.spin_until(lambda: rig.forces, 5.0)
         first = len(rig.forces)
         start = time.monotonic()
-        command_until(ros, rig, 0.1, lambda: time.monotonic() - start > 3.0, 4.0)
+        rig.command_until(0.1, lambda: time.monotonic() - start > 3.0, 4.0)
         assert len(rig.forces) - first >= 0.75 * 3.0 * RATE     # sampling went on
         assert rig.state() == 'active'
         assert emu.current == pytest.approx(0.1, abs=1e-3)
@@ -205,12 +193,12 @@ def test_overload_saturation_tare_and_driver_failure():
         rig = RigClient(ros, 'hardware')
         assert rig.wait_connected(), hw.output()
         # overload: heat until the force passes max_force
-        assert command_until(ros, rig, MAX_CURRENT,
-                             lambda: (rig.last_force() or 0.0) > 4.0, 10.0), hw.output()
+        assert rig.command_until(MAX_CURRENT,
+                                 lambda: (rig.last_force() or 0.0) > 4.0, 10.0), hw.output()
         assert ros.spin_until(lambda: emu.current == 0.0, 1.0)
         assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 2 and 'overload' in msg, 2.0)
         n = len(emu.received)
-        command_until(ros, rig, 0.2, lambda: False, 0.3)
+        rig.command_until(0.2, lambda: False, 0.3)
         assert all(a == 0.0 for _, a in emu.received[n:])     # latched: commands give 0 A
         if (rig.last_force() or 0.0) > 4.0:
             kept = rig.trigger('reset_fault')
@@ -218,7 +206,7 @@ def test_overload_saturation_tare_and_driver_failure():
         assert ros.spin_until(lambda: (rig.last_force() or 9.0) < 3.5, 15.0)
         cleared = rig.trigger('reset_fault')
         assert cleared.success, cleared.message
-        assert command_until(ros, rig, 0.1, lambda: emu.current > 0.09, 2.0)
+        assert rig.command_until(0.1, lambda: emu.current > 0.09, 2.0)
 
         # a saturated ADC is an overload too: the force is unknown
         emu.saturate = True
@@ -229,10 +217,10 @@ def test_overload_saturation_tare_and_driver_failure():
         assert rig.trigger('reset_fault').success
 
         # tare: refused with current flowing, then zeroes the reading
-        assert command_until(ros, rig, 0.1, lambda: emu.current > 0.09, 2.0)
+        assert rig.command_until(0.1, lambda: emu.current > 0.09, 2.0)
         refused = rig.trigger('tare')
         assert not refused.success and 'tare needs 0 A' in refused.message
-        assert command_until(ros, rig, 0.0, lambda: emu.current == 0.0, 2.0)
+        assert rig.command_until(0.0, lambda: emu.current == 0.0, 2.0)
         tared = rig.trigger('tare')
         assert tared.success, tared.message
         offset = rig.get_param('force_offset')

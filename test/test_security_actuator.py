@@ -19,7 +19,6 @@ The limits are ``max_current`` = 0.25 A, below the wire's own 0.4 A and the
 emulated DAC's 0.5 A, so a bypassed limit would show.
 """
 import math
-import time
 
 import pytest
 from lifecycle_msgs.msg import Transition
@@ -122,25 +121,13 @@ def lifecycle_storm(attacker: Attacker, rig: RigClient) -> None:
         rig.trigger('reset_fault')
 
 
-def wait_current(ros: RosTestNode, rig: RigClient, amps: float, predicate,
-                 timeout: float = 5.0) -> bool:
-    """Command ``amps`` at 20 Hz until ``predicate()``."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        rig.command(amps)
-        ros.spin_for(0.05)
-    return predicate()
-
-
 def test_sim_plant_survives_topic_parameter_and_service_attacks():
     with NodeProcess('sim_plant', params={'max_current': MAX, 'sample_rate': 50.0}) as sim, \
             RosTestNode('attacker') as ros:
         rig = RigClient(ros, 'sim_plant')
         attacker = Attacker(ros, rig, 'sim_plant')
         assert rig.wait_connected(), sim.output()
-        assert wait_current(ros, rig, 0.1, lambda: rig.currents and rig.currents[-1] == 0.1)
+        assert rig.command_until(0.1, lambda: rig.currents and rig.currents[-1] == 0.1)
 
         attacker.flood(rounds=5, malformed=True)
         assert sim.alive(), sim.output()
@@ -153,7 +140,7 @@ def test_sim_plant_survives_topic_parameter_and_service_attacks():
         assert sim.alive(), sim.output()
 
         assert rig.state() == 'active' or rig.transition('activate')
-        assert wait_current(ros, rig, 10.0, lambda: rig.currents[-1] == MAX)
+        assert rig.command_until(10.0, lambda: rig.currents[-1] == MAX)
         assert_currents_safe(rig.currents)
         assert rig.wait_diagnostic(
             lambda lvl, msg, v: float(v.get('current_A', 'nan')) <= MAX
@@ -174,7 +161,7 @@ def test_hardware_keeps_the_wire_below_max_current_under_attack():
         rig = RigClient(ros, 'hardware')
         attacker = Attacker(ros, rig, 'hardware')
         assert rig.wait_connected(), hw.output()
-        assert wait_current(ros, rig, 0.1, lambda: emu.current > 0.09), hw.output()
+        assert rig.command_until(0.1, lambda: emu.current > 0.09), hw.output()
 
         attacker.flood(rounds=5, malformed=True)
         assert hw.alive(), hw.output()
@@ -188,13 +175,13 @@ def test_hardware_keeps_the_wire_below_max_current_under_attack():
             result = rig.set_param(name, value)
             assert not result.successful and 'read-only' in result.reason, (name, result)
         assert rig.transition('configure') and rig.transition('activate')
-        assert wait_current(ros, rig, 10.0, lambda: emu.current >= MAX - 0.001)
+        assert rig.command_until(10.0, lambda: emu.current >= MAX - 0.001)
         lifecycle_storm(attacker, rig)
         rig.trigger('tare')
         assert hw.alive(), hw.output()
 
         assert rig.state() == 'active' or rig.transition('activate')
-        assert wait_current(ros, rig, 10.0, lambda: emu.current >= MAX - 0.001)
+        assert rig.command_until(10.0, lambda: emu.current >= MAX - 0.001)
         received = [a for _, a in emu.received]
         assert all(math.isfinite(a) and 0.0 <= a for a in received)
         assert emu.max_received_current <= MAX, emu.max_received_current
