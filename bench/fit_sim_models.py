@@ -240,6 +240,7 @@ def steady_force_tvp(fit: TvpFit, input_name: str, f_min: float, current: float)
 def compare_steady_state(fit: TvpFit, input_name: str, f_min: float) -> None:
     """Print the steady force of this fit, of the shipped (identify) TVP file and of the plant."""
     from sma_control.core.parameters import config_from_parameters, load_params_file
+    from sma_control.ident.sdp import TvpModel
     from sma_hw.plant.wire import SmaWire
 
     shipped = config_from_parameters(load_params_file(os.path.join(CONFIG, 'sim_tvp.yaml')))
@@ -250,11 +251,8 @@ def compare_steady_state(fit: TvpFit, input_name: str, f_min: float) -> None:
         wire = SmaWire(preset('paper_rig'))
         for _ in range(1200):
             wire.step(current, SAMPLE_TIME)
-        v = (current - model.current_offset) / model.current_scale
-        u = v * v if model.input == 'current_squared' else v
-        y = 0.0
-        for _ in range(3000):
-            y = -model.a1_of_y(y) * y + model.b1 * u
+        u = float(model.current_to_u(current))
+        y = TvpModel(model.b1, tuple(model.a1)).simulate(np.full(3000, u))[-1]
         print(f'  {current:.2f} A: {wire.tension:6.3f} | {model.y_to_force(y):6.3f} | '
               f'{steady_force_tvp(fit, input_name, f_min, current):6.3f}')
 
