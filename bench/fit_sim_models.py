@@ -31,10 +31,11 @@ from typing import List, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from sma_hw.plant.characterize import (fit_first_order, prs_current, r2_simulation,
+from sma_hw.plant.characterize import (fit_first_order, prs_current, r2_simulation, settle,
                                        run_open_loop, SAMPLE_TIME)
 from sma_hw.plant.params import GRAM_FORCE
 from sma_hw.plant.presets import preset
+from sma_hw.plant.wire import SmaWire
 
 POLES = (0.8, 0.8)
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config')
@@ -223,7 +224,7 @@ def main(argv=None) -> int:
         with open(path, 'w') as f:
             f.write(text)
         print('wrote', os.path.normpath(path))
-    compare_steady_state(tvp, chosen, f_min)
+    report_shipped(tvp, chosen, f_min, check_current, check_force)
     if args.check:
         cross_check(args.preset)
         step_check(args.out)
@@ -237,32 +238,41 @@ def steady_force_tvp(fit: TvpFit, input_name: str, f_min: float, current: float)
     return f_min + y * GRAM_FORCE
 
 
-def compare_steady_state(fit: TvpFit, input_name: str, f_min: float) -> None:
-    """Print the steady force of this fit, of the shipped (identify) TVP file and of the plant."""
+def report_shipped(fit: TvpFit, input_name: str, f_min: float, check_current: np.ndarray,
+                   check_force: np.ndarray) -> None:
+    """Print the shipped (identify) files' fresh-data fit, gains and steady forces."""
+    from sma_control.core.gains import pole_placement_gains
     from sma_control.core.parameters import config_from_parameters, load_params_file
     from sma_control.ident.sdp import TvpModel
-    from sma_hw.plant.wire import SmaWire
 
-    shipped = config_from_parameters(load_params_file(os.path.join(CONFIG, 'sim_tvp.yaml')))
-    model = shipped.model
+    forces = np.linspace(f_min, float(check_force.max()), 200)
+    models = {}
+    for name in ('sim_tvp', 'sim_linear'):
+        cfg = config_from_parameters(load_params_file(os.path.join(CONFIG, name + '.yaml')))
+        m = cfg.model
+        models[name] = (m, TvpModel(m.b1, tuple(m.a1)))
+        y, u = m.force_to_y(check_force), m.current_to_u(check_current)
+        fresh = r2_simulation(y, models[name][1].simulate(u, y0=float(y[0])))
+        kp, ki = pole_placement_gains(m.a1_of_y(m.force_to_y(forces)), m.b1, cfg.poles)
+        print(f'shipped {name}.yaml: R_T^2 (simulation) on the fresh PRS {fresh:.3f}; over '
+              f'{forces[0]:.2f}-{forces[-1]:.2f} N kp = {np.min(kp):.4g}-{np.max(kp):.4g}, '
+              f'kI = {float(ki):.4g} (model units)')
+    model, tvp_model = models['sim_tvp']
     print('steady force [N] at constant current: plant | shipped sim_tvp.yaml (identify) | '
           'this least-squares fit')
     for current in (0.1, 0.2, 0.3, 0.35, 0.4):
-        wire = SmaWire(preset('paper_rig'))
-        for _ in range(1200):
-            wire.step(current, SAMPLE_TIME)
-        u = float(model.current_to_u(current))
-        y = TvpModel(model.b1, tuple(model.a1)).simulate(np.full(3000, u))[-1]
-        print(f'  {current:.2f} A: {wire.tension:6.3f} | {model.y_to_force(y):6.3f} | '
+        plant = settle(SmaWire(preset('paper_rig')), current)
+        y = tvp_model.simulate(np.full(3000, float(model.current_to_u(current))))[-1]
+        print(f'  {current:.2f} A: {plant:6.3f} | {model.y_to_force(y):6.3f} | '
               f'{steady_force_tvp(fit, input_name, f_min, current):6.3f}')
 
 
 def cross_check(name: str) -> None:
     """Identify the preset with the project's own pipeline on excite's default PRS."""
-    from sma_control.ident.excitation import prs_levels
+    from sma_control.ident.excitation import PrsDesign
     from sma_control.ident.pipeline import identify, Options
 
-    current = prs_levels(4047, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=0)
+    current = PrsDesign().sequence()          # excite's defaults
     force = run_open_loop(preset(name), current, seed=0)
     for order in (1, 2):
         result = identify(force, current, SAMPLE_TIME, Options(a1_order=order))
@@ -280,7 +290,6 @@ def step_check(directory) -> None:
     from sma_control.core.controller import GainScheduledPI
     from sma_control.core.parameters import config_from_parameters, load_params_file
     from sma_hw.plant.presets import PRESETS
-    from sma_hw.plant.wire import SmaWire
 
     directory = directory or CONFIG
     for file in ('sim_tvp', 'sim_linear'):

@@ -156,3 +156,22 @@ def test_no_plant_gives_up_and_removes_empty_bag(tmp_path):
     assert code == 2 and 'no force samples' in proc.output()
     assert not out.exists()
     assert time.monotonic() - start < 30
+
+
+def test_timer_mode_against_sim_plant_on_wall_time(tmp_path):
+    # mode:=timer sends a command every 1/sample_rate s whatever the plant does
+    # (a rig with its own sampling); here against the real sim_plant.
+    from sma_control.ident.excitation import PrsDesign
+
+    out = tmp_path / 'bag'
+    with NodeProcess('sim_plant', params={'sample_rate': 20.0}) as plant, \
+            NodeProcess('excite', params={'output': str(out), 'mode': 'timer', 'samples': 30,
+                                          'sample_rate': 20.0, 'seed': 5}) as ex:
+        code = ex.proc.wait(60)
+        assert code == 0, ex.output() + plant.output()
+    series = read_bag(str(out), current_topics=('current_command',))
+    expected = PrsDesign(samples=30, sample_rate=20.0, seed=5).sequence()
+    assert list(series.current.value[:30]) == pytest.approx(list(expected))
+    span = (series.current.log_ns[29] - series.current.log_ns[0]) * 1e-9
+    assert span == pytest.approx(29 / 20.0, abs=0.5)       # 20 Hz on the wall clock
+    assert len(series.force.value) >= 20                      # the plant was recorded too

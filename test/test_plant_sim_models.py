@@ -96,11 +96,11 @@ def test_step_on_the_simulator_settles(name):
 
 def identified_from_excite(a1_order: int):
     """Run identify's core on excite's default sequence through the paper_rig plant, seed 0."""
-    from sma_control.ident.excitation import prs_levels
+    from sma_control.ident.excitation import PrsDesign
     from sma_control.ident.pipeline import identify, Options
     from sma_hw.plant.characterize import run_open_loop, SAMPLE_TIME
 
-    current = prs_levels(4047, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=0)
+    current = PrsDesign().sequence()          # excite's defaults
     force = run_open_loop(preset('paper_rig'), current, seed=0)
     return identify(force, current, SAMPLE_TIME, Options(a1_order=a1_order))
 

@@ -9,7 +9,8 @@ drawn at random (never the same one twice in a row): every level is left
 upward and downward many times, with steps of every size, and the seed makes
 the sequence repeatable.
 """
-from typing import Sequence
+from dataclasses import dataclass
+from typing import Sequence, Tuple
 
 import numpy as np
 
@@ -35,3 +36,20 @@ def prs_levels(samples: int, levels: Sequence[float], hold_min: int, hold_max: i
         step = int(rng.integers(1, len(levels)))   # any other level
         idx = (idx + step) % len(levels)
     return out
+
+
+@dataclass(frozen=True)
+class PrsDesign:
+    """The experiment ``excite`` runs; its defaults are excite's (the paper's 4047 samples)."""
+
+    samples: int = 4047
+    levels: Tuple[float, ...] = (0.0, 0.1, 0.2, 0.3, 0.4)   # A
+    hold_min: float = 1.0                                    # s
+    hold_max: float = 5.0                                    # s
+    sample_rate: float = 20.0                                # Hz: converts holds to samples
+    seed: int = 0
+
+    def sequence(self) -> np.ndarray:
+        """Return the current commands [A], one per sample."""
+        return prs_levels(self.samples, self.levels, int(round(self.hold_min * self.sample_rate)),
+                          int(round(self.hold_max * self.sample_rate)), self.seed)

@@ -37,7 +37,7 @@ from rosbags.rosbag2.errors import WriterError
 from std_msgs.msg import Float64
 
 from sma_control.ident.bag_io import FLOAT_TYPE, FORCE_TYPE, typestore
-from sma_control.ident.excitation import prs_levels
+from sma_control.ident.excitation import PrsDesign
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
@@ -50,6 +50,9 @@ MODES = ('event', 'timer')
 FINISH_WAIT = 1.0
 _CDR_LE = b'\x00\x01'
 
+#: excite's experiment when no parameter says otherwise
+DEFAULT_DESIGN = PrsDesign()
+
 SPECS = [
     ParamSpec('output', '', "bag folder to create ('' -> excite_YYYYmmdd-HHMMSS); never "
               'overwritten', read_only=True),
@@ -57,17 +60,19 @@ SPECS = [
               constraints='mcap | sqlite3'),
     ParamSpec('mode', 'event', "'event': one command per force sample (lockstep); 'timer': "
               'a command every 1/sample_rate s', read_only=True, constraints='event | timer'),
-    ParamSpec('samples', 4047, 'number of commands (= force samples recorded in event mode)',
-              read_only=True, value_range=(2, 1_000_000_000)),
-    ParamSpec('sample_rate', 20.0, 'command rate in timer mode; converts hold times to '
-              'samples in both modes [Hz]', read_only=True, value_range=(0.1, 100000.0)),
-    ParamSpec('levels', [0.0, 0.1, 0.2, 0.3, 0.4], 'current levels the sequence jumps '
+    ParamSpec('samples', DEFAULT_DESIGN.samples,
+              'number of commands (= force samples recorded in event mode)', read_only=True,
+              value_range=(2, 1_000_000_000)),
+    ParamSpec('sample_rate', DEFAULT_DESIGN.sample_rate, 'command rate in timer mode; '
+              'converts hold times to samples in both modes [Hz]', read_only=True,
+              value_range=(0.1, 100000.0)),
+    ParamSpec('levels', list(DEFAULT_DESIGN.levels), 'current levels the sequence jumps '
               'between [A]', read_only=True),
-    ParamSpec('hold_min', 1.0, 'shortest time a level is held [s]', read_only=True,
-              value_range=(0.0, 3600.0)),
-    ParamSpec('hold_max', 5.0, 'longest time a level is held [s]', read_only=True,
-              value_range=(0.0, 3600.0)),
-    ParamSpec('seed', 0, 'seed of the pseudo-random sequence', read_only=True,
+    ParamSpec('hold_min', DEFAULT_DESIGN.hold_min, 'shortest time a level is held [s]',
+              read_only=True, value_range=(0.0, 3600.0)),
+    ParamSpec('hold_max', DEFAULT_DESIGN.hold_max, 'longest time a level is held [s]',
+              read_only=True, value_range=(0.0, 3600.0)),
+    ParamSpec('seed', DEFAULT_DESIGN.seed, 'seed of the pseudo-random sequence', read_only=True,
               value_range=(0, 2 ** 31 - 1)),
     ParamSpec('max_current', 0.4, 'no level may exceed this [A]', read_only=True,
               value_range=(0.0, 10.0)),
@@ -108,10 +113,10 @@ class ExciteNode(Node):
         self.writer: Optional[Writer] = None
         self.params = ParameterSet(self, SPECS, _validate, self._apply)
         v = self.params.values
-        rate = v['sample_rate']
-        self.sequence: List[float] = prs_levels(
-            v['samples'], v['levels'], int(round(v['hold_min'] * rate)),
-            int(round(v['hold_max'] * rate)), v['seed']).tolist()
+        design = PrsDesign(samples=v['samples'], levels=tuple(v['levels']),
+                           hold_min=v['hold_min'], hold_max=v['hold_max'],
+                           sample_rate=v['sample_rate'], seed=v['seed'])
+        self.sequence: List[float] = design.sequence().tolist()
         self.path = v['output'] or time.strftime('excite_%Y%m%d-%H%M%S')
         self.event_mode = v['mode'] == 'event'
         self.sent = 0                   # commands sent
@@ -136,7 +141,7 @@ class ExciteNode(Node):
         self.create_subscription(WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS,
                                  raw=True)
         if not self.event_mode:
-            self.create_timer(1.0 / rate, self._on_tick)
+            self.create_timer(1.0 / design.sample_rate, self._on_tick)
         self.create_timer(0.05, self._on_wall_tick, clock=self._wall)
         self.get_logger().info(
             f'recording to {self.path} ({v["storage"]}, {v["mode"]} mode, '
