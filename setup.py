@@ -28,7 +28,7 @@ setup(
             'reference = sma_control.nodes.reference_node:main',
             'excite = sma_control.nodes.excite_node:main',
             'identify = sma_control.nodes.identify_cli:main',
-            'demo = sma_control.nodes.demo:main',
+            'demo = sma_loop.demo:main',
             'sim_plant = sma_hw.nodes.sim_plant_node:main',
             'hardware = sma_hw.nodes.hardware_node:main',
         ],

@@ -15,7 +15,7 @@ import argparse
 import time
 from typing import Callable, List, Optional
 
-import benchlib  # noqa: I100 - sets sys.path and the DDS domain first
+import benchlib  # noqa: I100 - sets the DDS domain first
 import rclpy
 from echo_node import EchoNode
 from geometry_msgs.msg import WrenchStamped

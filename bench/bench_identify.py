@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-import benchlib  # noqa: F401  (sys.path for test helpers, DDS isolation)
+import benchlib  # noqa: F401  (DDS isolation)
 from sma_control.ident.bag_io import FLOAT_TYPE, FORCE_TYPE, typestore
 from sma_control.ident.excitation import prs_levels
 from sma_control.ident.sdp import TvpModel
@@ -97,7 +97,7 @@ def write_bag(path: str, storage: str) -> None:
 
 
 def bench_pipeline(bag: str) -> None:
-    from node_process import executable_path
+    from sma_control.rosutil.node_process import executable_path
     out = tempfile.mkdtemp(prefix='sma_bench_identify_')
     cmd = [executable_path('identify'), '--ros-args', '-p', f'bag:={bag}',
            '-p', f'output:={out}/model.yaml', '-p', f'report:={out}/report']

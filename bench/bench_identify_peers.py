@@ -34,7 +34,7 @@ import warnings
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Tuple
 
-import benchlib  # noqa: I100 - sets sys.path first
+import benchlib  # noqa: I100 - sets the DDS domain first
 import numpy as np
 from scipy.signal import lfilter
 

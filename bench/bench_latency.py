@@ -33,9 +33,9 @@ import time
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional
 
-import benchlib  # noqa: I100 - sets sys.path and the DDS domain first
+import benchlib  # noqa: I100 - sets the DDS domain first
 from geometry_msgs.msg import WrenchStamped
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, Float64MultiArray
 

@@ -21,8 +21,8 @@ import os
 import time
 from typing import Dict, List, Optional
 
-import benchlib  # noqa: I100 - sets sys.path and the DDS domain first
-from node_process import NodeProcess, RosTestNode
+import benchlib  # noqa: I100 - sets the DDS domain first
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 import numpy as np
 from std_msgs.msg import Float64
 

@@ -23,8 +23,8 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-import benchlib  # noqa: I100 - sets sys.path and the DDS domain first
-from node_process import NodeProcess, RosTestNode
+import benchlib  # noqa: I100 - sets the DDS domain first
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from std_msgs.msg import Float64
 
 from sma_control.rosutil.qos import SENSOR_QOS

@@ -1,21 +1,20 @@
 """
 What every benchmark script shares: the machine, process counters, tables.
 
-Benchmarks start the *installed* executables through ``test/node_process.py``
-(the same ament-index lookup as ``ros2 run``), so the figures are those of
-what a user runs.  Nothing here is timed by a test: scripts print.
+Benchmarks start the *installed* executables through
+``sma_control.rosutil.node_process`` (the same ament-index lookup as
+``ros2 run``, shared with the tests), so the figures are those of what a
+user runs.  Nothing here is timed by a test: scripts print.
 """
 import datetime
 import os
 import platform
-import sys
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BENCH = os.path.join(REPO, 'bench')
-sys.path.insert(0, os.path.join(REPO, 'test'))
 
 # Same isolation as the tests: loopback discovery, a domain of our own unless given.
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')

@@ -8,6 +8,6 @@ virtual environment sit inside it: the linters get explicit paths instead of
 import os
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-LINT_PATHS = [os.path.join(ROOT, p) for p in ('sma_control', 'sma_hw', 'test', 'bench',
+LINT_PATHS = [os.path.join(ROOT, p) for p in ('sma_control', 'sma_hw', 'sma_loop', 'test', 'bench',
                                               'launch', 'setup.py')
               if os.path.exists(os.path.join(ROOT, p))]

@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from node_process import RosTestNode
+from sma_control.rosutil.node_process import RosTestNode
 from sma_control.rosutil.qos import SENSOR_QOS
 
 

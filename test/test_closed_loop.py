@@ -20,10 +20,10 @@ from rclpy.qos import HistoryPolicy, QoSProfile
 from std_msgs.msg import Float64, Float64MultiArray
 import yaml
 
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.metrics import step_metrics
 from sma_control.nodes.controller_node import STATE_FIELDS
-from sma_control.nodes.demo import controller_parameters, model_file
+from sma_loop.demo import controller_parameters, model_file
 from sma_control.rosutil.qos import SENSOR_QOS
 
 pytestmark = pytest.mark.ros

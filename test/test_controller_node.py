@@ -20,7 +20,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import SetBool
 
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.core.controller import GainScheduledPI
 from sma_control.core.parameters import config_from_parameters, load_params_file
 from sma_control.nodes.controller_node import STATE_FIELDS

@@ -6,9 +6,9 @@ import os
 import numpy as np
 import pytest
 
-from node_process import NodeProcess
-from sma_control.lockstep import LoopSetup, run_closed_loop
-from sma_control.nodes.demo import controller_parameters, model_file
+from sma_control.rosutil.node_process import NodeProcess
+from sma_loop.lockstep import LoopSetup, run_closed_loop
+from sma_loop.demo import controller_parameters, model_file
 from sma_control.trajectories import Waveform
 
 pytestmark = pytest.mark.ros

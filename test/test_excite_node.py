@@ -15,7 +15,7 @@ from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.ident.bag_io import read_bag
 from sma_control.ident.excitation import prs_levels
 from sma_control.rosutil.qos import SENSOR_QOS

@@ -15,7 +15,7 @@ from ament_index_python.packages import get_package_share_directory
 import pytest
 from std_msgs.msg import Float64
 
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from rig_support import RigClient
 from sma_hw.emulator import Faults, RigEmulator
 

@@ -8,7 +8,7 @@ import pytest
 from rcl_interfaces.msg import SetParametersResult
 
 from bag_factory import write_project_bag
-from node_process import NodeProcess, RosTestNode, executable_path
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
 from sma_control.core.parameters import load_params_file
 
 pytestmark = pytest.mark.ros

@@ -13,7 +13,7 @@ import pytest
 from geometry_msgs.msg import WrenchStamped
 from std_msgs.msg import Float64
 
-from node_process import NodeProcess, RosTestNode, executable_path
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
 from sma_control.rosutil.qos import SENSOR_QOS
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

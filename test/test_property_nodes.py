@@ -21,7 +21,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
 
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.nodes.controller_node import SPECS as CONTROLLER_SPECS
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_hw.nodes.rig_node import common_specs

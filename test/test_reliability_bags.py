@@ -23,7 +23,7 @@ import signal
 import pytest
 
 from bag_factory import write_project_bag
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.ident.bag_io import BagError, read_bag
 from test_excite_node import Responder
 

@@ -26,7 +26,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64, Float64MultiArray
 
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.core.controller import GainScheduledPI
 from sma_control.core.parameters import config_from_parameters
 from sma_control.rosutil.qos import SENSOR_QOS

@@ -28,7 +28,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from rig_support import RigClient
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_hw.emulator import RigEmulator

@@ -9,7 +9,7 @@ import pytest
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
-from node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from rig_support import RigClient
 from sma_control.rosutil.qos import SENSOR_QOS
 

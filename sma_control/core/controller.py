@@ -12,7 +12,6 @@ from typing import Optional, Tuple
 
 from sma_control.core.gains import validate_design
 from sma_control.core.model import ModelConfig, polyval, validate_model
-from sma_control.core.parameters import load_params_file  # noqa: F401  (agreed API)
 from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
 
 

@@ -11,6 +11,7 @@ from typing import Any, Dict, Mapping
 
 import yaml
 
+from sma_control.core.controller import ControllerConfig
 from sma_control.core.model import ModelConfig
 
 #: The paper's TVP model with y in gf above the 295 gf preload and u = I^2 in
@@ -45,8 +46,6 @@ def config_from_parameters(values: Mapping[str, Any], defaults: Mapping[str, Any
     Values are taken as given (no validation): pass the result to
     ``validate_config`` to learn whether it is usable.
     """
-    from sma_control.core.controller import ControllerConfig  # avoid an import cycle
-
     v = dict(defaults)
     v.update(values)
     model = ModelConfig(

@@ -1,1 +1,1 @@
-"""Shared ROS 2 plumbing: node runner, QoS, parameters, diagnostics."""
+"""Shared ROS 2 plumbing: node runner, QoS, parameters, diagnostics, node processes."""

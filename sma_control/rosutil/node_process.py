@@ -3,8 +3,10 @@ Start installed executables the way ``ros2 run sma_control <exe>`` does.
 
 ``ros2 run`` finds the package prefix through the ament index and executes
 ``<prefix>/lib/sma_control/<exe>``; ``NodeProcess`` does the same in a
-subprocess, so tests exercise exactly what a user runs.  ``RosTestNode`` is
-the test's own rclpy node with helpers to wait for messages.
+subprocess, so tests and benchmarks exercise exactly what a user runs.
+``RosTestNode`` is the caller's own rclpy node (in a private context) with
+helpers to wait for messages.  Shared by ``test/`` and ``bench/``, which is
+why it is installed with the package rather than kept beside the tests.
 """
 import os
 import signal

@@ -3,7 +3,7 @@ The ``demo`` executable: linear against gain-scheduled PI on the simulated wire.
 
 For every preset, trajectory (the paper's Figs. 6-9) and controller it runs
 sim_plant, controller and reference in this process on simulated time
-(:mod:`sma_control.lockstep`), then prints one table of step and tracking
+(:mod:`sma_loop.lockstep`), then prints one table of step and tracking
 metrics and writes one PNG per preset and trajectory with the controllers
 overlaid.  Options are ROS parameters::
 
@@ -159,7 +159,7 @@ def _runs(options: Values) -> List[Tuple[str, Trajectory, str]]:
 
 def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     """Run every preset x trajectory x controller, print the table, write the files."""
-    from sma_control.lockstep import LoopSetup, run_closed_loop
+    from sma_loop.lockstep import LoopSetup, run_closed_loop
 
     runs = _runs(options)
     models = {}

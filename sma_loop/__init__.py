@@ -1,0 +1,9 @@
+"""
+sma_loop: closed loops, the controller of ``sma_control`` around a plant.
+
+The third layer of the package.  ``sma_control`` (controller, identification,
+ROS plumbing) imports nothing from the other two; ``sma_hw`` (rig, drivers,
+simulated wire) imports only ``sma_control``'s ROS plumbing; this package
+composes both: lockstep runs of the real nodes over DDS, the ``demo``, and
+the in-process engine and ``tune``.
+"""

@@ -1,0 +1,106 @@
+"""
+The package's layers point one way, with no import cycle.
+
+``sma_control`` (controller, identification, ROS plumbing) imports nothing
+from ``sma_hw`` or ``sma_loop``; ``sma_hw`` (rig, drivers, simulated wire)
+nothing from ``sma_loop``; ``sma_loop`` composes the two.  Every import
+counts, also one inside a function: a late import is how a cycle hides.
+The pure layers import no rclpy, not even through another module.
+"""
+import ast
+import os
+import subprocess
+import sys
+from typing import Dict, List, Set
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PACKAGES = ('sma_control', 'sma_hw', 'sma_loop')
+#: package -> the packages it may import
+ALLOWED = {'sma_control': {'sma_control'},
+           'sma_hw': {'sma_control', 'sma_hw'},
+           'sma_loop': {'sma_control', 'sma_hw', 'sma_loop'}}
+PURE = ('sma_control.core', 'sma_control.ident', 'sma_control.metrics',
+        'sma_control.trajectories', 'sma_control.report', 'sma_hw.plant', 'sma_hw.backends',
+        'sma_hw.safety')
+
+
+def _modules() -> Dict[str, str]:
+    found = {}
+    for package in PACKAGES:
+        for folder, _, files in os.walk(os.path.join(ROOT, package)):
+            for name in files:
+                if name.endswith('.py'):
+                    path = os.path.join(folder, name)
+                    module = os.path.relpath(path, ROOT)[:-3].replace(os.sep, '.')
+                    found[module[:-len('.__init__')] if module.endswith('.__init__')
+                          else module] = path
+    return found
+
+
+MODULES = _modules()
+
+
+def _imports(module: str) -> Set[str]:
+    """Return the package modules ``module`` imports, anywhere in its text."""
+    with open(MODULES[module]) as f:
+        tree = ast.parse(f.read())
+    names: Set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+            names.update(f'{node.module}.{a.name}' for a in node.names)
+    return {n for n in names if n in MODULES and n != module}
+
+
+GRAPH = {m: _imports(m) for m in MODULES}
+
+
+def test_the_package_tree_is_found():
+    assert {'sma_control.core.controller', 'sma_hw.nodes.sim_plant_node',
+            'sma_loop.lockstep'} <= set(MODULES)
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_a_package_imports_only_the_layers_below_it(package):
+    wrong = sorted((m, i) for m in GRAPH if m.split('.')[0] == package
+                   for i in GRAPH[m] if i.split('.')[0] not in ALLOWED[package])
+    assert not wrong, wrong
+
+
+def test_no_import_cycle():
+    # a package's __init__ importing its own submodules is no cycle of the code
+    graph = {m: {i for i in deps if not m.startswith(i + '.')} for m, deps in GRAPH.items()}
+    state: Dict[str, int] = {}
+    cycles: List[List[str]] = []
+
+    def visit(m: str, path: List[str]) -> None:
+        state[m] = 1
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                cycles.append(path[path.index(n):] + [n])
+            elif n not in state:
+                visit(n, path + [n])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert not cycles, cycles
+
+
+def test_the_pure_layers_import_no_rclpy():
+    pure = sorted(m for m in MODULES if any(m == p or m.startswith(p + '.') for p in PURE))
+    assert 'sma_control.core.controller' in pure and 'sma_hw.plant.wire' in pure
+    code = ('import importlib, sys\n'
+            f'for m in {pure!r}:\n'
+            '    importlib.import_module(m)\n'
+            "print(sorted(n for n in sys.modules\n"
+            "             if n.split('.')[0] in ('rclpy', 'rcl_interfaces')))\n")
+    out = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == '[]', out.stdout
