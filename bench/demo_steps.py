@@ -1,5 +1,5 @@
 """
-Step by step, what each controller did in a demo run: the figures behind the README's analysis.
+Step by step, what each controller did in a demo run: the figures behind docs/experiments.md.
 
     python bench/demo_steps.py [demo_output/traces.npz] [--preset paper_rig]
                                [--trajectory random_steps]

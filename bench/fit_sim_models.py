@@ -80,7 +80,7 @@ def fit_tvp(y: np.ndarray, u: np.ndarray) -> TvpFit:
 
 
 def gains(a1_values: np.ndarray, b1: float):
-    """Return the pole-placement PI gains of control-law.md, kp and kI, for a1 values and b1."""
+    """Return the PI gains kp and kI of docs/control-law.md for a1 values and b1."""
     l1, l2 = POLES
     return -(a1_values + l1 * l2) / b1, (1.0 - l1) * (1.0 - l2) / b1
 

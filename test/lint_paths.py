@@ -9,5 +9,5 @@ import os
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LINT_PATHS = [os.path.join(ROOT, p) for p in ('sma_control', 'sma_hw', 'sma_loop', 'test', 'bench',
-                                              'launch', 'setup.py')
+                                              'tools', 'launch', 'setup.py')
               if os.path.exists(os.path.join(ROOT, p))]

@@ -107,7 +107,8 @@ def test_paper_rig_time_constant_mid_range():
 
 
 def test_flexinol_is_slow():
-    # the datasheet wire: 63 % rise times of several seconds (plant-model.md: 5.5-10 s)
+    # the datasheet wire: 63 % rise times of several seconds (reference 5.5-10 s,
+    # docs/simulated-wire.md)
     wire = SmaWire(preset('flexinol_ht'))
     hold(wire, 0.3)
     assert time_constant(wire, 0.4) > 4.0

@@ -54,7 +54,7 @@ def test_paper_rig_geometry_and_rig():
     assert p.preload == pytest.approx(295 * GRAM_FORCE)
     assert p.load_cell_resolution == pytest.approx(2 * GRAM_FORCE)
     assert p.adc_bits == 12
-    # about 5 ohm for 180 mm of 0.008 in wire (plant-model.md)
+    # about 5 ohm for 180 mm of 0.008 in wire (docs/simulated-wire.md)
     assert 4.0 < p.resistance(1.0) < p.resistance(0.0) < 6.0
 
 

@@ -15,7 +15,7 @@ os="$(uname -s)"
 if [ "$os" != "Linux" ] || [ "$arch" != "x86_64" ]; then
   echo "sma_control setup: the ROS 2 Jazzy wheels on the package index exist only for x86_64 Linux" >&2
   echo "(this machine is $os/$arch). Use an x86_64 Linux machine, or a native ROS 2 Jazzy install:" >&2
-  echo "  rosdep install --from-paths . -y && colcon build  (see README, 'Full ROS 2 install')" >&2
+  echo "  rosdep install --from-paths . -y && colcon build  (see docs/install.md)" >&2
   exit 2
 fi
 pyver="$("$python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')"

@@ -7,7 +7,7 @@ closed-loop polynomial is (paper, eq. 12)::
     z^2 + (a1 - 1 + b1 kp + b1 kI) z - (a1 + b1 kp)
 
 Matching it to (z - lambda1)(z - lambda2), with lambda the closed-loop pole
-locations in the z-plane (the paper's p = -lambda, see ``control-law.md``)::
+locations in the z-plane (the paper's p = -lambda, see ``docs/control-law.md``)::
 
     kp = -(a1 + lambda1 lambda2) / b1
     kI = (1 - lambda1)(1 - lambda2) / b1

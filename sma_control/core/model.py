@@ -4,7 +4,7 @@ The wire model in its own units, and the map between them and newtons/amperes.
 Identification fits the model in whatever units the data were in (the paper:
 normalised 0..1 for the linear model, grams-force and mA^2 for the TVP model),
 so the controller works in model units and this module is the only place that
-converts.  The conventions (``control-law.md``)::
+converts.  The conventions (``docs/control-law.md``)::
 
     y = (F - force_offset) / force_scale
     v = (I - current_offset) / current_scale

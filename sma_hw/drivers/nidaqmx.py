@@ -18,7 +18,7 @@ from sma_hw.drivers.base import DriverError, Reading, RigDriver
 
 INSTALL_HINT = ('driver nidaqmx needs the NI-DAQmx runtime and its Python package: '
                 '`pip install nidaqmx` and then `python -m nidaqmx installdriver` '
-                '(or NI\'s installer); see the README "NI USB-6008 rig"')
+                '(or NI\'s installer); see docs/rig.md, "Rig 1: NI USB-6008"')
 
 _TERMINALS = {
     # option value -> TerminalConfiguration member names (newer, older nidaqmx releases)

@@ -20,7 +20,7 @@ from sma_hw.backends import DriverRig
 from sma_hw.calibration import Calibration
 from sma_hw.drivers import registry
 from sma_hw.drivers.base import DriverError, RigDriver
-from sma_hw.nodes.rig_node import RigNode
+from sma_hw.nodes.rig_node import common_specs, RigNode
 
 _CALIBRATION = ('force_gain', 'force_offset', 'current_gain', 'current_offset')
 
@@ -55,6 +55,10 @@ def hardware_specs(drivers: Dict[str, Type[RigDriver]]) -> List[ParamSpec]:
                   read_only=True),
         ParamSpec('tare_samples', 20, 'readings averaged by ~/tare', value_range=(1, 10000)),
     ] + driver_specs(drivers)
+
+
+#: every parameter hardware declares (the drivers found in sma_hw/drivers)
+SPECS = common_specs(False) + hardware_specs(registry.available())
 
 
 class HardwareNode(RigNode):

@@ -50,7 +50,7 @@ ERROR_HOLD = 2.0
 
 
 def common_specs(autostart: bool) -> List[ParamSpec]:
-    """Parameters every rig node has (the names of interfaces.md)."""
+    """Parameters every rig node has (the names of docs/interfaces.md)."""
     return [
         ParamSpec('autostart', autostart,
                   'configure and activate at start (else drive the lifecycle services)',

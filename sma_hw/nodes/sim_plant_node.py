@@ -32,9 +32,9 @@ from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError, main_for
 from sma_hw.backends import SimulatedRig
-from sma_hw.nodes.rig_node import RigNode
+from sma_hw.nodes.rig_node import common_specs, RigNode
 from sma_hw.plant.params import WireParams
-from sma_hw.plant.presets import PRESETS, preset
+from sma_hw.plant.presets import DEFAULT_PRESET, PRESETS, preset
 
 #: wall-time poll period of the lockstep start-up handshake [s]
 HANDSHAKE_POLL = 0.01
@@ -61,6 +61,10 @@ def plant_specs(base: WireParams) -> List[ParamSpec]:
                       f'WireParams.{f.name} (SI units; default: the preset value)',
                       read_only=True)
             for f in fields(WireParams)]
+
+
+#: every parameter sim_plant declares, with the default preset's plant values
+SPECS = common_specs(True) + sim_specs() + plant_specs(preset(DEFAULT_PRESET))
 
 
 class SimPlantNode(RigNode):

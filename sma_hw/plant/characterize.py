@@ -8,7 +8,7 @@ at 0..0.4 A, 63 % rise times of mid-range steps, the hysteresis width, how
 well first-order models fit a PRS identification experiment (R_T^2, the
 paper's eq. 4, in simulation) and how many 20 Hz samples per second the
 simulator runs.  The same functions calibrate the presets and feed
-bench/fit_sim_models.py, so the README figures and the fitted controller
+bench/fit_sim_models.py, so the figures of docs/simulated-wire.md and the fitted controller
 models come from one code path.
 """
 from dataclasses import dataclass

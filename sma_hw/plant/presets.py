@@ -4,7 +4,7 @@ Named wire configurations: the paper's rig, and the datasheet wire.
 ``flexinol_ht`` keeps the Dynalloy HT constants as they are (only h is
 calibrated, so that 400 mA gives about 1200 gf); ``paper_rig`` changes a few
 stated physical quantities so that the paper's own figures come out.
-The reasons and the measured figures of each are in the README (section "The simulated wire").
+The reasons and the measured figures of each are in docs/simulated-wire.md.
 """
 from dataclasses import fields, replace
 from typing import Dict
@@ -19,7 +19,7 @@ _CHANGES: Dict[str, Dict[str, float]] = {
     'flexinol_ht': dict(
         heat_transfer=64.0,
     ),
-    # The paper's rig.  Its three figures fix two things (README, "The simulated wire"):
+    # The paper's rig.  Its three figures fix two things (docs/simulated-wire.md):
     # a 1.5 s time constant needs h ~ 150 (natural convection alone gives
     # 60-90), and at that h 400 mA heats the wire only to ~70 degC, so the
     # 9 N of force the rig makes (275 MPa, i.e. 27 K of Clausius-Clapeyron

@@ -1,0 +1,62 @@
+"""
+Every relative link of README.md and docs/ leads somewhere in the repository.
+
+The project must contain what it cites: a link to a missing page, a missing
+file or a heading that was renamed fails here, with the page and the link.
+"""
+import os
+import re
+import unicodedata
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+_LINK = re.compile(r'\[[^\]]*\]\(([^)\s]+)\)')
+_CODE = re.compile(r'```.*?```', re.DOTALL)
+
+
+def _pages():
+    docs = os.path.join(ROOT, 'docs')
+    return [os.path.join(ROOT, 'README.md')] + sorted(
+        os.path.join(docs, f) for f in os.listdir(docs) if f.endswith('.md'))
+
+
+def anchor(heading: str) -> str:
+    """Return the anchor GitHub gives a Markdown heading."""
+    text = heading.strip().lower().replace('`', '')
+    kept = []
+    for ch in text:
+        if ch in ' -_' or ch.isalnum():
+            kept.append(ch)
+        elif unicodedata.category(ch).startswith('L'):
+            kept.append(ch)
+    return ''.join(kept).replace(' ', '-')
+
+
+def anchors(path: str) -> set:
+    """Return the anchors of every heading of a Markdown file."""
+    text = _CODE.sub('', open(path).read())
+    return {anchor(m.group(1)) for m in re.finditer(r'^#+ (.*)$', text, re.MULTILINE)}
+
+
+def test_anchor_rule():
+    assert anchor('`reference`: trajectories on topic `reference`') == \
+        'reference-trajectories-on-topic-reference'
+    assert anchor('What it shows: linear against gain-scheduled PI') == \
+        'what-it-shows-linear-against-gain-scheduled-pi'
+
+
+def test_every_relative_link_resolves():
+    broken = []
+    for page in _pages():
+        text = _CODE.sub('', open(page).read())
+        for target in _LINK.findall(text):
+            if re.match(r'^[a-z]+://', target) or target.startswith('mailto:'):
+                continue
+            path, _, frag = target.partition('#')
+            dest = os.path.normpath(os.path.join(os.path.dirname(page), path)) if path \
+                else page
+            where = f'{os.path.relpath(page, ROOT)}: ({target})'
+            if not os.path.exists(dest):
+                broken.append(f'{where}: no such file')
+            elif frag and dest.endswith('.md') and frag not in anchors(dest):
+                broken.append(f'{where}: no heading with anchor #{frag}')
+    assert not broken, 'broken links:\n' + '\n'.join(broken)
