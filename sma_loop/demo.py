@@ -5,7 +5,10 @@ For every preset, trajectory (the paper's Figs. 6-9) and controller it runs
 sim_plant, controller and reference in this process on simulated time
 (:mod:`sma_loop.lockstep`), then prints one table of step and tracking
 metrics and writes one PNG per preset and trajectory with the controllers
-overlaid.  Options are ROS parameters::
+overlaid.  ``engine:=inprocess`` runs the same loops without DDS
+(:mod:`sma_loop.engine`: the controller's core around the simulated wire,
+with the nodes' timing), the same traces far faster.  Options are ROS
+parameters::
 
     demo --ros-args -p output_dir:=/tmp/demo -p presets:=[paper_rig] -p quick:=true
 """
@@ -26,6 +29,7 @@ from sma_control.report import format_table, plot_runs, Score, score, Trace, wri
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.runner import ConfigurationError
 from sma_control.trajectories import paper_trajectories, Trajectory
+from sma_loop.engine import LoopController, run_loop, WirePlant
 
 PRESETS = ('paper_rig', 'flexinol_ht')
 #: controller name -> (model file kind, use the deadband option)
@@ -35,6 +39,7 @@ CONTROLLERS = {
     'gain_scheduled_deadband': ('tvp', True),
 }
 TRAJECTORIES = tuple(paper_trajectories())
+ENGINES = ('dds', 'inprocess')
 
 SPECS = (
     ParamSpec('output_dir', 'demo_output', 'directory for the table, CSV, traces and PNGs'),
@@ -54,6 +59,9 @@ SPECS = (
     ParamSpec('poles', [0.0], 'closed-loop poles [lambda1, lambda2] for every controller '
               '([0.0]: those of the model files)', element_type=float),
     ParamSpec('plots', True, 'write the PNG plots'),
+    ParamSpec('engine', 'dds', "'dds': the real nodes over DDS in lockstep; 'inprocess': "
+              'the same loops in this process (the core around the simulated wire, the '
+              "nodes' timing, the same traces)", constraints=' | '.join(ENGINES)),
 )
 
 
@@ -69,6 +77,8 @@ def validate(values: Values) -> Optional[str]:
             return f'unknown {name} {unknown}: choose from {", ".join(known)}'
     if not (values['deadband'] > 0.0 and math.isfinite(values['deadband'])):
         return f'deadband must be a finite number > 0 N, not {values["deadband"]}'
+    if values['engine'] not in ENGINES:
+        return f'engine must be one of {", ".join(ENGINES)}, not {values["engine"]!r}'
     if values['seed'] < 0:
         return f'seed must be >= 0, not {values["seed"]}'
     poles = values['poles']
@@ -159,8 +169,6 @@ def _runs(options: Values) -> List[Tuple[str, Trajectory, str]]:
 
 def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     """Run every preset x trajectory x controller, print the table, write the files."""
-    from sma_loop.lockstep import LoopSetup, run_closed_loop
-
     runs = _runs(options)
     models = {}
     for preset in options['presets']:
@@ -182,12 +190,12 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     interrupted = False
     for preset, trajectory, controller in runs:
         label = f'{preset} {trajectory.name} {controller}'
-        setup = LoopSetup(preset, models[preset, controller],
-                          trajectory.waveform, trajectory.duration, options['seed'])
         t0 = time.monotonic()
         try:
-            trace = run_closed_loop(
-                setup, lambda t, label=label, d=trajectory.duration: progress.show(label, t, d))
+            trace = run_one(
+                options['engine'], preset, models[preset, controller], trajectory,
+                options['seed'],
+                lambda t, label=label, d=trajectory.duration: progress.show(label, t, d))
         except KeyboardInterrupt:
             interrupted = True
             stream.write(f'\n[demo] interrupted during {label}: results of the '
@@ -223,6 +231,25 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     if interrupted:
         raise KeyboardInterrupt
     return scores
+
+
+def run_one(engine: str, preset: str, controller: Dict[str, object], trajectory: Trajectory,
+            seed: int, progress) -> Trace:
+    """Run one closed loop on ``engine`` (dds | inprocess) and return its trace."""
+    if engine == 'inprocess':
+        try:
+            loop = LoopController.from_parameters(controller)
+        except ValueError as exc:
+            raise ConfigurationError(f'controller parameters: {exc}') from exc
+        result = run_loop(loop, WirePlant(preset, seed), trajectory.waveform,
+                          trajectory.duration)
+        if result.failure:
+            raise RuntimeError(f'{preset} {trajectory.name}: the run stopped at '
+                               f'{result.samples} samples: {result.failure}')
+        return result.trace
+    from sma_loop.lockstep import LoopSetup, run_closed_loop
+    return run_closed_loop(LoopSetup(preset, controller, trajectory.waveform,
+                                     trajectory.duration, seed), progress)
 
 
 def summary(scores: Sequence[Score]) -> str:

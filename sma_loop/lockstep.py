@@ -22,14 +22,14 @@ import tempfile
 import time
 from typing import Any, Callable, Dict, List, Optional
 
-from geometry_msgs.msg import WrenchStamped
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64MultiArray
 import yaml
 
+from sma_control.nodes.controller_node import STATE_FIELDS
 from sma_control.report import Trace
 from sma_control.rosutil import topics
 from sma_control.rosutil.qos import SENSOR_QOS
@@ -54,42 +54,66 @@ class LoopSetup:
 
 
 class Recorder(Node):
-    """Collect force, reference and applied current, one row per force sample."""
+    """
+    Collect the controller's own record, one row per force sample it answered.
+
+    ``~/state`` carries the force sample, the reference the controller used
+    for it and the command it sent; ``sim_plant`` applies that command
+    unchanged (it lies inside ``current_limits``, whose max is capped by
+    ``max_current``), so the command is the current that flowed until the
+    next sample.  Recording the controller's view instead of the topics
+    ``force``, ``reference`` and ``current`` separately means no row mixes
+    messages of different samples whatever order the executor takes them in.
+    """
 
     def __init__(self) -> None:
         super().__init__('demo_recorder', start_parameter_services=False)
+        self._columns = [STATE_FIELDS.index(name)
+                         for name in ('stamp', 'reference', 'force', 'command')]
         self.time: List[float] = []
-        self.force: List[float] = []
-        self.reference: List[float] = []
-        self.current: List[float] = []
-        self._latest_reference = float('nan')
-        self._latest_current = 0.0
-        self.create_subscription(WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS)
-        self.create_subscription(Float64, topics.REFERENCE, self._on_reference, SENSOR_QOS)
-        self.create_subscription(Float64, topics.CURRENT, self._on_current, SENSOR_QOS)
+        self._rows: List[List[float]] = []
+        self.create_subscription(Float64MultiArray, f'controller/{topics.STATE[2:]}',
+                                 self._on_state, SENSOR_QOS)
 
-    def _on_force(self, msg: WrenchStamped) -> None:
-        stamp = msg.header.stamp
-        self.time.append(stamp.sec + stamp.nanosec * 1e-9)
-        self.force.append(msg.wrench.force.z)
-        self.reference.append(self._latest_reference)
-        # until the command for this sample is applied, the previous current flows
-        self.current.append(self._latest_current)
-
-    def _on_reference(self, msg: Float64) -> None:
-        self._latest_reference = msg.data
-
-    def _on_current(self, msg: Float64) -> None:
-        # the current applied in answer to the newest force sample
-        self._latest_current = msg.data
-        if self.current:
-            self.current[-1] = msg.data
+    def _on_state(self, msg: Float64MultiArray) -> None:
+        data = msg.data
+        row = [data[i] for i in self._columns]
+        self.time.append(row[0])
+        self._rows.append(row)
 
     def trace(self) -> Trace:
         """Return the rows that have a reference (the first samples may precede it)."""
-        rows = [k for k, r in enumerate(self.reference) if r == r]
-        return Trace([self.time[k] for k in rows], [self.reference[k] for k in rows],
-                     [self.force[k] for k in rows], [self.current[k] for k in rows])
+        rows = [r for r in self._rows if r[1] == r[1]]
+        return Trace([r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows],
+                     [r[3] for r in rows])
+
+
+class OrderedExecutor(SingleThreadedExecutor):
+    """
+    A single-threaded executor that visits its nodes in the order they were added.
+
+    rclpy keeps an executor's nodes in a set, so whose ready callbacks run
+    first follows object addresses.  In a lockstep loop that order decides
+    in which sample the controller first sees a reference the reference
+    node published (one or two samples after its tick on ``/clock``); a
+    fixed order makes every run of one setup the same trace.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._order: List[Node] = []
+
+    def add_node(self, node: Node) -> bool:
+        """Add ``node`` after the nodes already added."""
+        added = super().add_node(node)
+        if added:
+            self._order.append(node)
+        return added
+
+    def get_nodes(self) -> List[Node]:
+        """Return the nodes in the order they were added."""
+        with self._nodes_lock:
+            return [n for n in self._order if n in self._nodes]
 
 
 def _node_classes():
@@ -133,7 +157,7 @@ def run_closed_loop(setup: LoopSetup, progress: Optional[Progress] = None,
     # shutdown hooks (0 A) still run on a live context
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: List[Node] = []
-    executor = SingleThreadedExecutor()
+    executor = OrderedExecutor()
     try:
         plant_class, controller_class = _node_classes()
         from sma_control.nodes.reference_node import ReferenceNode

@@ -52,12 +52,25 @@ def test_quick_demo_prints_the_table_and_writes_plots(tmp_path):
     traces = np.load(out / 'traces.npz')
     assert len(traces['paper_rig/steps/linear/force']) > 400
 
+    # the same runs in process: the same table and traces, to the last bit
+    fast = tmp_path / 'inprocess'
+    with NodeProcess('demo', params=dict(params, output_dir=str(fast), engine='inprocess',
+                                         plots=False)) as demo:
+        demo.proc.wait(60)
+        assert demo.proc.returncode == 0, demo.output()
+    assert (fast / 'metrics.csv').read_text() == (out / 'metrics.csv').read_text()
+    again = np.load(fast / 'traces.npz')
+    assert sorted(again.files) == sorted(traces.files)
+    for name in traces.files:
+        assert np.array_equal(again[name], traces[name]), name
+
 
 @pytest.mark.parametrize('params,message', [
     ({'presets': ['nope']}, "unknown presets ['nope']: choose from paper_rig, flexinol_ht"),
     ({'trajectories': []}, 'trajectories must name at least one of'),
     ({'tvp_file': '/no/such.yaml'}, "tvp_file: no such file '/no/such.yaml'"),
     ({'poles': [0.8, 1.2]}, 'poles must be two numbers in (0, 1)'),
+    ({'engine': 'ros1'}, "engine must be one of dds, inprocess, not 'ros1'"),
 ])
 def test_bad_options_are_refused_with_the_reason(params, message, tmp_path):
     params = dict(params, output_dir=str(tmp_path))

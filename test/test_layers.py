@@ -23,7 +23,7 @@ ALLOWED = {'sma_control': {'sma_control'},
            'sma_loop': {'sma_control', 'sma_hw', 'sma_loop'}}
 PURE = ('sma_control.core', 'sma_control.ident', 'sma_control.metrics',
         'sma_control.trajectories', 'sma_control.report', 'sma_hw.plant', 'sma_hw.backends',
-        'sma_hw.safety')
+        'sma_hw.safety', 'sma_loop.engine')
 
 
 def _modules() -> Dict[str, str]:

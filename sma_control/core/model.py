@@ -102,6 +102,10 @@ class ModelConfig:
         """Return a1 at model output y."""
         return polyval(self.a1, self.chi(y))
 
+    def next_output(self, y: float, u: float) -> float:
+        """Return y[k+1] = -a1(chi_k) y[k] + b1 u[k]: one sample of the model itself."""
+        return -self.a1_of_y(y) * y + self.b1 * u
+
     def steady_state_u(self, y):
         """Return the input that holds the model at output y: u = y (1 + a1(y)) / b1."""
         return y * (1.0 + self.a1_of_y(y)) / self.b1

@@ -1,0 +1,302 @@
+"""
+The closed loop in one process: the controller's core around a plant, sample by sample.
+
+Why: over DDS every sample is a round trip between two nodes (about a
+millisecond here), while the control core takes microseconds and the
+simulated wire some tens of them; in one process a sweep of a hundred
+candidate controllers takes seconds.  Pure python (no rclpy): the same
+``GainScheduledPI`` the ``controller`` node runs, the simulated wire and the
+safety rules ``sim_plant`` runs (``sma_hw``), the reference of
+``sma_control.trajectories``.
+
+Timing is the nodes' in a lockstep run (``sma_loop.lockstep``):
+
+* sample k is taken at t_k = k·T (T = 1/sample_rate, counted in integer
+  nanoseconds as ``sim_plant`` counts them), the controller answers it at
+  once, and the plant applies that command from t_k until t_{k+1}: the
+  command computed from y[k] acts on y[k+1];
+* the reference node's timer ticks on simulated time every 1/reference_rate
+  from one period after the start (its timer is created at 0 s), its
+  trajectory time starts at its first tick, and the value of a tick at t_j
+  reaches the controller for sample j+1 (the controller has answered sample
+  j by the time the reference node takes the clock of t_j);
+* before the first reference the controller commands 0 A, and the
+  reference is clamped to ``reference_limits`` as the node clamps it.
+
+A run stops early, with the reason, when the plant faults (an overload, a
+non-finite or runaway force: a candidate that diverges) or the control law
+cannot compute; that is a result, not an exception.
+"""
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+import math
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
+
+from sma_control.core.controller import ControllerConfig, GainScheduledPI, validate_config
+from sma_control.core.model import ModelConfig
+from sma_control.core.parameters import config_from_parameters, NODE_DEFAULTS
+from sma_control.report import Trace
+from sma_control.trajectories import Waveform
+from sma_hw.backends import SimulatedRig
+from sma_hw.plant.presets import preset
+from sma_hw.safety import SafetyConfig, SafetySupervisor
+
+#: sim_plant's and reference's default rates [Hz]
+SAMPLE_RATE = 20.0
+REFERENCE_RATE = 20.0
+
+
+class Plant(ABC):
+    """What the loop drives: a force to sample and a current to apply, in SI units."""
+
+    #: non-empty once the plant has faulted: the run cannot go on
+    fault: str = ''
+
+    @abstractmethod
+    def start(self) -> None:
+        """Begin at rest with 0 A applied at t = 0."""
+
+    @abstractmethod
+    def sample(self, t: float) -> float:
+        """Return the force [N] at ``t`` [s], the held current applied since the last call."""
+
+    @abstractmethod
+    def apply(self, current: float, t: float) -> float:
+        """Apply ``current`` [A] from ``t`` on; return the current that flows."""
+
+
+class WirePlant(Plant):
+    """
+    The simulated wire as ``sim_plant`` runs it: its backend and its safety rules.
+
+    The calls are the rig node's, in its order: 0 A at activation, then per
+    sample the watchdog, the load cell, the overload check, and per command
+    the supervisor's limits before the backend.
+    """
+
+    def __init__(self, preset_name: str = 'paper_rig', seed: int = 0,
+                 overrides: Optional[Mapping[str, float]] = None,
+                 safety: SafetyConfig = SafetyConfig()) -> None:
+        self.params = preset(preset_name, **dict(overrides or {}))
+        self.name = preset_name
+        self.seed = int(seed)
+        self.safety = safety
+        self.fault = ''
+
+    def start(self) -> None:
+        """Open a cold wire and apply 0 A at t = 0 (the node's activation)."""
+        self.rig = SimulatedRig(self.params, seed=self.seed, name=self.name)
+        self.rig.open()
+        self.supervisor = SafetySupervisor(self.safety)
+        self.rig.apply(0.0, 0.0)
+        self.supervisor.disarm_watchdog()
+        self.fault = ''
+
+    def sample(self, t: float) -> float:
+        """Integrate to ``t``, read the load cell; an overload latches a fault and 0 A."""
+        supervisor = self.supervisor
+        if supervisor.watchdog_expired(t):
+            self.rig.apply(0.0, t)
+        reading = self.rig.sample(t)
+        if supervisor.check_force(reading.force, reading.saturated):
+            self.rig.apply(0.0, t)
+            self.fault = supervisor.fault
+        return reading.force
+
+    def apply(self, current: float, t: float) -> float:
+        """Limit ``current`` as the rig does, then hold it from ``t``."""
+        return self.rig.apply(self.supervisor.command(current, t).current, t)
+
+
+class ModelSimulator(ABC):
+    """A wire model run as the plant: its own state, force out, current in."""
+
+    @abstractmethod
+    def initial_state(self) -> Any:
+        """Return the state at rest, 0 A."""
+
+    @abstractmethod
+    def force(self, state: Any) -> float:
+        """Return the model's force [N] in ``state``."""
+
+    @abstractmethod
+    def advance(self, state: Any, current: float) -> Any:
+        """Return the state one sample later with ``current`` [A] held."""
+
+
+class TvpSimulator(ModelSimulator):
+    """The paper's TVP (or linear) model: its state is its output y."""
+
+    def __init__(self, model: ModelConfig) -> None:
+        self.model = model
+
+    def initial_state(self) -> float:
+        """Return y = 0: the force at ``model.force_offset``, the data's rest."""
+        return 0.0
+
+    def force(self, state: float) -> float:
+        """Return the force [N] of output y."""
+        return self.model.y_to_force(state)
+
+    def advance(self, state: float, current: float) -> float:
+        """Return y[k+1] from y[k] and the current held over the sample."""
+        return self.model.next_output(state, self.model.current_to_u(current))
+
+
+def model_simulator(config: ControllerConfig) -> ModelSimulator:
+    """Return the simulator of the model a controller configuration carries."""
+    if isinstance(config.model, ModelConfig):
+        return TvpSimulator(config.model)
+    raise ValueError(f'no plant simulator for model {type(config.model).__name__}')
+
+
+class ModelPlant(Plant):
+    """
+    A controller file's own model as the plant, one model step per sample.
+
+    The model's sampling time must be the loop's (a file from ``identify``
+    says its rate).  The rig's safety rules apply as on the wire: currents
+    in [0, max_current], and a force above ``max_force`` (or not finite) is
+    a fault: the model has left the range it was identified on.
+    """
+
+    def __init__(self, simulator: ModelSimulator,
+                 safety: SafetyConfig = SafetyConfig()) -> None:
+        self.simulator = simulator
+        self.safety = safety
+        self.fault = ''
+
+    def start(self) -> None:
+        """Rest state, 0 A."""
+        self.supervisor = SafetySupervisor(self.safety)
+        self.state = self.simulator.initial_state()
+        self.current = 0.0
+        self._stepped = False
+        self.fault = ''
+
+    def sample(self, t: float) -> float:
+        """Advance one sample with the held current (none before the first) and read."""
+        if self._stepped:
+            self.state = self.simulator.advance(self.state, self.current)
+        self._stepped = True
+        force = self.simulator.force(self.state)
+        if not math.isfinite(force):
+            self.fault = f'the model diverged: force {force}'
+            self.current = 0.0
+        elif self.supervisor.check_force(force, False):
+            self.fault = self.supervisor.fault
+            self.current = 0.0
+        return force
+
+    def apply(self, current: float, t: float) -> float:
+        """Limit ``current`` to [0, max_current] (0 A once faulted) and hold it."""
+        self.current = self.supervisor.command(current, t).current
+        return self.current
+
+
+@dataclass(frozen=True)
+class LoopController:
+    """The controller side of a run: the core's configuration and the node's reference limits."""
+
+    config: ControllerConfig
+    reference_limits: Tuple[float, float] = tuple(NODE_DEFAULTS['reference_limits'])
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> 'LoopController':
+        """Build from controller parameters (dotted names); ValueError says why not."""
+        config = config_from_parameters(values)
+        reason = validate_config(config)
+        if reason:
+            raise ValueError(reason)
+        limits = values.get('reference_limits', NODE_DEFAULTS['reference_limits'])
+        if len(limits) != 2 or not float(limits[0]) < float(limits[1]):
+            raise ValueError(f'reference_limits must be [min, max] N with min < max, '
+                             f'got {list(limits)}')
+        return cls(config, (float(limits[0]), float(limits[1])))
+
+
+@dataclass
+class LoopResult:
+    """One run: the trace from the first reference on, and why it stopped early ('' if not)."""
+
+    trace: Trace
+    samples: int                 # samples simulated, including those before the first reference
+    failure: str = ''
+    control_faults: int = 0      # samples whose control law did not compute (0 A given)
+    extra: Dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def completed(self) -> bool:
+        """Return True if the run reached its duration."""
+        return not self.failure
+
+
+ControllerFactory = Callable[[ControllerConfig], GainScheduledPI]
+
+
+def run_loop(controller: LoopController, plant: Plant, waveform: Waveform, duration: float,
+             sample_rate: float = SAMPLE_RATE, reference_rate: float = REFERENCE_RATE,
+             make_controller: ControllerFactory = GainScheduledPI) -> LoopResult:
+    """
+    Run ``duration`` seconds of simulated time: samples up to the first stamped at or after it.
+
+    ``make_controller`` builds the core from the configuration: the node's
+    class by default.
+    """
+    if not (sample_rate > 0.0 and reference_rate > 0.0 and duration >= 0.0):
+        raise ValueError(f'rates must be > 0 Hz and duration >= 0 s, got {sample_rate}, '
+                         f'{reference_rate}, {duration}')
+    period_ns = int(round(1e9 / sample_rate))            # as sim_plant counts
+    tick_ns = int(float(1.0 / reference_rate) * 1e9)     # as rclpy's timer counts
+    pi = make_controller(controller.config)
+    step = pi.step
+    lo, hi = controller.reference_limits
+    value = waveform.value
+    plant.start()
+    sample, apply = plant.sample, plant.apply
+    times: List[float] = []
+    refs: List[float] = []
+    forces: List[float] = []
+    currents: List[float] = []
+    reference: Optional[float] = None      # what the controller holds
+    published: Optional[float] = None      # the reference node's last tick, seen next sample
+    next_tick = tick_ns
+    start_ns: Optional[int] = None
+    failure = ''
+    faults = 0
+    k = 0
+    while True:
+        ns = k * period_ns
+        t = ns * 1e-9
+        reference = published
+        force = sample(t)
+        if plant.fault:
+            failure = plant.fault
+            break
+        if reference is None:
+            command = 0.0
+        else:
+            result = step(force, reference)
+            command = result.command
+            if getattr(result, 'fault', None):
+                faults += 1
+        current = apply(command, t)
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        stamp = sec + nanosec * 1e-9                   # as the nodes read a stamp
+        if reference is not None:
+            times.append(stamp)
+            refs.append(reference)
+            forces.append(force)
+            currents.append(current)
+        if ns >= next_tick:                            # the reference node's timer
+            if start_ns is None:
+                start_ns = ns
+            r = value((ns - start_ns) * 1e-9)
+            published = lo if r < lo else hi if r > hi else r
+            next_tick += tick_ns
+            if next_tick < ns:
+                next_tick += (1 + (ns - next_tick - 1) // tick_ns) * tick_ns
+        k += 1
+        if stamp >= duration:
+            break
+    return LoopResult(Trace(times, refs, forces, currents), k, failure, faults)
