@@ -6,7 +6,7 @@ Independent writers: ``mcap`` + ``mcap-ros2-support`` for MCAP, and Python's
 """
 import sqlite3
 from pathlib import Path
-from typing import Optional
+from typing import Dict, Optional
 
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -43,7 +43,8 @@ def _wrench(stamp_ns: int, fz: float, frame: str = 'load_cell'):
 
 def write_project_bag(path: Path, storage: str = 'mcap', n: int = 300,
                       force_topic: str = '/force', current_topic: Optional[str] = '/current',
-                      frames=None, stamps=None, skip_force=False) -> Path:
+                      frames=None, stamps=None, skip_force=False,
+                      custom_data: Optional[Dict[str, str]] = None) -> Path:
     """Write a bag as excite/ros2 bag record would, with rosbags' Writer."""
     ts = typestore()
     t, f, c = signals(n)
@@ -53,6 +54,8 @@ def write_project_bag(path: Path, storage: str = 'mcap', n: int = 300,
     with Writer(path, version=9, storage_plugin=plugin) as w:
         cf = w.add_connection(force_topic, FORCE_TYPE, typestore=ts)
         cc = w.add_connection(current_topic, FLOAT_TYPE, typestore=ts) if current_topic else None
+        for key, value in (custom_data or {}).items():
+            w.set_custom_data(key, value)
         for k in range(n):
             frame = frames[k % len(frames)] if frames else 'load_cell'
             if not skip_force:

@@ -25,11 +25,12 @@ PERIOD_NS = 50_000_000
 
 
 class Responder:
-    """Lockstep: sample k at k*50 ms; force = 10 * (last applied current)."""
+    """Lockstep: sample k at k*50 ms; force = gain * (last applied current)."""
 
-    def __init__(self, ros: RosTestNode) -> None:
+    def __init__(self, ros: RosTestNode, gain: float = 10.0) -> None:
         n = ros.node
         self.ros = ros
+        self.gain = gain
         self.k = 0
         self.applied = 0.0
         self.commands = []
@@ -50,7 +51,7 @@ class Responder:
         msg = WrenchStamped()
         msg.header.stamp = clock.clock
         msg.header.frame_id = 'cell'
-        msg.wrench.force.z = 10.0 * self.applied
+        msg.wrench.force.z = self.gain * self.applied
         self.force_pub.publish(msg)
 
     def _on_command(self, msg: Float64) -> None:
@@ -61,10 +62,10 @@ class Responder:
         self.sample()
 
 
-def _run(tmp_path, params, stop_after=None):
+def _run(tmp_path, params, stop_after=None, gain=10.0):
     out = tmp_path / 'bag'
     with RosTestNode('responder') as ros:
-        plant = Responder(ros)
+        plant = Responder(ros, gain)
         with NodeProcess('excite', params={'output': str(out), 'use_sim_time': True,
                                            **params}) as proc:
             assert ros.spin_until(plant.ready, 20.0), proc.output()
@@ -139,6 +140,10 @@ def test_existing_output_refused_and_left_alone(tmp_path):
     ({'storage': 'rosbag'}, "storage must be 'mcap' or 'sqlite3'"),
     ({'mode': 'sometimes'}, "mode must be 'event' or 'timer'"),
     ({'hold_min': 6.0}, 'hold_min 6 s exceeds hold_max 5 s'),
+    ({'design': 'magic'}, "design must be 'prs' or 'auto'"),
+    ({'design': 'auto', 'staircase_hold': 0.2}, 'a stair needs at least 10'),
+    ({'design': 'auto', 'max_current': 0.0}, 'the staircase needs max_current > 0 A'),
+    ({'design': 'auto', 'auto_holds': [3.0, 1.0]}, 'auto_holds must be two'),
 ])
 def test_invalid_parameters_refused_before_anything_is_written(tmp_path, params, message):
     out = tmp_path / 'bag'
@@ -175,3 +180,120 @@ def test_timer_mode_against_sim_plant_on_wall_time(tmp_path):
     span = (series.current.log_ns[29] - series.current.log_ns[0]) * 1e-9
     assert span == pytest.approx(29 / 20.0, abs=0.5)       # 20 Hz on the wall clock
     assert len(series.force.value) >= 20                      # the plant was recorded too
+
+
+# -- design:=auto ------------------------------------------------------------------------
+AUTO = {'design': 'auto', 'staircase_steps': 2, 'staircase_hold': 1.0, 'samples': 60,
+        'seed': 4, 'max_current': 0.3}
+
+
+def test_design_auto_sends_the_staircase_then_the_designed_prs(tmp_path):
+    from sma_control.ident.excite_record import read_record
+    from sma_control.ident.excitation import PrsDesign
+    from sma_control.ident.staircase import StaircaseDesign
+
+    out, plant, code, log = _run(tmp_path, AUTO)
+    assert code == 0, log
+    stairs = StaircaseDesign(max_current=0.3, steps=2, hold=1.0).sequence()
+    assert plant.commands[:100] == pytest.approx(list(stairs))
+    assert 'force moves in 0.000-0.300 A' in log and 'main sequence: levels' in log, log
+    assert '160 commands (100 staircase + 60 main)' in log
+    record = read_record(str(out))
+    assert (record.design, record.staircase_samples, record.samples) == ('auto', 100, 60)
+    assert record.main_start_ns == 100 * PERIOD_NS    # the force sample main[0] answers
+    assert record.findings['band'] == [0.0, 0.3] and record.error == ''
+    assert record.levels == pytest.approx((0.0, 0.075, 0.15, 0.225, 0.3))   # levels ignored
+    main = PrsDesign(samples=60, levels=record.levels, hold_min=record.hold_min,
+                     hold_max=record.hold_max, sample_rate=20.0, seed=4).sequence()
+    assert plant.commands[100:160] == pytest.approx(list(main))
+    assert max(plant.commands) <= 0.3 and plant.commands[-1] == 0.0
+    assert len(read_bag(str(out)).force.value) == 160
+
+
+def test_design_auto_on_a_flat_plant_stops_with_the_reason_and_keeps_the_staircase(tmp_path):
+    from sma_control.ident.excite_record import read_record
+
+    out, plant, code, log = _run(tmp_path, AUTO, gain=0.0)
+    assert code == 2, log
+    assert 'design:=auto: the force did not move during the staircase' in log, log
+    assert 'the staircase is kept in' in log
+    record = read_record(str(out))
+    assert 'did not move' in record.error and record.main_start_ns is None
+    assert len(read_bag(str(out)).force.value) == 101
+    assert plant.commands[-1] == 0.0 and len(plant.commands) == 101
+
+
+def test_design_auto_interrupted_in_the_staircase_says_so(tmp_path):
+    from sma_control.ident.excite_record import RecordError, main_start_index, read_record
+
+    out, plant, code, log = _run(tmp_path, {**AUTO, 'staircase_hold': 10.0}, stop_after=60)
+    assert 'interrupted after' in log and 'of 1060 commands' in log, log
+    record = read_record(str(out))
+    assert record.error == 'interrupted during the staircase'
+    with pytest.raises(RecordError, match='no main part'):
+        main_start_index(None, record)
+    assert plant.commands[-1] == 0.0
+
+
+@pytest.mark.parametrize('preset, hold, band, settling', [
+    ('paper_rig', 10.0, (0.10, 0.40), (1.5, 3.0)),
+    ('flexinol_ht', 20.0, (0.25, 0.40), (4.0, 10.0)),
+])
+def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, settling):
+    # the whole experiment against the simulated wire on simulated time; identify reads it
+    import subprocess
+
+    from node_process import executable_path
+    from sma_control.ident.align import align
+    from sma_control.ident.excite_record import main_part, read_record
+
+    out = tmp_path / 'bag'
+    stairs = 17 * int(hold * 20)
+    with NodeProcess('sim_plant', params={'preset': preset, 'seed': 2, 'lockstep': True,
+                                          'use_sim_time': True}) as plant, \
+            NodeProcess('excite', params={'output': str(out), 'use_sim_time': True,
+                                          'design': 'auto', 'staircase_hold': hold,
+                                          'samples': 1500, 'seed': 1}) as ex:
+        code = ex.proc.wait(120)
+        assert code == 0, ex.output() + plant.output()
+    log = ex.output()
+    record = read_record(str(out))
+    f = record.findings
+    assert f['band'] == pytest.approx(list(band)), log
+    assert settling[0] < f['settling_time'] < settling[1], log
+    assert f'force moves in {band[0]:.3f}-{band[1]:.3f} A' in log
+    assert (record.staircase_samples, record.samples) == (stairs, 1500)
+    assert min(record.levels) == 0.0 and max(record.levels) <= 0.4
+    assert all(x == 0.0 or x >= band[0] for x in record.levels)
+    series = read_bag(str(out))
+    aligned = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
+                    series.current.value)
+    assert len(aligned.t) == stairs + 1500
+    main = main_part(aligned, record)
+    assert len(main.t) == 1500
+    assert set(np.round(main.current, 6)) <= set(np.round(record.levels, 6))
+    res = subprocess.run([executable_path('identify'), '--ros-args', '-p', f'bag:={out}',
+                          '-p', 'model:=linear'], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert f'{stairs + 1500} samples at 20 Hz' in res.stdout, res.stdout
+
+
+def test_design_auto_in_timer_mode_against_sim_plant_on_wall_time(tmp_path):
+    # timer mode pairs each staircase command with the newest force when the next is due
+    from sma_control.ident.excite_record import read_record
+
+    out = tmp_path / 'bag'
+    with NodeProcess('sim_plant', params={'sample_rate': 50.0}) as plant, \
+            NodeProcess('excite', params={'output': str(out), 'mode': 'timer',
+                                          'sample_rate': 50.0, 'design': 'auto',
+                                          'staircase_steps': 2, 'staircase_hold': 1.0,
+                                          'samples': 25}) as ex:
+        code = ex.proc.wait(60)
+        assert code == 0, ex.output() + plant.output()
+    record = read_record(str(out))
+    assert record.staircase_samples == 250 and record.main_start_ns is not None
+    assert record.findings['band'][1] == pytest.approx(0.4), ex.output()
+    series = read_bag(str(out), current_topics=('current_command',))
+    assert len(series.current.value) == 250 + 25 + 1        # and the final 0 A
+    stamps = series.force.stamp_ns
+    assert stamps[0] < record.main_start_ns <= stamps[-1]

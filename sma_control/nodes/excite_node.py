@@ -20,10 +20,24 @@ Two ways to pace the commands (``mode``):
   the force source does; everything is logged at the node clock's time of
   arrival, as ``ros2 bag record`` would.
 
-The bag is created at start (an existing one is never overwritten) and
-closed on completion, SIGINT or SIGTERM, so it is readable up to the
-interruption; the node then sends 0 A.
+Two experiments (``design``):
+
+* ``prs`` (default): the PRS over ``levels`` with holds of ``hold_min`` to
+  ``hold_max``, ``samples`` commands.
+* ``auto``: first a staircase from 0 to ``max_current`` and back
+  (``sma_control.ident.staircase``), recorded in the same bag; when it ends
+  the node finds where the force moves and how fast it settles, prints it,
+  designs the main PRS from it (``sma_control.ident.auto_design``: levels in
+  that band plus 0 A, holds of ``auto_holds`` settling times) and runs its
+  ``samples`` commands.
+
+What ran (design, both parts' lengths, the stamp where the main part starts,
+the findings) is stored in the bag's ``metadata.yaml`` ``custom_data``
+(``sma_control.ident.excite_record``).  The bag is created at start (an
+existing one is never overwritten) and closed on completion, SIGINT or
+SIGTERM, so it is readable up to the interruption; the node then sends 0 A.
 """
+from dataclasses import replace
 import os
 import struct
 import time
@@ -36,8 +50,13 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.errors import WriterError
 from std_msgs.msg import Float64
 
+from sma_control.ident.auto_design import (AutoOptions, describe_design,
+                                           design_from_findings)
 from sma_control.ident.bag_io import FLOAT_TYPE, FORCE_TYPE, typestore
 from sma_control.ident.excitation import PrsDesign
+from sma_control.ident.excite_record import DESIGNS, ExciteRecord
+from sma_control.ident.staircase import (StaircaseDesign, StaircaseError, analyse_staircase,
+                                         format_findings)
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
@@ -52,6 +71,9 @@ _CDR_LE = b'\x00\x01'
 
 #: excite's experiment when no parameter says otherwise
 DEFAULT_DESIGN = PrsDesign()
+#: design:=auto's probe and its use when no parameter says otherwise
+DEFAULT_STAIRCASE = StaircaseDesign()
+DEFAULT_AUTO = AutoOptions()
 
 SPECS = [
     ParamSpec('output', '', "bag folder to create ('' -> excite_YYYYmmdd-HHMMSS); never "
@@ -60,8 +82,12 @@ SPECS = [
               constraints='mcap | sqlite3'),
     ParamSpec('mode', 'event', "'event': one command per force sample (lockstep); 'timer': "
               'a command every 1/sample_rate s', read_only=True, constraints='event | timer'),
+    ParamSpec('design', 'prs', "'prs': the PRS over levels with hold_min..hold_max; 'auto': "
+              'a staircase first, then a PRS designed from what it found', read_only=True,
+              constraints='prs | auto'),
     ParamSpec('samples', DEFAULT_DESIGN.samples,
-              'number of commands (= force samples recorded in event mode)', read_only=True,
+              'number of commands of the (main) PRS (= force samples recorded in event mode; '
+              'design:=auto records the staircase before them)', read_only=True,
               value_range=(2, 1_000_000_000)),
     ParamSpec('sample_rate', DEFAULT_DESIGN.sample_rate, 'command rate in timer mode; '
               'converts hold times to samples in both modes [Hz]', read_only=True,
@@ -74,12 +100,32 @@ SPECS = [
               read_only=True, value_range=(0.0, 3600.0)),
     ParamSpec('seed', DEFAULT_DESIGN.seed, 'seed of the pseudo-random sequence', read_only=True,
               value_range=(0, 2 ** 31 - 1)),
-    ParamSpec('max_current', 0.4, 'no level may exceed this [A]', read_only=True,
-              value_range=(0.0, 10.0)),
+    ParamSpec('max_current', 0.4, 'no level may exceed this; the top stair of design:=auto [A]',
+              read_only=True, value_range=(0.0, 10.0)),
+    ParamSpec('staircase_steps', DEFAULT_STAIRCASE.steps, 'design:=auto: stairs from 0 to '
+              'max_current (then as many back down to 0)', read_only=True,
+              value_range=(2, 1000)),
+    ParamSpec('staircase_hold', DEFAULT_STAIRCASE.hold, 'design:=auto: time each stair is '
+              'held [s]', read_only=True, value_range=(0.0, 3600.0)),
+    ParamSpec('band_levels', DEFAULT_AUTO.band_levels, 'design:=auto: main-sequence levels '
+              'spread over the band where the force moves (0 A is added)', read_only=True,
+              value_range=(2, 100)),
+    ParamSpec('auto_holds', list(DEFAULT_AUTO.holds), 'design:=auto: shortest and longest '
+              'main-sequence hold, in settling times (the staircase\'s 63 % time)',
+              read_only=True),
     ParamSpec('start_timeout', 30.0, 'give up (exit 2, bag removed) if no force sample '
               'arrives within this wall time [s]; 0 waits forever', read_only=True,
               value_range=(0.0, 86400.0)),
 ]
+
+
+def _staircase(v: Values) -> StaircaseDesign:
+    return StaircaseDesign(max_current=v['max_current'], steps=v['staircase_steps'],
+                           hold=v['staircase_hold'], sample_rate=v['sample_rate'])
+
+
+def _auto_options(v: Values) -> AutoOptions:
+    return AutoOptions(band_levels=v['band_levels'], holds=tuple(v['auto_holds']))
 
 
 def _validate(v: Values) -> Optional[str]:
@@ -87,6 +133,10 @@ def _validate(v: Values) -> Optional[str]:
         return f"storage must be 'mcap' or 'sqlite3', got {v['storage']!r}"
     if v['mode'] not in MODES:
         return f"mode must be 'event' or 'timer', got {v['mode']!r}"
+    if v['design'] not in DESIGNS:
+        return f"design must be 'prs' or 'auto', got {v['design']!r}"
+    if v['design'] == 'auto':   # levels and holds come from the staircase
+        return _staircase(v).problem() or _auto_options(v).problem()
     levels = v['levels']
     if len(set(levels)) < 2:
         return f'levels needs at least two different currents, got {list(levels)}'
@@ -106,17 +156,32 @@ def _float_msg(value: float) -> bytes:
 
 
 class ExciteNode(Node):
-    """Send the PRS commands, record force/current/current_command, close the bag."""
+    """Send the commands, record force/current/current_command, close the bag."""
 
     def __init__(self) -> None:
         super().__init__('excite')
         self.writer: Optional[Writer] = None
         self.params = ParameterSet(self, SPECS, _validate, self._apply)
         v = self.params.values
-        design = PrsDesign(samples=v['samples'], levels=tuple(v['levels']),
-                           hold_min=v['hold_min'], hold_max=v['hold_max'],
-                           sample_rate=v['sample_rate'], seed=v['seed'])
-        self.sequence: List[float] = design.sequence().tolist()
+        self.record = ExciteRecord(design=v['design'], samples=v['samples'],
+                                   sample_rate=v['sample_rate'], seed=v['seed'])
+        # the commands to send, in order; design:=auto appends the main part to the
+        # staircase once the staircase has been analysed
+        self.sequence: List[float] = []
+        self._designing = v['design'] == 'auto'
+        self._probe: List[float] = []           # design:=auto: the staircase's force answers
+        self._latest_force = float('nan')
+        self._latest_stamp_ns: Optional[int] = None
+        if self._designing:
+            staircase = _staircase(v)
+            self.sequence = staircase.sequence().tolist()
+            self.record = replace(self.record, staircase_samples=staircase.samples,
+                                  staircase={'steps': staircase.steps, 'hold': staircase.hold,
+                                             'max_current': staircase.max_current})
+        else:
+            self._use_main(PrsDesign(samples=v['samples'], levels=tuple(v['levels']),
+                                     hold_min=v['hold_min'], hold_max=v['hold_max'],
+                                     sample_rate=v['sample_rate'], seed=v['seed']))
         self.path = v['output'] or time.strftime('excite_%Y%m%d-%H%M%S')
         self.event_mode = v['mode'] == 'event'
         self.sent = 0                   # commands sent
@@ -141,14 +206,33 @@ class ExciteNode(Node):
         self.create_subscription(WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS,
                                  raw=True)
         if not self.event_mode:
-            self.create_timer(1.0 / design.sample_rate, self._on_tick)
+            self.create_timer(1.0 / v['sample_rate'], self._on_tick)
         self.create_timer(0.05, self._on_wall_tick, clock=self._wall)
-        self.get_logger().info(
-            f'recording to {self.path} ({v["storage"]}, {v["mode"]} mode, '
-            f'{v["samples"]} samples, levels {list(v["levels"])} A)')
+        if self._designing:
+            what = (f'design auto: a staircase of {self.record.staircase_samples} samples '
+                    f'(0-{v["max_current"]:g} A in {v["staircase_steps"]} stairs of '
+                    f'{v["staircase_hold"]:g} s, up and down), then {v["samples"]} samples '
+                    f'designed from it')
+        else:
+            what = f'{v["samples"]} samples, levels {list(v["levels"])} A'
+        self.get_logger().info(f'recording to {self.path} ({v["storage"]}, {v["mode"]} '
+                               f'mode, {what})')
 
     def _apply(self, values: Values) -> None:
         pass   # every parameter is read-only: the experiment is fixed at start
+
+    def _use_main(self, design: PrsDesign) -> None:
+        """Append the main PRS to the commands and record it."""
+        self.sequence.extend(design.sequence().tolist())
+        self.record = replace(self.record, levels=tuple(design.levels),
+                              hold_min=design.hold_min, hold_max=design.hold_max)
+        self._store_record()
+
+    def _store_record(self) -> None:
+        """Put the record in the bag's custom_data (written to metadata.yaml on close)."""
+        if self.writer is not None:
+            for key, value in self.record.custom_data().items():
+                self.writer.set_custom_data(key, value)
 
     # -- bag -------------------------------------------------------------------------
     def _open_bag(self, storage: str) -> None:
@@ -168,6 +252,7 @@ class ExciteNode(Node):
                                                     typestore=ts)
         self.c_command = self.writer.add_connection(name(topics.CURRENT_COMMAND), FLOAT_TYPE,
                                                     typestore=ts)
+        self._store_record()
 
     def _log_time(self) -> int:
         """Event mode: just after the newest force stamp; timer mode: the node clock."""
@@ -186,7 +271,7 @@ class ExciteNode(Node):
         if self.finished or self.writer is None:
             return
         if self.event_mode:
-            if self.sent >= len(self.sequence):
+            if self.sent >= len(self.sequence) and not self._designing:
                 self._finish('done')
                 return
             if not self.started:
@@ -203,7 +288,15 @@ class ExciteNode(Node):
         else:
             self.writer.write(self.c_force, self.get_clock().now().nanoseconds, raw)
         self.forces += 1
+        self._latest_stamp_ns = stamp
+        if self._designing:
+            self._latest_force = self._force_value(raw)
         if self.event_mode:
+            if self._designing:
+                if self.forces > 1:   # force sample k + 1 answers staircase command k
+                    self._probe.append(self._latest_force)
+                if self.sent == len(self.sequence):
+                    self._design_main()
             self._command(self.sequence[self.sent])
 
     def _on_current(self, raw: bytes) -> None:
@@ -218,6 +311,11 @@ class ExciteNode(Node):
             if self.pub.get_subscription_count() < 1:
                 return
             self._start()
+        if self._designing:
+            if self.sent > 0:   # the newest force answers the previous staircase command
+                self._probe.append(self._latest_force)
+            if self.sent == len(self.sequence):
+                self._design_main()
         if self.sent >= len(self.sequence):
             self._finish('done')
             return
@@ -230,21 +328,47 @@ class ExciteNode(Node):
         if not self.started and timeout > 0 and now - self._t0 > timeout:
             self._abandon(f'no force samples on {self.resolve_topic_name(topics.FORCE)} '
                           f'within {timeout:g} s: is hardware or sim_plant running?')
-        if self.sent >= len(self.sequence) and not self.finished:
+        if self.sent >= len(self.sequence) and not self.finished and not self._designing:
             if self._finish_at is None:
                 self._finish_at = now + FINISH_WAIT
             elif now >= self._finish_at:
                 self._finish('done')
         if self.started and not self.finished:
-            self.diagnostics.update_values(sent=self.sent, samples=len(self.sequence),
-                                           force_recorded=self.forces,
-                                           current_recorded=self.currents)
+            self.diagnostics.update_values(
+                sent=self.sent, samples=self.record.samples,
+                staircase_samples=self.record.staircase_samples,
+                phase='staircase' if self.sent < self.record.staircase_samples else 'main',
+                force_recorded=self.forces, current_recorded=self.currents)
 
     # -- experiment ------------------------------------------------------------------
     def _start(self) -> None:
         self.started = True
         self.diagnostics.set(OK, 'recording', {'bag': self.path})
         self.get_logger().info('plant found: experiment starts')
+
+    def _design_main(self) -> None:
+        """design:=auto: analyse the staircase, print the findings, append the main PRS."""
+        v = self.params.values
+        stairs = self.record.staircase_samples
+        try:
+            findings = analyse_staircase(self.sequence[:stairs], self._probe, v['sample_rate'])
+            main = design_from_findings(findings, v['max_current'], v['samples'],
+                                        v['sample_rate'], v['seed'], _auto_options(v))
+        except (StaircaseError, ValueError) as exc:
+            self.record = replace(self.record, error=str(exc))
+            self._store_record()
+            self._finish('design:=auto stopped after the staircase')
+            raise ConfigurationError(f'design:=auto: {exc}; the staircase is kept in '
+                                     f'{self.path}') from None
+        self._designing = False
+        self.record = replace(self.record, main_start_ns=self._latest_stamp_ns,
+                              findings=findings.as_dict())
+        self._use_main(main)
+        for line in f'{format_findings(findings)}\n{describe_design(main)}'.splitlines():
+            self.get_logger().info(line)
+
+    def _force_value(self, raw: bytes) -> float:
+        return float(typestore().deserialize_cdr(raw, FORCE_TYPE).wrench.force.z)
 
     def _command(self, value: float) -> None:
         self.pub.publish(Float64(data=float(value)))
@@ -269,9 +393,18 @@ class ExciteNode(Node):
         self._close()
         self.diagnostics.set(OK, why, {'bag': self.path})
         self.get_logger().info(
-            f'{why}: {self.sent} commands, {self.forces} force and {self.currents} current '
-            f'samples recorded in {self.path}')
+            f'{why}: {self.sent} commands{self._parts()}, {self.forces} force and '
+            f'{self.currents} current samples recorded in {self.path}')
         self.context.try_shutdown()
+
+    def _planned(self) -> int:
+        return self.record.staircase_samples + self.record.samples
+
+    def _parts(self) -> str:
+        stairs = self.record.staircase_samples
+        if not stairs:
+            return ''
+        return f' ({min(self.sent, stairs)} staircase + {max(0, self.sent - stairs)} main)'
 
     def _abandon(self, reason: str) -> None:
         """Nothing was recorded: remove the empty bag and exit with an error."""
@@ -295,9 +428,12 @@ class ExciteNode(Node):
             pass
         if self.writer is not None:
             self.writer.write(self.c_command, self._log_time(), _float_msg(0.0))
+            if self._designing:
+                self.record = replace(self.record, error='interrupted during the staircase')
+                self._store_record()
             self._close()
             self.diagnostics.level = WARN
-            print(f'[excite] interrupted after {self.sent} of {len(self.sequence)} commands; '
+            print(f'[excite] interrupted after {self.sent} of {self._planned()} commands; '
                   f'bag closed: {self.path}', flush=True)
 
 
