@@ -243,7 +243,7 @@ def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, sett
     # the whole experiment against the simulated wire on simulated time; identify reads it
     import subprocess
 
-    from node_process import executable_path
+    from sma_control.rosutil.node_process import executable_path
     from sma_control.ident.align import align
     from sma_control.ident.excite_record import main_part, read_record
 
