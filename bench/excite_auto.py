@@ -12,7 +12,8 @@ read back from the bag's ``metadata.yaml`` (``sma_control.ident.excite_record``)
 ``--identify`` fits each model kind with ``identify`` on the first seed's bag
 and validates it on the second's (``validation_bag``), printing the
 validation R_T^2 from ``summary.json``.  ``-p`` passes excite parameters
-(e.g. ``-p samples:=12000``) to every recording.  Not a test: it prints.
+(e.g. ``-p samples:=12000``; ``-p design:=prs`` records excite's default
+experiment instead, for comparison) to every recording.  Not a test: it prints.
 """
 import argparse
 import json
@@ -47,10 +48,14 @@ def describe(preset: str, seed: int, rec: ExciteRecord, wall: float) -> List[obj
     f = rec.findings
     rate = rec.sample_rate
     total = rec.staircase_samples + rec.samples
-    return [preset, seed, f'{f["band"][0]:.3f}-{f["band"][1]:.3f}',
-            f'{f["band_heating"][0]:.3f}' if f['band_heating'] else '-',
-            f'{f["band_cooling"][0]:.3f}' if f['band_cooling'] else '-',
-            f['settling_time'], f['settling_time_95'], f['hysteresis'],
+    if not f:   # -p design:=prs: no staircase, nothing found
+        found = [rec.design] + ['-'] * 5
+    else:
+        found = [f'{f["band"][0]:.3f}-{f["band"][1]:.3f}',
+                 f'{f["band_heating"][0]:.3f}' if f['band_heating'] else '-',
+                 f'{f["band_cooling"][0]:.3f}' if f['band_cooling'] else '-',
+                 f['settling_time'], f['settling_time_95'], f['hysteresis']]
+    return [preset, seed, *found,
             ' '.join(f'{x:g}' for x in rec.levels), f'{rec.hold_min:g}-{rec.hold_max:g}',
             f'{rec.staircase_samples} ({rec.staircase_samples / rate:.0f} s)',
             f'{rec.samples} ({rec.samples / rate:.0f} s)',
@@ -107,7 +112,7 @@ def main() -> int:
             fit, val = bags[args.seeds[0]], bags[args.seeds[1]]
             fits.append([preset, model, args.seeds[0], args.seeds[1],
                          validation_rt2(model, fit, val, os.path.join(folder, preset))])
-    print(f'\nexcite design:=auto{"".join(" -p " + p for p in args.params)} '
+    print(f'\ntools/record_auto_bag.sh{"".join(" -p " + p for p in args.params)} '
           f'(bags in {folder})\n')
     print(table(['preset', 'seed', 'band A', 'heating from A', 'cooling from A',
                  '63 % time s', '95 % time s', 'hysteresis N', 'main levels A', 'holds s',
