@@ -210,6 +210,13 @@ def test_design_auto_sends_the_staircase_then_the_designed_prs(tmp_path):
     assert len(read_bag(str(out)).force.value) == 160
 
 
+def test_design_auto_says_when_the_plant_samples_at_another_rate(tmp_path):
+    out, plant, code, log = _run(tmp_path, {**AUTO, 'sample_rate': 10.0})   # responder: 20 Hz
+    assert code == 0, log
+    assert 'the force samples came at 20 Hz, not sample_rate = 10 Hz' in log, log
+    assert 'set sample_rate:=20' in log
+
+
 def test_design_auto_on_a_flat_plant_stops_with_the_reason_and_keeps_the_staircase(tmp_path):
     from sma_control.ident.excite_record import read_record
 

@@ -172,6 +172,7 @@ class ExciteNode(Node):
         self._probe: List[float] = []           # design:=auto: the staircase's force answers
         self._latest_force = float('nan')
         self._latest_stamp_ns: Optional[int] = None
+        self._first_stamp_ns: Optional[int] = None
         if self._designing:
             staircase = _staircase(v)
             self.sequence = staircase.sequence().tolist()
@@ -289,6 +290,8 @@ class ExciteNode(Node):
             self.writer.write(self.c_force, self.get_clock().now().nanoseconds, raw)
         self.forces += 1
         self._latest_stamp_ns = stamp
+        if self._first_stamp_ns is None:
+            self._first_stamp_ns = stamp
         if self._designing:
             self._latest_force = self._force_value(raw)
         if self.event_mode:
@@ -361,11 +364,24 @@ class ExciteNode(Node):
             raise ConfigurationError(f'design:=auto: {exc}; the staircase is kept in '
                                      f'{self.path}') from None
         self._designing = False
+        rate = self._measured_rate()
+        if rate and abs(rate / v['sample_rate'] - 1.0) > 0.2:
+            findings.notes.append(
+                f'the force samples came at {rate:.4g} Hz, not sample_rate = '
+                f'{v["sample_rate"]:g} Hz: every time here is off by that ratio (the holds '
+                f'in samples are consistent); set sample_rate:={rate:.4g}')
         self.record = replace(self.record, main_start_ns=self._latest_stamp_ns,
                               findings=findings.as_dict())
         self._use_main(main)
         for line in f'{format_findings(findings)}\n{describe_design(main)}'.splitlines():
             self.get_logger().info(line)
+
+    def _measured_rate(self) -> Optional[float]:
+        """Force samples per second of the stamps so far (event mode), None if unknown."""
+        if not self.event_mode or self._first_stamp_ns is None or self.forces < 3:
+            return None
+        span = (self._latest_stamp_ns - self._first_stamp_ns) * 1e-9
+        return (self.forces - 1) / span if span > 0 else None
 
     def _force_value(self, raw: bytes) -> float:
         return float(typestore().deserialize_cdr(raw, FORCE_TYPE).wrench.force.z)
