@@ -27,6 +27,7 @@ import time
 import tty
 from typing import List, Optional, Tuple
 
+from sma_control.ident.param_file import yaml_float
 from sma_hw.plant.presets import PRESETS, preset
 from sma_hw.plant.wire import SmaWire
 from sma_hw.serial_protocol import (PROTOCOL_VERSION, FrameError, LineSplitter, decode,
@@ -227,6 +228,21 @@ class RigEmulator:
             pass  # nobody reading: a real UART drops bytes too
 
 
+def hardware_arguments(emu: RigEmulator) -> str:
+    """
+    Return the ``-p`` arguments that calibrate ``hardware`` to this emulator, pasteable.
+
+    Doubles are written as doubles (``8190.0``): ``ros2 param set`` refuses an
+    integer for a double parameter.
+    """
+    s = emu.scales
+    values = {'driver': 'serial', 'serial.port': emu.port,
+              'force_gain': yaml_float(1.0 / s.counts_per_newton),
+              'force_offset': yaml_float(s.adc_zero),
+              'current_gain': yaml_float(s.counts_per_amp)}
+    return ' '.join(f'-p {name}:={value}' for name, value in values.items())
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """Serve the emulator until Ctrl-C, printing the port to give ``hardware``."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -241,11 +257,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = parser.parse_args(argv)
     emu = RigEmulator(args.preset, args.seed, rig_timeout=args.rig_timeout,
                       faults=Faults(garbage=args.garbage, drop=args.drop))
-    s = emu.scales
     print(f'rig emulator on {emu.port}\n'
-          f'  hardware parameters: driver:=serial serial.port:={emu.port} '
-          f'force_gain:={1.0 / s.counts_per_newton:g} force_offset:={float(s.adc_zero)} '
-          f'current_gain:={s.counts_per_amp:g}', flush=True)
+          f'  hardware parameters: {hardware_arguments(emu)}', flush=True)
     emu.start()
     try:
         while True:

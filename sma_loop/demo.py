@@ -27,7 +27,8 @@ import yaml
 from sma_control.core.parameters import load_params_file
 from sma_control.report import format_table, plot_runs, Score, score, Trace, write_csv
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
-from sma_control.rosutil.runner import ConfigurationError
+from sma_control.rosutil import cli
+from sma_control.rosutil.runner import ConfigurationError, init_ros
 from sma_control.trajectories import paper_trajectories, Trajectory
 from sma_loop.engine import LoopController, run_loop, WirePlant
 
@@ -41,6 +42,12 @@ CONTROLLERS = {
 TRAJECTORIES = tuple(paper_trajectories())
 ENGINES = ('dds', 'inprocess')
 
+PURPOSE = ('Linear against gain-scheduled PI on the simulated wire, without DDS: for '
+           'every preset, trajectory (the paper\'s Figs. 6-9) and controller it runs '
+           'sim_plant, controller and reference in this process on simulated time, prints '
+           'a table of step and tracking metrics and writes table.md, metrics.csv, '
+           'traces.npz and one PNG per preset and trajectory to output_dir.')
+
 SPECS = (
     ParamSpec('output_dir', 'demo_output', 'directory for the table, CSV, traces and PNGs'),
     ParamSpec('presets', list(PRESETS), f'plant presets to run: {", ".join(PRESETS)}'),
@@ -49,8 +56,8 @@ SPECS = (
     ParamSpec('controllers', list(CONTROLLERS),
               f'controllers to compare: {", ".join(CONTROLLERS)}'),
     ParamSpec('quick', False, 'shorter runs (fewer steps and periods): a smoke test'),
-    ParamSpec('deadband', 0.1, 'N: error_deadband of the gain_scheduled_deadband controller',
-              constraints='> 0'),
+    ParamSpec('deadband', 0.1, 'error_deadband of the gain_scheduled_deadband controller',
+              constraints='> 0', unit='N'),
     ParamSpec('seed', 0, 'seed of the simulated wire (noise)', constraints='>= 0'),
     ParamSpec('linear_file', '', 'controller params file of the linear PI '
               '(empty: the installed config/sim_linear.yaml)'),
@@ -93,7 +100,7 @@ def validate(values: Values) -> Optional[str]:
 def read_options(argv: Sequence[str]) -> Values:
     """Parse ``--ros-args -p name:=value`` into validated demo options."""
     context = Context()
-    rclpy.init(args=list(argv), context=context)
+    init_ros(list(argv), context=context)
     try:
         node = Node('demo', context=context, start_parameter_services=False)
         try:
@@ -283,18 +290,14 @@ def _save_traces(traces: Dict[Tuple[str, str], Dict[str, Trace]], path: str) -> 
 def main(argv: Optional[Sequence[str]] = None) -> None:
     """Console script: run the demo with the options in ``--ros-args``."""
     argv = list(sys.argv if argv is None else argv)
-    if any(a in ('-h', '--help') for a in argv[1:]):
-        print(__doc__.strip() + '\n\nParameters:')
-        for spec in SPECS:
-            print(f'  {spec.name} (default {spec.default!r}): {spec.description}')
-        sys.exit(0)
+    cli.exit_on_help(__name__, argv)
     try:
         run_demo(read_options(argv))
     except ConfigurationError as exc:
-        print(f'[demo] error: {exc}', file=sys.stderr)
+        cli.print_error(str(exc), 'demo')
         sys.exit(2)
     except RuntimeError as exc:
-        print(f'[demo] failed: {exc}', file=sys.stderr)
+        cli.print_error(str(exc), 'demo')
         sys.exit(1)
     except KeyboardInterrupt:
         print('[demo] interrupted', file=sys.stderr)

@@ -104,7 +104,7 @@ def test_run_time_change_is_applied_and_a_bad_one_is_refused():
 
 @pytest.mark.parametrize('params,message', [
     ({'waveform': 'ramp'}, "waveform must be one of constant, step, steps"),
-    ({'offset': 7}, "Trying to set parameter 'offset' to '7' of type 'INTEGER'"),
+    ({'offset': 'seven'}, "Trying to set parameter 'offset' to 'seven' of type 'STRING'"),
     ({'waveform': 'steps', 'levels': [4.0], 'period': 0.0}, 'period must be > 0 s for steps'),
 ])
 def test_bad_start_parameters_stop_with_the_reason(params, message):

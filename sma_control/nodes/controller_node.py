@@ -61,6 +61,12 @@ WARN_THROTTLE = 2.0
 #: Operating points (forces across reference_limits) checked for kp <= 0.
 KP_CHECK_POINTS = 64
 
+PURPOSE = ('Gain-scheduled PI force control of one SMA wire: every force sample on '
+           "'force' is answered by one 'current_command' (A), computed from the newest "
+           "'reference' (N) with gains placed on the model frozen at that force. 0 A "
+           'before the first reference, while ~/enable is false and when force samples '
+           'stop for force_timeout.')
+
 SPECS = (
     ParamSpec('model.b1', DEFAULTS['model.b1'],
               'model input gain b1 of y[k+1] = -a1(chi) y[k] + b1 u[k] (model units)',
@@ -69,13 +75,14 @@ SPECS = (
               'coefficients [c0, c1, ...] of a1(chi) = sum c_i chi^i, chi = sqrt(max(y, 0)); '
               'one coefficient = the linear (fixed-gain) PI', element_type=float),
     ParamSpec('model.force_offset', DEFAULTS['model.force_offset'],
-              'N: force at model output y = 0 (y = (F - force_offset) / force_scale)'),
+              'force at model output y = 0 (y = (F - force_offset) / force_scale)', unit='N'),
     ParamSpec('model.force_scale', DEFAULTS['model.force_scale'],
-              'N per model output unit', constraints='> 0'),
+              'force per model output unit', constraints='> 0', unit='N'),
     ParamSpec('model.current_offset', DEFAULTS['model.current_offset'],
-              'A: current at model input v = 0 (v = (I - current_offset) / current_scale)'),
+              'current at model input v = 0 (v = (I - current_offset) / current_scale)',
+              unit='A'),
     ParamSpec('model.current_scale', DEFAULTS['model.current_scale'],
-              'A per model input unit', constraints='> 0'),
+              'current per model input unit', constraints='> 0', unit='A'),
     ParamSpec('model.input', DEFAULTS['model.input'],
               'model input u: current (u = v) or current_squared (u = v^2, Joule heating)',
               constraints=' | '.join(INPUTS)),
@@ -83,22 +90,22 @@ SPECS = (
               'closed-loop pole locations [lambda1, lambda2] in the z-plane',
               constraints='each in (0, 1)', element_type=float),
     ParamSpec('current_limits', DEFAULTS['current_limits'],
-              'A: [min, max] of current_command', constraints='0 <= min < max <= max_current',
-              element_type=float),
+              '[min, max] of current_command', constraints='0 <= min < max <= max_current',
+              element_type=float, unit='A'),
     ParamSpec('reference_limits', NODE_DEFAULTS['reference_limits'],
-              'N: [min, max]; a reference outside is clamped (WARN)', constraints='min < max',
-              element_type=float),
+              '[min, max]; a reference outside is clamped (WARN)', constraints='min < max',
+              element_type=float, unit='N'),
     ParamSpec('force_timeout', NODE_DEFAULTS['force_timeout'],
-              's: no finite force sample for this long -> 0 A and ERROR',
-              value_range=(1e-3, 3600.0)),
+              'no finite force sample for this long -> 0 A and ERROR',
+              value_range=(1e-3, 3600.0), unit='s'),
     ParamSpec('error_deadband', DEFAULTS['error_deadband'],
-              'N: while |reference - force| is below this, the integral increment is skipped '
-              '(0 = the paper\'s law)', value_range=(0.0, 100.0)),
+              'while |reference - force| is below this, the integral increment is skipped '
+              '(0 = the paper\'s law)', value_range=(0.0, 100.0), unit='N'),
     ParamSpec('feedforward', DEFAULTS['feedforward'],
               'add the model steady-state current for the reference (inside the saturation)'),
     ParamSpec('max_current', NODE_DEFAULTS['max_current'],
-              'A: rated current of the wire; caps current_limits (read-only: set at start)',
-              read_only=True, value_range=(0.0, 10.0)),
+              'rated current of the wire; caps current_limits',
+              read_only=True, value_range=(0.0, 10.0), unit='A'),
 )
 
 

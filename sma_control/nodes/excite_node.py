@@ -75,6 +75,13 @@ DEFAULT_DESIGN = PrsDesign()
 DEFAULT_STAIRCASE = StaircaseDesign()
 DEFAULT_AUTO = AutoOptions()
 
+PURPOSE = ("The identification experiment: drive 'current_command' open loop with a "
+           'multi-level pseudo-random sequence (levels, hold_min..hold_max; design:=auto: '
+           'a staircase first, then a sequence designed from it) and record '
+           "'force', 'current' and 'current_command' into a new rosbag2 bag for identify. "
+           'It drives a real rig if one is active: levels never exceed max_current. 0 A '
+           'at the end and on SIGINT/SIGTERM; the bag stays readable.')
+
 SPECS = [
     ParamSpec('output', '', "bag folder to create ('' -> excite_YYYYmmdd-HHMMSS); never "
               'overwritten', read_only=True),
@@ -90,23 +97,23 @@ SPECS = [
               'design:=auto records the staircase before them)', read_only=True,
               value_range=(2, 1_000_000_000)),
     ParamSpec('sample_rate', DEFAULT_DESIGN.sample_rate, 'command rate in timer mode; '
-              'converts hold times to samples in both modes [Hz]', read_only=True,
-              value_range=(0.1, 100000.0)),
+              'converts hold times to samples in both modes', read_only=True,
+              value_range=(0.1, 100000.0), unit='Hz'),
     ParamSpec('levels', list(DEFAULT_DESIGN.levels), 'current levels the sequence jumps '
-              'between [A]', read_only=True),
-    ParamSpec('hold_min', DEFAULT_DESIGN.hold_min, 'shortest time a level is held [s]',
-              read_only=True, value_range=(0.0, 3600.0)),
-    ParamSpec('hold_max', DEFAULT_DESIGN.hold_max, 'longest time a level is held [s]',
-              read_only=True, value_range=(0.0, 3600.0)),
+              'between', read_only=True, unit='A'),
+    ParamSpec('hold_min', DEFAULT_DESIGN.hold_min, 'shortest time a level is held',
+              read_only=True, value_range=(0.0, 3600.0), unit='s'),
+    ParamSpec('hold_max', DEFAULT_DESIGN.hold_max, 'longest time a level is held',
+              read_only=True, value_range=(0.0, 3600.0), unit='s'),
     ParamSpec('seed', DEFAULT_DESIGN.seed, 'seed of the pseudo-random sequence', read_only=True,
               value_range=(0, 2 ** 31 - 1)),
-    ParamSpec('max_current', 0.4, 'no level may exceed this; the top stair of design:=auto [A]',
-              read_only=True, value_range=(0.0, 10.0)),
+    ParamSpec('max_current', 0.4, 'no level may exceed this; the top stair of design:=auto',
+              read_only=True, value_range=(0.0, 10.0), unit='A'),
     ParamSpec('staircase_steps', DEFAULT_STAIRCASE.steps, 'design:=auto: stairs from 0 to '
               'max_current (then as many back down to 0)', read_only=True,
               value_range=(2, 1000)),
     ParamSpec('staircase_hold', DEFAULT_STAIRCASE.hold, 'design:=auto: time each stair is '
-              'held [s]', read_only=True, value_range=(0.0, 3600.0)),
+              'held', read_only=True, value_range=(0.0, 3600.0), unit='s'),
     ParamSpec('band_levels', DEFAULT_AUTO.band_levels, 'design:=auto: main-sequence levels '
               'spread over the band where the force moves (0 A is added)', read_only=True,
               value_range=(2, 100)),
@@ -114,8 +121,8 @@ SPECS = [
               'main-sequence hold, in settling times (the staircase\'s 63 % time)',
               read_only=True),
     ParamSpec('start_timeout', 30.0, 'give up (exit 2, bag removed) if no force sample '
-              'arrives within this wall time [s]; 0 waits forever', read_only=True,
-              value_range=(0.0, 86400.0)),
+              'arrives within this wall time; 0 waits forever', read_only=True,
+              value_range=(0.0, 86400.0), unit='s'),
 ]
 
 

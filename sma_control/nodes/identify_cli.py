@@ -9,12 +9,17 @@ and align the bag, fit, and only then write the parameter file and the
 report (each to a temporary name first, then renamed), then push to the
 controller if asked.  Exit status: 0 on success, 1 when the data or the
 controller refused, 2 for invalid parameters.
+
+The fitting modules (scipy) are imported when the work starts, not with
+this module, so ``identify --help`` answers at once.
 """
+from __future__ import annotations
+
 import math
 import os
 import sys
 import tempfile
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, TYPE_CHECKING
 
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -22,25 +27,33 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
 
-from sma_control.ident import report as report_mod
 from sma_control.ident.align import DEFAULT_TOLERANCE, AlignmentError, align
 from sma_control.ident.bag_io import BagError, read_bag
 from sma_control.ident.data import DataError
 from sma_control.ident.param_file import Value, model_parameters, params_text
-from sma_control.ident.pipeline import CHOICES, Identification, Options, identify
-from sma_control.ident.structure_search import format_table
+from sma_control.rosutil import cli
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
-from sma_control.rosutil.runner import ConfigurationError
+from sma_control.rosutil.runner import ConfigurationError, init_ros
+
+if TYPE_CHECKING:
+    from sma_control.ident.pipeline import Identification, Options
 
 MODELS = ('tvp', 'linear')
 SERVICE_TIMEOUT = 5.0
 
+PURPOSE = ('Fit the wire\'s linear and state-dependent (TVP) models to a rosbag2 bag '
+           "of 'force' and 'current' (e.g. recorded by excite) and write the "
+           "controller's parameter file, a report folder with summary.json and plots, "
+           'and/or push the model to a running controller (apply_to). Runs once and '
+           'exits: 0 done, 1 the data or the controller refused, 2 invalid parameters.')
+
 SPECS = [
     ParamSpec('bag', '', 'rosbag2 bag: a folder with metadata.yaml, or a .mcap/.db3 file'),
     ParamSpec('force_topic', 'force', 'geometry_msgs/WrenchStamped topic (wrench.force.z, N)'),
-    ParamSpec('current_topic', 'current', "std_msgs/Float64 current [A]; 'current' falls "
-              'back to current_command when the bag has no current'),
-    ParamSpec('structure_min', [1, 1, 1], 'smallest {n, m, delta} searched'),
+    ParamSpec('current_topic', 'current', "std_msgs/Float64 topic of the current (A); "
+              "'current' falls back to current_command when the bag has no current"),
+    ParamSpec('structure_min', [1, 1, 1], 'smallest {n, m, delta} searched (model orders '
+              'and delay in samples)'),
     ParamSpec('structure_max', [3, 3, 3], 'largest {n, m, delta} searched'),
     ParamSpec('normalize', True, "scale force and current to 0..1 by the data's min and max "
               "(the paper's eqs. 1-2); false: newtons and amperes as recorded"),
@@ -75,8 +88,6 @@ class IdentifyError(RuntimeError):
 def _validate(v: Values) -> Optional[str]:
     if not v['bag']:
         return 'bag is required: identify --ros-args -p bag:=<folder or file>'
-    if v['input'] not in CHOICES:
-        return f'input must be one of {list(CHOICES)}, got {v["input"]!r}'
     if v['model'] not in MODELS:
         return f'model must be one of {list(MODELS)}, got {v["model"]!r}'
     if any(c in v['comment'] for c in '\r\n'):
@@ -88,6 +99,7 @@ def _validate(v: Values) -> Optional[str]:
 
 
 def _options(v: Values) -> Options:
+    from sma_control.ident.pipeline import Options
     return Options(structure_min=tuple(v['structure_min']),
                    structure_max=tuple(v['structure_max']), normalize=bool(v['normalize']),
                    input=v['input'], a1_order=int(v['a1_order']),
@@ -110,6 +122,7 @@ class IdentifyNode(Node):
         if v['output'] and os.path.isdir(v['output']):
             raise IdentifyError(f'output {v["output"]} is a folder, not a file')
         folder = v['report']
+        from sma_control.ident import report as report_mod
         if folder:
             if os.path.exists(folder) and not os.path.isdir(folder):
                 raise IdentifyError(f'report {folder} exists and is not a folder')
@@ -133,6 +146,7 @@ class IdentifyNode(Node):
     # -- the work --------------------------------------------------------------------
     def run(self) -> int:
         """Identify, print, write, apply; raise IdentifyError with the reason on failure."""
+        from sma_control.ident.pipeline import identify
         v = self.params.values
         self._check_outputs()
         client = self._service_client()
@@ -211,6 +225,7 @@ class IdentifyNode(Node):
         return lines
 
     def _print(self, ident: Identification, path: str) -> None:
+        from sma_control.ident.structure_search import format_table
         print(f'identify: {path}: {ident.samples} samples at {1 / ident.period:.6g} Hz')
         for n in ident.notes:
             print(f'  note: {n}')
@@ -233,6 +248,8 @@ class IdentifyNode(Node):
                      else f'; writing input = {ident.options.input} as requested'))
 
     def _write_report(self, ident: Identification, prov, aligned) -> None:
+        from sma_control.ident import report as report_mod
+        from sma_control.ident.structure_search import format_table
         folder = self.params.values['report']
         os.makedirs(folder, exist_ok=True)
         data = report_mod.summary(ident, prov, self.params.values['model'])
@@ -302,16 +319,17 @@ def _atomic_write(path: str, text: str) -> None:
 
 def run(args: Optional[List[str]] = None) -> int:
     """Parse ROS arguments, run once, return the exit status."""
-    rclpy.init(args=sys.argv if args is None else args)
+    argv = sys.argv if args is None else args
     node = None
     try:
+        init_ros(argv)
         node = IdentifyNode()
         return node.run()
     except ConfigurationError as exc:
-        print(f'identify: error: {exc}', file=sys.stderr)
+        cli.print_error(str(exc), 'identify')
         return 2
     except (IdentifyError, BagError, AlignmentError, DataError) as exc:
-        print(f'identify: error: {exc}', file=sys.stderr)
+        cli.print_error(str(exc), 'identify')
         return 1
     finally:
         if node is not None:
@@ -321,7 +339,8 @@ def run(args: Optional[List[str]] = None) -> int:
 
 
 def main() -> None:
-    """Console entry point."""
+    """Console entry point: ``--help``, or one identification."""
+    cli.exit_on_help(__name__)
     sys.exit(run())
 
 

@@ -29,23 +29,28 @@ from sma_control.trajectories import validate_waveform, Waveform, WAVEFORMS
 #: highest publishing rate accepted [Hz]
 MAX_RATE = 1000.0
 
+PURPOSE = ("Publish a force reference trajectory (N) on 'reference' at 'rate' on the "
+           'node clock (simulated time with use_sim_time:=true): constant, step, steps, '
+           'sine, triangle, square or random_steps. A parameter change restarts the '
+           'trajectory; after duration the last value is held.')
+
 SPECS = (
-    ParamSpec('waveform', 'constant', f'trajectory shape: {" | ".join(WAVEFORMS)}',
+    ParamSpec('waveform', 'constant', 'trajectory shape',
               constraints=' | '.join(WAVEFORMS)),
-    ParamSpec('offset', 7.0, 'N: constant value, step start, centre of sine/triangle/square/'
-              'random_steps'),
-    ParamSpec('amplitude', 2.5, 'N: step height (signed), or half peak-to-peak of sine/'
-              'triangle/square/random_steps'),
-    ParamSpec('frequency', 0.05, 'Hz: of sine, triangle, square', constraints='> 0'),
-    ParamSpec('period', 10.0, 's: step time of step; hold time of each level of steps and '
-              'random_steps', constraints='> 0'),
-    ParamSpec('levels', [5.0, 8.0], 'N: the levels of waveform steps, each held for period',
-              element_type=float),
+    ParamSpec('offset', 7.0, 'constant value, step start, centre of sine/triangle/square/'
+              'random_steps', unit='N'),
+    ParamSpec('amplitude', 2.5, 'step height (signed), or half peak-to-peak of sine/'
+              'triangle/square/random_steps', unit='N'),
+    ParamSpec('frequency', 0.05, 'frequency of sine, triangle, square', constraints='> 0', unit='Hz'),
+    ParamSpec('period', 10.0, 'step time of step; hold time of each level of steps and '
+              'random_steps', constraints='> 0', unit='s'),
+    ParamSpec('levels', [5.0, 8.0], 'the levels of waveform steps, each held for period',
+              element_type=float, unit='N'),
     ParamSpec('seed', 0, 'seed of random_steps (same seed, same sequence)', constraints='>= 0'),
-    ParamSpec('rate', 20.0, 'Hz: publishing rate on the node clock',
-              constraints=f'0 < rate <= {MAX_RATE:g}'),
-    ParamSpec('duration', 0.0, 's: length of the trajectory, then its last value is held '
-              '(0 = endless)', constraints='>= 0'),
+    ParamSpec('rate', 20.0, 'publishing rate on the node clock',
+              constraints=f'0 < rate <= {MAX_RATE:g}', unit='Hz'),
+    ParamSpec('duration', 0.0, 'length of the trajectory, then its last value is held '
+              '(0 = endless)', constraints='>= 0', unit='s'),
 )
 
 

@@ -7,8 +7,16 @@ current values, and accepts a change (``ros2 param set``, a params file, an
 atomic set of many) only if the node's ``validate`` function accepts the
 whole candidate set: an invalid set is refused with its reason and changes
 nothing.  The node rebuilds its pure-python configuration in ``apply``.
+
+At start, before anything is declared, an integer override for a double
+parameter (``-p current_gain:=8190``) is taken as that double; after the
+node's last ``ParameterSet`` is declared, an override (``-p``, or a
+``--params-file`` entry under a key rcl applies to this node) naming a
+parameter the node does not declare is refused with the nearest declared
+name, so a typo never runs silently on a default.
 """
 from dataclasses import dataclass
+import difflib
 from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tuple
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,
@@ -18,6 +26,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from sma_control.rosutil.cli import executable_name
 from sma_control.rosutil.runner import ConfigurationError
 
 Values = Dict[str, Any]
@@ -48,6 +57,7 @@ class ParamSpec:
     value_range: Optional[Tuple[float, float]] = None
     constraints: str = ''
     element_type: Optional[type] = None  # for an empty array default
+    unit: str = ''                       # SI unit ('' for a number without one, a name)
 
     def parameter_type(self) -> int:
         """Return the rcl ParameterType of this parameter."""
@@ -61,7 +71,7 @@ class ParamSpec:
         desc = ParameterDescriptor(
             name=self.name,
             type=self.parameter_type(),
-            description=self.description,
+            description=self.description + (f' [{self.unit}]' if self.unit else ''),
             read_only=self.read_only,
             additional_constraints=self.constraints,
         )
@@ -89,15 +99,92 @@ def _plain(value: Any) -> Any:
 USE_SIM_TIME = 'use_sim_time'
 
 
+#: parameters rclpy declares by itself when asked to (per-topic QoS overrides)
+_RCLPY_PREFIXES = ('qos_overrides.',)
+
+
+def _overrides(node: Node) -> Dict[str, Parameter]:
+    """
+    Return the overrides rcl applies to ``node``: ``-p`` and ``--params-file`` entries.
+
+    rclpy keeps them from node creation on (its own matching of node name,
+    namespace, ``/**`` and wildcards, so keys for other nodes are not there)
+    and uses them when a parameter is declared.
+    """
+    overrides = getattr(node, '_parameter_overrides', None)
+    if not isinstance(overrides, dict):
+        raise RuntimeError('this rclpy keeps no Node._parameter_overrides: the start-up '
+                           'parameter checks of sma_control.rosutil.params need porting')
+    return overrides
+
+
+def _take_integers_as_doubles(node: Node, specs: Sequence[ParamSpec]) -> None:
+    """Turn an integer override of a double (array) parameter into that double (array)."""
+    overrides = _overrides(node)
+    for spec in specs:
+        given = overrides.get(spec.name)
+        if given is None:
+            continue
+        wanted = spec.parameter_type()
+        if (wanted == ParameterType.PARAMETER_DOUBLE
+                and given.type_ == Parameter.Type.INTEGER):
+            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE,
+                                             float(given.value))
+        elif (wanted == ParameterType.PARAMETER_DOUBLE_ARRAY
+                and given.type_ == Parameter.Type.INTEGER_ARRAY):
+            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
+                                             [float(v) for v in given.value])
+
+
+def nearest_name(name: str, known: Iterable[str]) -> Optional[str]:
+    """Return the declared name closest to ``name`` (also by its last dotted part), or None."""
+    best, score = None, 0.0
+    for candidate in sorted(known):
+        ratio = max(difflib.SequenceMatcher(None, name, candidate).ratio(),
+                    difflib.SequenceMatcher(None, name, candidate.rsplit('.', 1)[-1]).ratio())
+        if ratio > score:
+            best, score = candidate, ratio
+    return best if score >= 0.6 else None
+
+
+def unknown_parameters(node: Node) -> List[str]:
+    """Return one message per override naming a parameter ``node`` does not declare."""
+    declared = node.list_parameters([], 0).names
+    messages = []
+    for name in sorted(_overrides(node)):
+        if node.has_parameter(name) or name.startswith(_RCLPY_PREFIXES):
+            continue
+        near = nearest_name(name, declared)
+        messages.append(f'unknown parameter {name!r}'
+                        + (f' (did you mean {near!r}?)' if near else ''))
+    return messages
+
+
+def refuse_unknown_parameters(node: Node) -> None:
+    """Raise ConfigurationError if an override names a parameter ``node`` does not declare."""
+    messages = unknown_parameters(node)
+    if messages:
+        raise ConfigurationError(
+            '; '.join(messages) + f"; '{executable_name()} --help' lists the parameters")
+
+
 class ParameterSet:
-    """Declare ``specs`` on ``node`` and guard every change with ``validate``."""
+    """
+    Declare ``specs`` on ``node`` and guard every change with ``validate``.
+
+    ``last``: no other parameters follow on this node, so overrides naming
+    an undeclared parameter are refused here, before ``validate`` and
+    ``apply`` and before the node does anything else (False for a node that
+    declares a second set later; that set checks).
+    """
 
     def __init__(self, node: Node, specs: Sequence[ParamSpec], validate: Validator,
-                 apply: Callable[[Values], None]) -> None:
+                 apply: Callable[[Values], None], last: bool = True) -> None:
         self._node = node
         self._specs = {s.name: s for s in specs}
         self._validate = validate
         self._apply = apply
+        _take_integers_as_doubles(node, specs)
         try:
             declared = node.declare_parameters(
                 '', [(s.name, s.default, s.descriptor()) for s in specs])
@@ -105,6 +192,8 @@ class ParameterSet:
             # e.g. '-p offset:=7' for a double: a message, not a traceback
             raise ConfigurationError(f'invalid parameters: {exc}') from exc
         self.values: Values = {p.name: _plain(p.value) for p in declared}
+        if last:
+            refuse_unknown_parameters(node)
         reason = validate(dict(self.values))
         if reason:
             raise ConfigurationError(f'invalid parameters: {reason}')

@@ -1,28 +1,56 @@
 """
 One way to run a node: init, spin, clean shutdown on SIGINT and SIGTERM.
 
-Every executable's ``main`` is ``run_node(SomeNode)``.  A node may define
-``on_shutdown()``; it is called before the node is destroyed whatever ended
-the spin (signal, exception, external shutdown), which is where the
-hardware and the simulator write 0 A.
+Every executable's ``main`` is ``main_for(SomeNode)``: ``-h``/``--help``
+prints the module's help and exits before ROS starts (``rosutil.cli``); a
+node that cannot start ends the process with ``[<executable>] error: ...``
+and exit status 2.  A node may define ``on_shutdown()``; it is called before
+the node is destroyed whatever ended the spin (signal, exception, external
+shutdown), which is where the hardware and the simulator write 0 A.  A node
+that sets ``exit_requested`` (e.g. a lifecycle node finalized by its
+``shutdown`` transition) ends the process after its pending replies went out.
 """
+import re
 import signal
 import sys
+import time
 from typing import Callable, List, Optional
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from sma_control.rosutil import cli
+
 #: seconds between checks for SIGINT/SIGTERM while idle
 SIGNAL_LATENCY = 0.05
+#: seconds a node that asked to exit keeps spinning, so its last replies are delivered
+EXIT_LINGER = 0.3
+
+
+def init_ros(argv: List[str], **kwargs) -> None:
+    """``rclpy.init``; bad ROS arguments (``-p x``, a broken params file): ConfigurationError."""
+    try:
+        rclpy.init(args=argv, **kwargs)
+    except _rclpy.RCLError as exc:
+        raise ConfigurationError(f'invalid ROS arguments: {rcl_message(exc)}') from None
+
+
+def rcl_message(exc: Exception) -> str:
+    """Return an rcl error text without its C source locations (``, at /src/x.c:12``)."""
+    return re.sub(r',? at \S+\.c:\d+', '', str(exc)).strip()
 
 
 def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None) -> int:
     """Create the node from ``factory`` and spin it until shutdown; return an exit code."""
     argv = sys.argv if args is None else args
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        init_ros(argv, signal_handler_options=SignalHandlerOptions.NO)
+    except ConfigurationError as exc:
+        cli.print_error(str(exc), cli.executable_name(argv))
+        return 2
     node = None
     code = 0
     stop = []
@@ -34,17 +62,22 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None) -> 
     signal.signal(signal.SIGTERM, _stop)
     try:
         node = factory()
+        from sma_control.rosutil.params import refuse_unknown_parameters  # (import cycle)
+        refuse_unknown_parameters(node)   # done already by a node's last ParameterSet
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         # spin_once with a short timeout so that a signal is acted on within
         # SIGNAL_LATENCY even when no callback is due.
-        while not stop and rclpy.ok():
+        while not stop and rclpy.ok() and not getattr(node, 'exit_requested', False):
             executor.spin_once(timeout_sec=SIGNAL_LATENCY)
+        if getattr(node, 'exit_requested', False) and rclpy.ok():
+            end = time.monotonic() + EXIT_LINGER
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=SIGNAL_LATENCY)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigurationError as exc:
-        print(f'[{getattr(node, "get_name", lambda: "sma_control")()}] error: {exc}',
-              file=sys.stderr)
+        cli.print_error(str(exc), cli.executable_name(argv))
         code = 2
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -64,7 +97,16 @@ class ConfigurationError(RuntimeError):
 
 
 def main_for(factory: Callable[..., Node]) -> Callable[[], None]:
-    """Return a console-script ``main`` for ``factory``."""
+    """
+    Return a console-script ``main`` for ``factory``.
+
+    The factory's module must define ``PURPOSE`` and ``SPECS`` (``rosutil.cli``):
+    they are its ``--help``.
+    """
+    module = sys.modules[factory.__module__]
+    cli.module_convention(module)   # a missing PURPOSE/SPECS fails at import, in the tests
+
     def main() -> None:
+        cli.exit_on_help(module.__name__)
         sys.exit(run_node(factory))
     return main

@@ -10,7 +10,8 @@ set ``NAME`` and an ``Options`` dataclass, put the file in
 
 Each field of ``Options`` becomes the node parameter ``<NAME>.<field>``
 (its default is the parameter's default, ``metadata['doc']`` its
-description), read when the node is configured.
+description, ``metadata['unit']`` its unit if it has one), read when the
+node is configured.
 """
 from abc import ABC, abstractmethod
 from dataclasses import dataclass

@@ -40,10 +40,11 @@ class NidaqOptions:
     ai_terminal: str = field(default='differential', metadata={
         'doc': 'differential (12-bit on the USB-6008) or rse (single-ended, 11-bit)'})
     ai_range: float = field(default=10.0, metadata={
-        'doc': 'analog input range +/- [V]; the device picks its gain from it'})
+        'doc': 'analog input range +/-; the device picks its gain from it', 'unit': 'V'})
     ao_max: float = field(default=5.0, metadata={
-        'doc': 'top of the analog output range [V] (USB-6008: 5 V)'})
-    ao_bits: int = field(default=12, metadata={'doc': 'analog output resolution [bits]'})
+        'doc': 'top of the analog output range (USB-6008: 5 V)', 'unit': 'V'})
+    ao_bits: int = field(default=12, metadata={'doc': 'analog output resolution',
+                                               'unit': 'bits'})
 
 
 class NidaqDriver(RigDriver):

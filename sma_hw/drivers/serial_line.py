@@ -27,9 +27,9 @@ class SerialOptions:
 
     port: str = field(default='/dev/ttyACM0', metadata={
         'doc': 'serial device of the rig, e.g. /dev/ttyACM0 or /dev/serial/by-id/...'})
-    baudrate: int = field(default=115200, metadata={'doc': 'line speed [baud]'})
+    baudrate: int = field(default=115200, metadata={'doc': 'line speed', 'unit': 'baud'})
     timeout: float = field(default=0.05, metadata={
-        'doc': 'wait for one reply [s] before retrying'})
+        'doc': 'wait for one reply before retrying', 'unit': 's'})
     retries: int = field(default=2, metadata={
         'doc': 'extra attempts after a timeout or a garbled reply'})
 

@@ -32,7 +32,7 @@ def driver_specs(drivers: Dict[str, Type[RigDriver]]) -> List[ParamSpec]:
         for f in fields(cls.Options):
             specs.append(ParamSpec(f'{name}.{f.name}', f.default,
                                    f'[driver {name}] {f.metadata.get("doc", "")} '
-                                   '(read at configure)'))
+                                   '(read at configure)', unit=f.metadata.get('unit', '')))
     return specs
 
 
@@ -48,17 +48,23 @@ def hardware_specs(drivers: Dict[str, Type[RigDriver]]) -> List[ParamSpec]:
         # read-only like max_current: over the parameter service a larger gain would
         # turn max_current amperes into a larger real current behind every limit
         ParamSpec('current_gain', 1.0,
-                  'current driver: command units per ampere (V/A or counts/A), > 0 '
-                  '(read-only: set at start)', read_only=True),
+                  'current driver: command units per ampere (V/A for nidaqmx, counts/A for '
+                  'serial)', read_only=True, constraints='> 0'),
         ParamSpec('current_offset', 0.0,
-                  'current driver: command units at 0 A (read-only: set at start)',
-                  read_only=True),
+                  'current driver: command units at 0 A (V or counts)', read_only=True),
         ParamSpec('tare_samples', 20, 'readings averaged by ~/tare', value_range=(1, 10000)),
     ] + driver_specs(drivers)
 
 
-#: every parameter hardware declares (the drivers found in sma_hw/drivers)
-SPECS = common_specs(False) + hardware_specs(registry.available())
+PURPOSE = ('The real rig (driver:=serial for a microcontroller, nidaqmx for an NI DAQ) '
+           "as a managed (lifecycle) node: it samples the load cell at sample_rate and "
+           "publishes 'force' (N), applies each 'current_command' limited to [0, "
+           "max_current] A and publishes 'current'. It starts unconfigured and never "
+           "drives current until configured and activated (ros2 lifecycle set /hardware "
+           'configure, then activate); ~/tare zeroes the load cell.')
+
+#: every parameter, as the node declares them (drivers found at import)
+SPECS = tuple(common_specs(autostart=False) + hardware_specs(registry.available()))
 
 
 class HardwareNode(RigNode):

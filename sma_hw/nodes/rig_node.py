@@ -55,17 +55,18 @@ def common_specs(autostart: bool) -> List[ParamSpec]:
         ParamSpec('autostart', autostart,
                   'configure and activate at start (else drive the lifecycle services)',
                   read_only=True),
-        ParamSpec('sample_rate', 20.0, 'force sampling rate [Hz]', value_range=(0.1, 1000.0)),
+        ParamSpec('sample_rate', 20.0, 'force sampling rate', value_range=(0.1, 1000.0),
+                  unit='Hz'),
         ParamSpec('frame_id', 'sma_wire', 'header.frame_id of the force messages'),
         ParamSpec('max_current', 0.4,
-                  'largest current ever applied [A]; commands are clamped to [0, max_current]',
-                  read_only=True, value_range=(0.0, 10.0)),
+                  'largest current ever applied; commands are clamped to [0, max_current]',
+                  read_only=True, value_range=(0.0, 10.0), unit='A'),
         ParamSpec('command_timeout', 0.5,
-                  'watchdog: no current_command for this long [s] -> 0 A',
-                  value_range=(0.001, 60.0)),
+                  'watchdog: no current_command for this long -> 0 A',
+                  value_range=(0.001, 60.0), unit='s'),
         ParamSpec('max_force', 15.0,
-                  'overload: a force above this [N] -> 0 A and ERROR until ~/reset_fault',
-                  read_only=True, value_range=(0.0, 1000.0)),
+                  'overload: a force above this -> 0 A and ERROR until ~/reset_fault',
+                  read_only=True, value_range=(0.0, 1000.0), unit='N'),
         ParamSpec('max_driver_errors', 5,
                   'consecutive failed driver operations before the node gives up: '
                   '0 A, deactivate, ERROR', value_range=(1, 1000)),
@@ -76,7 +77,13 @@ class RigNode(LifecycleNode):
     """A lifecycle node that samples a load cell and drives a wire's current."""
 
     def __init__(self, name: str, extra_specs: List[ParamSpec], autostart: bool,
-                 **node_kwargs) -> None:
+                 more_parameters: bool = False, **node_kwargs) -> None:
+        """
+        Declare the common and ``extra_specs`` parameters and the rig's topics.
+
+        ``more_parameters``: the subclass declares another ParameterSet later
+        (which then refuses undeclared overrides).
+        """
         super().__init__(name, **node_kwargs)
         self.backend: Optional[RigBackend] = None
         self.identity = ''
@@ -99,7 +106,7 @@ class RigNode(LifecycleNode):
         self._force_msg = WrenchStamped()
         self._current_pub = self.create_publisher(Float64, topics.CURRENT, SENSOR_QOS)
         self.params = ParameterSet(self, common_specs(autostart) + extra_specs,
-                                   self._validate, self._apply)
+                                   self._validate, self._apply, last=not more_parameters)
         self._command_sub = self.create_subscription(
             Float64, topics.CURRENT_COMMAND, self._on_command, SENSOR_QOS)
         self.create_service(Trigger, '~/reset_fault', self._on_reset_fault)

@@ -43,28 +43,35 @@ HANDSHAKE_POLL = 0.01
 def sim_specs() -> List[ParamSpec]:
     """Parameters of sim_plant beyond the common rig ones."""
     return [
-        ParamSpec('preset', 'paper_rig', f'wire preset: {" | ".join(PRESETS)}',
+        ParamSpec('preset', DEFAULT_PRESET, 'wire preset (sma_hw.plant.presets)',
                   read_only=True, constraints=f'one of {list(PRESETS)}'),
         ParamSpec('seed', 0, 'noise seed: the same seed gives the same run', read_only=True),
         ParamSpec('lockstep', False,
                   'own simulated time: publish /clock, advance a sample per command',
                   read_only=True),
         ParamSpec('lockstep_timeout', 1.0,
-                  'lockstep: advance without a command after this much wall time [s]',
-                  value_range=(0.001, 60.0)),
+                  'lockstep: advance without a command after this much wall time',
+                  value_range=(0.001, 60.0), unit='s'),
     ]
 
 
 def plant_specs(base: WireParams) -> List[ParamSpec]:
     """One read-only ``plant.<field>`` parameter per WireParams field, preset value default."""
     return [ParamSpec(f'plant.{f.name}', getattr(base, f.name),
-                      f'WireParams.{f.name} (SI units; default: the preset value)',
-                      read_only=True)
+                      f'{f.metadata["doc"]} (default: the preset\'s value)',
+                      read_only=True, unit=f.metadata['unit'])
             for f in fields(WireParams)]
 
 
-#: every parameter sim_plant declares, with the default preset's plant values
-SPECS = common_specs(True) + sim_specs() + plant_specs(preset(DEFAULT_PRESET))
+PURPOSE = ("The simulated SMA wire, a drop-in for hardware: same topics ('force' out, N; "
+           "'current_command' in, 'current' out, A), limits, watchdog and lifecycle, "
+           'around a physical model of the wire. autostart:=true, so it just runs; '
+           'lockstep:=true owns simulated time (/clock) and advances one sample per '
+           'command. plant.* defaults below are those of the default preset.')
+
+#: every parameter as the node declares them, plant.* with the default preset's values
+SPECS = tuple(common_specs(autostart=True) + sim_specs()
+              + plant_specs(preset(DEFAULT_PRESET)))
 
 
 class SimPlantNode(RigNode):
@@ -81,7 +88,8 @@ class SimPlantNode(RigNode):
         self._lockstep_samples = 0
         self._run_start: Optional[tuple] = None  # (wall s, sim ns) at the lockstep start
         self._plant: Optional[ParameterSet] = None
-        super().__init__('sim_plant', sim_specs(), autostart=True, **node_kwargs)
+        super().__init__('sim_plant', sim_specs(), autostart=True, more_parameters=True,
+                         **node_kwargs)
         self._lockstep = bool(self.params.values['lockstep'])
         name = self.params.values['preset']
         try:

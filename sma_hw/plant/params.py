@@ -3,14 +3,21 @@ Physical constants of one SMA wire on its load cell, all in SI units.
 
 One frozen dataclass holds every number the simulator uses, so a preset is
 just a set of values and every override is visible in one place.  Each
-field says where its value comes from; temperatures are in degrees Celsius
-because transformation temperatures are quoted that way everywhere.
+field carries its unit and meaning (``metadata``, shown by ``sim_plant
+--help``); the section comments say where the values come from.
+Temperatures are in degrees Celsius because transformation temperatures
+are quoted that way everywhere.
 """
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 import math
 from typing import Any, Dict, Optional
 
 GRAM_FORCE = 9.80665e-3  # N per gram-force (standard gravity)
+
+
+def _field(default: float, unit: str, doc: str):
+    """A WireParams field: its default, ``metadata['unit']`` and ``metadata['doc']``."""
+    return field(default=default, metadata={'unit': unit, 'doc': doc})
 
 
 @dataclass(frozen=True)
@@ -18,45 +25,55 @@ class WireParams:
     """A Flexinol-type NiTi wire, fixed at one end and held by a load cell at the other."""
 
     # --- geometry (paper, section II: 0.008 in Flexinol, 180 mm) -------------------
-    diameter: float = 0.203e-3          # m
-    length: float = 0.180               # m, between the clamps
+    diameter: float = _field(0.203e-3, 'm', 'wire diameter')
+    length: float = _field(0.180, 'm', 'free length between the clamps')
 
     # --- thermal (Dynalloy datasheet) --------------------------------------------
-    density: float = 6450.0             # kg/m^3
-    specific_heat: float = 837.0        # J/(kg K)
-    latent_heat: float = 24.2e3         # J/kg, absorbed M->A, released A->M
-    resistivity_martensite: float = 80e-8   # ohm m (80 uohm cm)
-    resistivity_austenite: float = 100e-8   # ohm m (100 uohm cm)
-    heat_transfer: float = 64.0         # W/(m^2 K), convection + radiation, lumped
-    ambient_temperature: float = 25.0   # degC
+    density: float = _field(6450.0, 'kg/m^3', 'density')
+    specific_heat: float = _field(837.0, 'J/(kg K)', 'specific heat')
+    latent_heat: float = _field(24.2e3, 'J/kg', 'latent heat, absorbed M->A, released A->M')
+    resistivity_martensite: float = _field(80e-8, 'ohm m',
+                                           'electrical resistivity, martensite (80 uohm cm)')
+    resistivity_austenite: float = _field(100e-8, 'ohm m',
+                                          'electrical resistivity, austenite (100 uohm cm)')
+    heat_transfer: float = _field(64.0, 'W/(m^2 K)',
+                                  'heat transfer coefficient, convection + radiation, lumped')
+    ambient_temperature: float = _field(25.0, 'degC', 'ambient temperature')
 
     # --- transformation (Liang-Rogers cosine kinetics), at zero stress ---------------
-    austenite_start: float = 88.0       # degC, A_s
-    austenite_finish: float = 98.0      # degC, A_f
-    martensite_start: float = 72.0      # degC, M_s
-    martensite_finish: float = 62.0     # degC, M_f
-    stress_slope_austenite: float = 10e6    # Pa/K, Clausius-Clapeyron C_A
-    stress_slope_martensite: float = 10e6   # Pa/K, Clausius-Clapeyron C_M
+    austenite_start: float = _field(88.0, 'degC', 'austenite start temperature A_s at zero stress')
+    austenite_finish: float = _field(98.0, 'degC',
+                                     'austenite finish temperature A_f at zero stress')
+    martensite_start: float = _field(72.0, 'degC',
+                                     'martensite start temperature M_s at zero stress')
+    martensite_finish: float = _field(62.0, 'degC',
+                                      'martensite finish temperature M_f at zero stress')
+    stress_slope_austenite: float = _field(10e6, 'Pa/K', 'Clausius-Clapeyron stress slope C_A')
+    stress_slope_martensite: float = _field(10e6, 'Pa/K', 'Clausius-Clapeyron stress slope C_M')
 
     # --- mechanics: sigma = E(xi) (eps - eps_L xi) -------------------------------------
-    modulus_austenite: float = 75e9     # Pa, E_A
-    modulus_martensite: float = 28e9    # Pa, E_M
-    transformation_strain: float = 0.04     # eps_L, recoverable strain
-    series_stiffness: float = 2.0e5     # N/m, load cell + fixture in series with the wire
-    preload: float = 295 * GRAM_FORCE   # N, tension at ambient, 0 A, fully martensite
+    modulus_austenite: float = _field(75e9, 'Pa', 'Young modulus E_A of austenite')
+    modulus_martensite: float = _field(28e9, 'Pa', 'Young modulus E_M of martensite')
+    transformation_strain: float = _field(0.04, '', 'recoverable transformation strain eps_L')
+    series_stiffness: float = _field(2.0e5, 'N/m',
+                                     'stiffness of load cell + fixture in series with the wire')
+    preload: float = _field(295 * GRAM_FORCE, 'N', 'tension at ambient, 0 A, fully martensite')
 
     # --- actuator limit (paper: maximum operating current 400 mA) ----------------------
-    max_current: float = 0.4            # A; the simulator never applies more
+    max_current: float = _field(0.4, 'A', 'actuator limit: the simulator never applies more')
 
     # --- sensor (paper: 5 kg NBC load cell, 2 g resolution, NI USB-6008 12-bit) ----------
-    load_cell_capacity: float = 5000 * GRAM_FORCE   # N, full scale of the ADC range
-    load_cell_resolution: float = 2 * GRAM_FORCE    # N, the load cell's own resolution
-    adc_bits: int = 12
-    noise_std: float = 0.005            # N, additive white noise before quantisation
-    drift_rate: float = 0.0             # N/s, slow zero drift of the load cell
+    load_cell_capacity: float = _field(5000 * GRAM_FORCE, 'N',
+                                       'full scale of the load-cell ADC range')
+    load_cell_resolution: float = _field(2 * GRAM_FORCE, 'N', "the load cell's own resolution")
+    adc_bits: int = _field(12, 'bits', 'load-cell ADC resolution')
+    noise_std: float = _field(0.005, 'N',
+                              'additive white noise before quantisation (standard deviation)')
+    drift_rate: float = _field(0.0, 'N/s', 'slow zero drift of the load cell')
 
     # --- integration -------------------------------------------------------------------
-    max_substep: float = 0.0125         # s, longest internal step (4 per 20 Hz sample)
+    max_substep: float = _field(0.0125, 's',
+                                'longest internal integration step (4 per 20 Hz sample)')
 
     def __post_init__(self) -> None:
         """Refuse parameter sets the physics cannot run, naming the field."""

@@ -1,0 +1,133 @@
+"""
+Start-up parameter checks of the installed executables (real rcl argument parsing).
+
+A ``-p`` override or a ``--params-file`` entry that rcl applies to the node
+(its name, ``/**``, a matching wildcard) but that the node does not declare
+is refused with the nearest declared name; entries for other nodes are not.
+An integer given for a double parameter is that double.
+"""
+import os
+import subprocess
+import sys
+
+import pytest
+from rcl_interfaces.srv import GetParameters
+
+from node_process import executable_path, NodeProcess, RosTestNode
+
+pytestmark = pytest.mark.ros
+
+
+def start(exe: str, *ros_args: str, timeout: float = 30.0, cwd=None):
+    return subprocess.run([executable_path(exe), '--ros-args', *ros_args], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize('exe, args, message', [
+    ('controller', ['-p', 'pole:=[0.5, 0.5]'], "unknown parameter 'pole' (did you mean 'poles'?)"),
+    ('controller', ['-p', 'max_curent:=0.3'],
+     "unknown parameter 'max_curent' (did you mean 'max_current'?)"),
+    ('hardware', ['-p', 'port:=/dev/ttyUSB0'],
+     "unknown parameter 'port' (did you mean 'serial.port'?)"),
+    ('sim_plant', ['-p', 'plant.diamter:=0.0002'],
+     "unknown parameter 'plant.diamter' (did you mean 'plant.diameter'?)"),
+    ('reference', ['-p', 'wave_form:=sine'],
+     "unknown parameter 'wave_form' (did you mean 'waveform'?)"),
+    ('identify', ['-p', 'bags:=/tmp/x'], "unknown parameter 'bags' (did you mean 'bag'?)"),
+    ('demo', ['-p', 'quik:=true'], "unknown parameter 'quik' (did you mean 'quick'?)"),
+])
+def test_unknown_parameter_is_refused_with_the_nearest_name(exe, args, message, tmp_path):
+    res = start(exe, *args, cwd=tmp_path)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert f'[{exe}] error: {message}' in res.stderr
+    assert f"'{exe} --help' lists the parameters" in res.stderr
+    assert 'Traceback' not in res.stderr
+    assert os.listdir(tmp_path) == []
+
+
+def test_excite_refuses_a_typo_before_creating_its_bag(tmp_path):
+    res = start('excite', '-p', f'output:={tmp_path / "bag"}', '-p', 'sample:=10',
+                cwd=tmp_path)
+    assert res.returncode == 2
+    assert "[excite] error: unknown parameter 'sample' (did you mean 'samples'?)" in res.stderr
+    assert os.listdir(tmp_path) == []
+
+
+def _params_file(tmp_path, text: str) -> str:
+    path = tmp_path / 'params.yaml'
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.mark.parametrize('key', ['/**', 'controller', '/controller', '/**/controller'])
+def test_params_file_entry_for_this_node_is_checked(tmp_path, key):
+    path = _params_file(tmp_path, f'{key}:\n  ros__parameters:\n    poles: [0.7, 0.7]\n'
+                                  '    feed_forward: true\n')
+    res = start('controller', '--params-file', path)
+    assert res.returncode == 2
+    assert "unknown parameter 'feed_forward' (did you mean 'feedforward'?)" in res.stderr
+
+
+def test_params_file_entries_for_other_nodes_are_not_errors(tmp_path):
+    path = _params_file(tmp_path, (
+        '/**/controller:\n  ros__parameters:\n    poles: [0.7, 0.7]\n'
+        'sim_plant:\n  ros__parameters:\n    preset: flexinol_ht\n'
+        '/left_wire/controller:\n  ros__parameters:\n    no_such_thing: 1\n'))
+    with NodeProcess('controller', ros_args=['--params-file', path]) as ctrl, \
+            RosTestNode('probe') as ros:
+        values = _get(ros, '/controller', ['poles'])
+        assert list(values[0].double_array_value) == [0.7, 0.7], ctrl.output()
+        assert ctrl.alive()
+
+
+def test_broken_ros_arguments_are_one_error_line(tmp_path):
+    res = start('controller', '-p', 'poles')
+    assert res.returncode == 2
+    assert "[controller] error: invalid ROS arguments: failed to initialize rcl: " \
+           "Couldn't parse parameter override rule: '-p poles'" in res.stderr
+    assert 'Traceback' not in res.stderr and '.c:' not in res.stderr.split('error:')[1]
+    res = start('controller', '--params-file', str(tmp_path / 'missing.yaml'))
+    assert res.returncode == 2 and "Couldn't parse params file" in res.stderr
+
+
+def _get(ros: RosTestNode, node: str, names):
+    client = ros.node.create_client(GetParameters, f'{node}/get_parameters')
+    assert client.wait_for_service(timeout_sec=20.0)
+    future = client.call_async(GetParameters.Request(names=list(names)))
+    assert ros.spin_until(future.done, 10.0)
+    return future.result().values
+
+
+def test_integers_for_doubles_are_taken_as_doubles():
+    with NodeProcess('controller', ros_args=['-p', 'force_timeout:=2', '-p', 'poles:=[0, 1]',
+                                             '-p', 'model.a1:=[-1]']) as bad, \
+            NodeProcess('reference', ros_args=['-p', 'offset:=7', '-p', 'levels:=[4, 6]',
+                                               '-r', '__ns:=/ints']) as ref, \
+            RosTestNode('probe') as ros:
+        bad.proc.wait(30)
+        # converted, then validated like any double: poles must lie in (0, 1)
+        assert bad.proc.returncode == 2
+        assert 'poles must each lie in (0, 1)' in bad.output()
+        values = _get(ros, '/ints/reference', ['offset', 'levels'])
+        assert values[0].double_value == 7.0, ref.output()
+        assert list(values[1].double_array_value) == [4.0, 6.0]
+
+
+def test_the_emulators_printed_parameters_start_hardware(tmp_path):
+    """Paste what ``python -m sma_hw.emulator`` prints: hardware starts with those values."""
+    emu = subprocess.Popen([sys.executable, '-m', 'sma_hw.emulator'], stdout=subprocess.PIPE,
+                           text=True)
+    try:
+        emu.stdout.readline()
+        line = emu.stdout.readline()
+        assert line.startswith('  hardware parameters: -p driver:=serial'), line
+        args = line.split(':', 1)[1].split()
+        assert '-p' in args and 'current_gain:=8190.0' in args
+        with NodeProcess('hardware', ros_args=args) as hw, RosTestNode('probe') as ros:
+            values = _get(ros, '/hardware', ['current_gain', 'force_offset', 'serial.port'])
+            assert values[0].double_value == 8190.0, hw.output()
+            assert values[1].double_value == 1000.0
+            assert values[2].string_value.startswith('/dev/')
+    finally:
+        emu.terminate()
+        emu.wait(10)
