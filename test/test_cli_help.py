@@ -15,7 +15,7 @@ import subprocess
 
 import pytest
 
-from node_process import executable_path
+from sma_control.rosutil.node_process import executable_path
 from sma_control.rosutil import cli
 
 SCRIPTS = cli.console_scripts()

@@ -143,7 +143,7 @@ def test_wall_time_default_lifecycle_limits_and_plant_overrides():
 @pytest.mark.parametrize('params, text', [
     ({'preset': 'nope'}, "unknown plant preset 'nope'; choose one of: paper_rig, flexinol_ht"),
     ({'plant.diameter': -1.0}, 'diameter must be > 0'),
-    ({'plant.length': 1}, 'plant.length'),
+    ({'plant.length': 'long'}, "Trying to set parameter 'plant.length' to 'long'"),
 ])
 def test_bad_plant_parameters_are_refused_at_start(params, text):
     with NodeProcess('sim_plant', params=params) as sim:

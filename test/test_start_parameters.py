@@ -11,9 +11,10 @@ import subprocess
 import sys
 
 import pytest
-from rcl_interfaces.srv import GetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.parameter import Parameter
 
-from node_process import executable_path, NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import executable_path, NodeProcess, RosTestNode
 
 pytestmark = pytest.mark.ros
 
@@ -111,6 +112,19 @@ def test_integers_for_doubles_are_taken_as_doubles():
         values = _get(ros, '/ints/reference', ['offset', 'levels'])
         assert values[0].double_value == 7.0, ref.output()
         assert list(values[1].double_array_value) == [4.0, 6.0]
+        # at run time rclpy refuses the integer before the node sees it (docs/cli.md)
+        assert _set(ros, '/ints/reference', 'offset', 8).reason == \
+            "Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'"
+        assert _set(ros, '/ints/reference', 'offset', 8.0).successful
+
+
+def _set(ros: RosTestNode, node: str, name: str, value):
+    client = ros.node.create_client(SetParameters, f'{node}/set_parameters')
+    assert client.wait_for_service(timeout_sec=20.0)
+    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    future = client.call_async(request)
+    assert ros.spin_until(future.done, 10.0)
+    return future.result().results[0]
 
 
 def test_the_emulators_printed_parameters_start_hardware(tmp_path):

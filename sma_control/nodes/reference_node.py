@@ -41,7 +41,8 @@ SPECS = (
               'random_steps', unit='N'),
     ParamSpec('amplitude', 2.5, 'step height (signed), or half peak-to-peak of sine/'
               'triangle/square/random_steps', unit='N'),
-    ParamSpec('frequency', 0.05, 'frequency of sine, triangle, square', constraints='> 0', unit='Hz'),
+    ParamSpec('frequency', 0.05, 'frequency of sine, triangle, square', constraints='> 0',
+              unit='Hz'),
     ParamSpec('period', 10.0, 'step time of step; hold time of each level of steps and '
               'random_steps', constraints='> 0', unit='s'),
     ParamSpec('levels', [5.0, 8.0], 'the levels of waveform steps, each held for period',

@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from sma_control.rosutil.cli import executable_name
-from sma_control.rosutil.runner import ConfigurationError
+from sma_control.rosutil.errors import ConfigurationError
 
 Values = Dict[str, Any]
 Validator = Callable[[Values], Optional[str]]

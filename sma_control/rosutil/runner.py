@@ -23,6 +23,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from sma_control.rosutil import cli
+from sma_control.rosutil.errors import ConfigurationError
+from sma_control.rosutil.params import refuse_unknown_parameters
 
 #: seconds between checks for SIGINT/SIGTERM while idle
 SIGNAL_LATENCY = 0.05
@@ -62,7 +64,6 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None) -> 
     signal.signal(signal.SIGTERM, _stop)
     try:
         node = factory()
-        from sma_control.rosutil.params import refuse_unknown_parameters  # (import cycle)
         refuse_unknown_parameters(node)   # done already by a node's last ParameterSet
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -90,10 +91,6 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None) -> 
         if rclpy.ok():
             rclpy.shutdown()
     return code
-
-
-class ConfigurationError(RuntimeError):
-    """A node cannot start with the parameters it was given (the message says why)."""
 
 
 def main_for(factory: Callable[..., Node]) -> Callable[[], None]:

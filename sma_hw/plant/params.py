@@ -16,7 +16,7 @@ GRAM_FORCE = 9.80665e-3  # N per gram-force (standard gravity)
 
 
 def _field(default: float, unit: str, doc: str):
-    """A WireParams field: its default, ``metadata['unit']`` and ``metadata['doc']``."""
+    """Return a WireParams field with its default, ``metadata['unit']`` and ``['doc']``."""
     return field(default=default, metadata={'unit': unit, 'doc': doc})
 
 
