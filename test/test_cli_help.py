@@ -21,6 +21,8 @@ from sma_control.rosutil import cli
 SCRIPTS = cli.console_scripts()
 #: the before-stop hook's limit for one --help
 HELP_TIMEOUT = 6.0
+#: 'N: ...' or '... [Hz]': a unit written into a description instead of ``unit``
+UNIT_IN_TEXT = re.compile(r'^(N|A|s|Hz|V): |\[(N|A|s|Hz|V|m|Pa|baud|bits?)\]')
 
 
 def _setup_py_scripts():
@@ -80,7 +82,7 @@ def test_every_executable_module_defines_purpose_and_specs_with_known_types():
         for spec in specs:
             assert cli.type_name(spec)
             assert spec.description.strip(), spec.name
-            assert not re.match(r'^(N|A|s|Hz): ', spec.description), \
+            assert not UNIT_IN_TEXT.search(spec.description), \
                 f'{spec.name}: put the unit in unit=, not in the description'
 
 

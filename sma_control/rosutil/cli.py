@@ -55,10 +55,11 @@ _SCALAR_NAMES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
 
 def default_text(spec) -> str:
     """Return the default as it would be written after ``-p name:=`` (``''`` for empty)."""
-    return _value_text(spec.default)
+    return value_text(spec.default)
 
 
-def _value_text(value) -> str:
+def value_text(value) -> str:
+    """Return ``value`` as it is typed after ``-p name:=`` (8190.0, true, [0.8, 0.8], '')."""
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, str):
@@ -66,7 +67,7 @@ def _value_text(value) -> str:
     if isinstance(value, float):
         return repr(value)
     if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(_value_text(v) for v in value) + ']'
+        return '[' + ', '.join(value_text(v) for v in value) + ']'
     return str(value)
 
 
@@ -77,7 +78,7 @@ def spec_notes(spec) -> List[str]:
         notes.append(f'allowed: {spec.constraints}')
     if spec.value_range is not None:
         lo, hi = spec.value_range
-        notes.append(f'range {_value_text(lo)} to {_value_text(hi)}')
+        notes.append(f'range {value_text(lo)} to {value_text(hi)}')
     if spec.read_only:
         notes.append('read-only: set at start')
     return notes
