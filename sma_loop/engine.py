@@ -5,7 +5,7 @@ Why: over DDS every sample is a round trip between two nodes (about a
 millisecond here), while the control core takes microseconds and the
 simulated wire some tens of them; in one process a sweep of a hundred
 candidate controllers takes seconds.  Pure python (no rclpy): the same
-``GainScheduledPI`` the ``controller`` node runs, the simulated wire and the
+core the ``controller`` node runs (either kind, ``controller_kinds``), the simulated wire and the
 safety rules ``sim_plant`` runs (``sma_hw``), the reference of
 ``sma_control.trajectories``.
 
@@ -20,8 +20,9 @@ Timing is the nodes' in a lockstep run (``sma_loop.lockstep``):
   trajectory time starts at its first tick, and the value of a tick at t_j
   reaches the controller for sample j+1 (the controller has answered sample
   j by the time the reference node takes the clock of t_j);
-* before the first reference the controller commands 0 A, and the
-  reference is clamped to ``reference_limits`` as the node clamps it.
+* before the first reference the controller commands 0 A (and a model
+  with memory follows that 0 A, as in the node), and the reference is
+  clamped to ``reference_limits`` as the node clamps it.
 
 A run stops early, with the reason, when the plant faults (an overload, a
 non-finite or runaway force: a candidate that diverges) or the control law
@@ -32,9 +33,12 @@ from dataclasses import dataclass, field
 import math
 from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
-from sma_control.core.controller import ControllerConfig, GainScheduledPI, validate_config
+from sma_control.core.controller_kinds import (AnyConfig, Controller,
+                                               make_controller as make_any_controller)
+from sma_control.core.hysteresis import HysteresisModel, HysteresisState
 from sma_control.core.model import ModelConfig
-from sma_control.core.parameters import config_from_parameters, NODE_DEFAULTS
+from sma_control.core.parameters import (config_from_parameters, NODE_DEFAULTS,
+                                         validate_model_parameters)
 from sma_control.report import Trace
 from sma_control.trajectories import Waveform
 from sma_hw.backends import SimulatedRig
@@ -143,10 +147,33 @@ class TvpSimulator(ModelSimulator):
         return self.model.next_output(state, self.model.current_to_u(current))
 
 
-def model_simulator(config: ControllerConfig) -> ModelSimulator:
+class HysteresisSimulator(ModelSimulator):
+    """The hysteresis model: its state is its memory (thermal state, turning points)."""
+
+    def __init__(self, model: HysteresisModel) -> None:
+        self.model = model
+
+    def initial_state(self) -> HysteresisState:
+        """Return the wire at rest at 0 A, cold."""
+        return self.model.initial_state(0.0)
+
+    def force(self, state: HysteresisState) -> float:
+        """Return the model's force [N] in ``state``."""
+        return self.model.force(state)
+
+    def advance(self, state: HysteresisState, current: float) -> HysteresisState:
+        """Return the memory one sample later with ``current`` [A] held."""
+        state = state.copy()
+        self.model.step(state, current)
+        return state
+
+
+def model_simulator(config: AnyConfig) -> ModelSimulator:
     """Return the simulator of the model a controller configuration carries."""
     if isinstance(config.model, ModelConfig):
         return TvpSimulator(config.model)
+    if isinstance(config.model, HysteresisModel):
+        return HysteresisSimulator(config.model)
     raise ValueError(f'no plant simulator for model {type(config.model).__name__}')
 
 
@@ -198,16 +225,16 @@ class ModelPlant(Plant):
 class LoopController:
     """The controller side of a run: the core's configuration and the node's reference limits."""
 
-    config: ControllerConfig
+    config: AnyConfig
     reference_limits: Tuple[float, float] = tuple(NODE_DEFAULTS['reference_limits'])
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> 'LoopController':
         """Build from controller parameters (dotted names); ValueError says why not."""
-        config = config_from_parameters(values)
-        reason = validate_config(config)
+        reason = validate_model_parameters(values)
         if reason:
             raise ValueError(reason)
+        config = config_from_parameters(values)
         limits = values.get('reference_limits', NODE_DEFAULTS['reference_limits'])
         if len(limits) != 2 or not float(limits[0]) < float(limits[1]):
             raise ValueError(f'reference_limits must be [min, max] N with min < max, '
@@ -231,17 +258,17 @@ class LoopResult:
         return not self.failure
 
 
-ControllerFactory = Callable[[ControllerConfig], GainScheduledPI]
+ControllerFactory = Callable[[AnyConfig], Controller]
 
 
 def run_loop(controller: LoopController, plant: Plant, waveform: Waveform, duration: float,
              sample_rate: float = SAMPLE_RATE, reference_rate: float = REFERENCE_RATE,
-             make_controller: ControllerFactory = GainScheduledPI) -> LoopResult:
+             make_controller: ControllerFactory = make_any_controller) -> LoopResult:
     """
     Run ``duration`` seconds of simulated time: samples up to the first stamped at or after it.
 
     ``make_controller`` builds the core from the configuration: the node's
-    class by default.
+    factory (by ``model.kind``) by default.
     """
     if not (sample_rate > 0.0 and reference_rate > 0.0 and duration >= 0.0):
         raise ValueError(f'rates must be > 0 Hz and duration >= 0 s, got {sample_rate}, '
@@ -275,6 +302,7 @@ def run_loop(controller: LoopController, plant: Plant, waveform: Waveform, durat
             break
         if reference is None:
             command = 0.0
+            pi.idle()
         else:
             result = step(force, reference)
             command = result.command

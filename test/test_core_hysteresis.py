@@ -5,22 +5,12 @@ import numpy as np
 import pytest
 
 from sma_control.core.hysteresis import (MAX_POINTS, PARAMETERS, HysteresisModel, ModelError,
-                                         cell_count, cell_index, first_order, ramp_fractions,
+                                         cell_index, first_order, ramp_fractions,
                                          relay_fractions)
 from sma_control.core.parameters import load_params_file
 from sma_control.ident.param_file import params_text
 
-
-def random_model(n: int = 10, seed: int = 0, tau: float = 2.0, sparse: bool = False,
-                 lo: float = 0.0, hi: float = 1.0) -> HysteresisModel:
-    rng = np.random.default_rng(seed)
-    w = rng.uniform(0.0, 1.0, cell_count(n))
-    if sparse:
-        w[rng.uniform(size=w.size) < 0.6] = 0.0
-    return HysteresisModel(thresholds=tuple(np.linspace(lo, hi, n + 1)), weights=tuple(w),
-                           reversible_weights=tuple(rng.uniform(0.0, 0.3, n)),
-                           force_offset=2.9, tau=tau, sample_time=0.05, current_offset=0.0,
-                           current_scale=0.4)
+from hysteresis_models import random_model  # noqa: I100 - test helper
 
 
 def currents(n: int = 3000, seed: int = 1, noise: float = 0.002) -> np.ndarray:

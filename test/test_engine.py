@@ -14,9 +14,11 @@ import pytest
 from sma_control.core.controller import GainScheduledPI
 from sma_control.trajectories import Waveform
 from sma_loop.demo import controller_parameters, model_file
-from sma_loop.engine import (LoopController, ModelPlant, Plant, run_loop, TvpSimulator,
-                             WirePlant)
+from sma_loop.engine import (HysteresisSimulator, LoopController, ModelPlant, Plant, run_loop,
+                             TvpSimulator, WirePlant)
 from sma_loop.lockstep import LoopSetup, run_closed_loop
+
+from hysteresis_models import wire_model  # noqa: I100 - test helper
 
 STEPS = Waveform('steps', levels=(5.0, 8.0, 6.0), period=3.0)
 
@@ -113,6 +115,17 @@ def test_the_files_own_model_as_the_plant_tracks_a_step_without_error():
     assert trace.force[0] == pytest.approx(params['model.force_offset'])   # the model's rest
     assert abs(trace.force[-1] - 8.0) < 1e-3                 # no noise, an integrator
     assert trace.current.max() <= 0.4 and trace.current.min() >= 0.0
+
+
+def test_a_hysteresis_file_runs_on_its_own_model_and_on_the_wire():
+    model = wire_model()
+    loop = LoopController.from_parameters(dict(model.to_parameters(), feedforward=True))
+    step = Waveform('step', offset=5.0, amplitude=3.0, period=20.0)
+    result = run_loop(loop, ModelPlant(HysteresisSimulator(model)), step, 40.0)
+    assert result.completed and abs(result.trace.force[-1] - 8.0) < 1e-3
+    wire = run_loop(loop, WirePlant('flexinol_ht', 0), step, 40.0)
+    assert wire.completed and wire.control_faults == 0
+    assert np.all((wire.trace.current >= 0.0) & (wire.trace.current <= 0.4))
 
 
 def test_a_diverging_model_stops_the_run_with_its_reason():

@@ -8,7 +8,7 @@ A linear (fixed-gain) PI is the same class with ``model.a1`` of length one.
 """
 import math
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Dict, Optional, Tuple
 
 from sma_control.core.gains import validate_design
 from sma_control.core.model import ModelConfig, polyval, validate_model
@@ -24,6 +24,8 @@ class ControllerConfig:
     current_limits: Tuple[float, float] = (0.0, 0.4)    # A
     error_deadband: float = 0.0                         # N; 0: the paper's law exactly
     feedforward: bool = False                           # model steady-state current
+
+    kind = 'tvp'
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'poles', tuple(float(p) for p in self.poles))
@@ -42,6 +44,10 @@ class ControlStep:
     kp: float
     ki: float
     saturated: bool   # the law asked for a current outside current_limits
+    fault: Optional[str] = None   # why this sample's arithmetic was not finite (state reset)
+    theta: float = math.nan        # hysteresis kind: thermal state of the model
+    slope: float = math.nan        # hysteresis kind: branch slope dF/dtheta [N per unit]
+    model_force: float = math.nan  # hysteresis kind: the model's force [N] at its memory
 
 
 def validate_config(config: ControllerConfig) -> Optional[str]:
@@ -52,6 +58,11 @@ def validate_config(config: ControllerConfig) -> Optional[str]:
     reason = validate_design(config.model.b1, config.poles)
     if reason:
         return reason
+    return validate_common_options(config)
+
+
+def validate_common_options(config) -> Optional[str]:
+    """Return why the options every controller kind shares are unusable, or None."""
     limits = config.current_limits
     if len(limits) != 2 or not all(math.isfinite(c) for c in limits):
         return f'current_limits must be two finite numbers [min, max] A, got {list(limits)}'
@@ -140,6 +151,40 @@ class GainScheduledPI:
         self._pi.reset(self._saturation.apply(u)[0])
         self._ff_prev = 0.0
         self._last_reference = None
+
+    @property
+    def last_error(self) -> Optional[float]:
+        """Return the last error [N], None right after a reset."""
+        e_prev = self._pi.e_prev
+        return None if e_prev is None else e_prev * self._force_scale
+
+    @property
+    def last_reference(self) -> Optional[float]:
+        """Return the last reference [N] stepped on, None after a reset."""
+        return self._last_reference
+
+    def idle(self, samples: int = 1, current: float = 0.0) -> None:
+        """Follow samples answered without the law: nothing to do (no memory in this model)."""
+
+    def model_status(self) -> Dict[str, str]:
+        """Return the model's state for diagnostics (values as text)."""
+        return {'model kind': 'tvp'}
+
+    def resume(self, command: float, last_error: Optional[float],
+               last_reference: Optional[float]) -> None:
+        """
+        Continue from another controller's state (a bumpless switch of kind).
+
+        The PI continues from ``command`` [A] and ``last_error`` [N]; the
+        feedforward at ``last_reference`` counts as already applied.
+        """
+        self.reset(command)
+        if last_error is not None:
+            self._pi.e_prev = last_error / self._force_scale
+        self._last_reference = last_reference
+        if self._feedforward and last_reference is not None:
+            ff = self._model.steady_state_u(self._model.force_to_y(last_reference))
+            self._ff_prev = ff if math.isfinite(ff) else 0.0
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """

@@ -7,11 +7,14 @@ ROS), so that a name or a default is written once.  No ROS imports here.
 """
 import math
 import re
-from typing import Any, Dict, Mapping
+from typing import Any, Dict, Mapping, Optional
 
 import yaml
 
 from sma_control.core.controller import ControllerConfig
+from sma_control.core.controller_kinds import AnyConfig, KINDS, validate_any_config
+from sma_control.core.hysteresis import HysteresisModel, KIND as HYSTERESIS, ModelError
+from sma_control.core.hysteresis_control import HysteresisControllerConfig
 from sma_control.core.model import ModelConfig
 
 #: The paper's TVP model with y in gf above the 295 gf preload and u = I^2 in
@@ -29,7 +32,25 @@ DEFAULTS: Dict[str, Any] = {
     'current_limits': [0.0, 0.4],
     'error_deadband': 0.0,
     'feedforward': False,
+    'model.kind': 'tvp',
+    # the hysteresis model (sma_control.core.hysteresis.PARAMETERS): unset until
+    # a file of that kind sets them; force_offset, current_offset and
+    # current_scale are the names above, with the hysteresis model's meaning
+    'model.sample_time': 0.0,
+    'model.tau': 0.0,
+    'model.thresholds': [],
+    'model.weights': [],
+    'model.reversible_weights': [],
+    # the hysteresis law's options (sma_control.core.hysteresis_control)
+    'feedforward_pole': 0.9,
+    'reference_lead': 1.0,
+    'lead_step': 0.1,
+    'slope_floor': 2.0,
 }
+
+#: hysteresis model entries that have no usable default (unset: empty or 0)
+HYSTERESIS_REQUIRED = ('model.sample_time', 'model.tau', 'model.thresholds', 'model.weights',
+                       'model.reversible_weights')
 
 #: Names that are controller parameters but not part of ControllerConfig.
 NODE_DEFAULTS: Dict[str, Any] = {
@@ -39,15 +60,24 @@ NODE_DEFAULTS: Dict[str, Any] = {
 }
 
 
-def config_from_parameters(values: Mapping[str, Any], defaults: Mapping[str, Any] = DEFAULTS):
+def config_from_parameters(values: Mapping[str, Any],
+                           defaults: Mapping[str, Any] = DEFAULTS) -> AnyConfig:
     """
-    Build a ControllerConfig from parameter values (missing names take ``defaults``).
+    Build the configuration of ``model.kind`` from parameter values (missing names: ``defaults``).
 
     Values are taken as given (no validation): pass the result to
-    ``validate_config`` to learn whether it is usable.
+    ``validate_any_config`` to learn whether it is usable, or use
+    ``validate_model_parameters``, which also explains an unknown kind or an unset
+    entry.  Raises ValueError for an unknown kind or an entry of a type the
+    model cannot hold.
     """
     v = dict(defaults)
     v.update(values)
+    kind = v['model.kind']
+    if kind == HYSTERESIS:
+        return _hysteresis_config(v)
+    if kind != 'tvp':
+        raise ValueError(f"model.kind must be one of {', '.join(KINDS)}, got {kind!r}")
     model = ModelConfig(
         b1=_number(v['model.b1']),
         a1=tuple(_number(c) for c in v['model.a1']),
@@ -64,6 +94,49 @@ def config_from_parameters(values: Mapping[str, Any], defaults: Mapping[str, Any
         error_deadband=_number(v['error_deadband']),
         feedforward=v['feedforward'],
     )
+
+
+def _hysteresis_config(v: Mapping[str, Any]) -> HysteresisControllerConfig:
+    try:
+        model = HysteresisModel.from_parameters(v)
+    except ModelError as exc:
+        raise ValueError(str(exc)) from exc
+    return HysteresisControllerConfig(
+        model=model,
+        poles=tuple(_number(p) for p in v['poles']),
+        current_limits=tuple(_number(c) for c in v['current_limits']),
+        error_deadband=_number(v['error_deadband']),
+        feedforward=v['feedforward'],
+        feedforward_pole=_number(v['feedforward_pole']),
+        reference_lead=_number(v['reference_lead']),
+        lead_step=_number(v['lead_step']),
+        slope_floor=_number(v['slope_floor']),
+    )
+
+
+def validate_model_parameters(values: Mapping[str, Any],
+                              defaults: Mapping[str, Any] = DEFAULTS) -> Optional[str]:
+    """
+    Return why the law's parameters in ``values`` (either kind) cannot run, or None.
+
+    The kind, the entries a hysteresis model cannot do without, the model
+    and the law's options; the node's own limits are checked by the node.
+    """
+    v = dict(defaults)
+    v.update(values)
+    if v['model.kind'] == HYSTERESIS:
+        unset = [name for name in HYSTERESIS_REQUIRED if _unset(v[name])]
+        if unset:
+            return (f"model.kind is {HYSTERESIS} but {', '.join(unset)} "
+                    f"{'is' if len(unset) == 1 else 'are'} not set: load a file written by "
+                    f'identify -p model:={HYSTERESIS}')
+    try:
+        config = config_from_parameters(v, {})
+    except ValueError as exc:
+        return str(exc)
+    except TypeError:
+        return 'model.a1, poles and current_limits must be arrays of numbers'
+    return validate_any_config(config)
 
 
 def load_params_file(path, node_name: str = 'controller', namespace: str = '/') -> Dict[str, Any]:
@@ -110,6 +183,13 @@ def _flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:
         else:
             out[name] = value
     return out
+
+
+def _unset(value: Any) -> bool:
+    """Tell whether a hysteresis entry still has its placeholder default (empty, 0)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return value == 0.0
+    return hasattr(value, '__len__') and not isinstance(value, str) and len(value) == 0
 
 
 def _number(value: Any) -> float:
