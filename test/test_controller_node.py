@@ -265,12 +265,71 @@ def test_enable_service_zero_current_and_bumpless_return(rig):
     (dict(current_limits=[0.0, 0.5]), 'exceeds max_current'),
     (dict(model__input='voltage'), 'model.input must be one of'),
     (dict(reference_limits=[8.0, 2.0]), 'reference_limits'),
+    (dict(reference_limits=[0.0, 1001.0]), 'reference_limits must lie within [-1000, 1000] N'),
+    (dict(model__force_scale=1e-300), 'model.force_scale must be within [1e-06, 10000] N'),
+    (dict(model__b1=5e-324), 'model.b1 = 4.94066e-324 is outside'),
     (dict(use_sim_time=True), 'use_sim_time is fixed at start'),
 ])
 def test_invalid_parameters_are_refused_with_reason(rig, change, words):
     loop, _, _ = rig
     (result,) = loop.set(**change)
     assert not result.successful and words in result.reason
+
+
+def test_issue_10_sequence_is_refused_through_both_parameter_services(rig):
+    # accepted before the fix, and from then on every command was NaN
+    loop, core, _ = rig
+    reset_both(loop, core)
+    loop.reference(6.0)
+    (result,) = loop.set(model__input='current')
+    assert result.successful
+    (result,) = loop.set(model__force_scale=1e-300)
+    assert not result.successful and 'model.force_scale' in result.reason
+    (result,) = loop.set(atomic=True, model__force_scale=1e-300, model__a1=[-0.9, 0.0, 1e10])
+    assert not result.successful
+    (result,) = loop.set(model__a1=[-0.9, 0.0, 1e10])
+    assert not result.successful and 'model.a1 coefficients' in result.reason
+    states = [loop.force(f) for f in (5.0, 5.0, 5.5, 6.0)]
+    assert all(math.isfinite(s['command']) and 0.0 <= s['command'] <= 0.4 for s in states)
+    (result,) = loop.set(model__input='current_squared')
+    assert result.successful
+    assert all(math.isfinite(c) for c in loop.commands)
+
+
+def test_extreme_references_are_clamped_without_overflow(rig):
+    loop, core, _ = rig
+    reset_both(loop, core)
+    for value, used in ((1e308, 12.0), (-1e308, 0.0), (5e-324, 5e-324), (-0.0, 0.0),
+                        (1e-300, 1e-300)):
+        loop.reference(value)
+        state = loop.force(5.0)
+        assert state['reference'] == used
+        assert state['command'] == pytest.approx(core.step(5.0, used).command, abs=1e-12)
+    assert all(math.isfinite(c) and 0.0 <= c <= 0.4 for c in loop.commands)
+    loop.reference(6.0)
+
+
+def test_a_sample_that_does_not_compute_gives_0_A_and_error_then_control_resumes(rig):
+    loop, core, _ = rig
+    reset_both(loop, core)
+    loop.reference(6.0)
+    for f in (5.0, 5.0):
+        assert loop.force(f)['command'] == pytest.approx(core.step(f, 6.0).command, abs=1e-12)
+    assert loop.commands[-1] > 0.0
+    state = loop.force(1e308)             # overflows the model units: y = inf
+    assert core.step(1e308, 6.0).fault    # the core resets the same way
+    assert state['command'] == 0.0 and loop.commands[-1] == 0.0
+    status = loop.wait_diagnostic(DiagnosticStatus.ERROR, 'non-finite control law at force '
+                                  '1e+308 N, reference 6 N (model output y = inf)')
+    assert status.message.endswith('0 A, state reset')
+    # the next sample computes: control resumes from 0 A, as the reset core
+    for f in (5.0, 5.0, 5.1):
+        state = loop.force(f)
+        assert state['command'] == pytest.approx(core.step(f, 6.0).command, abs=1e-12)
+    assert state['command'] > 0.0
+    loop.wait_diagnostic(DiagnosticStatus.OK, 'controlling')
+    values = loop.wait_values({'non-finite law samples (0 A)': '1'})
+    assert values['last command [A]'] != '0'
 
 
 def test_clock_source_is_fixed_at_start(rig):

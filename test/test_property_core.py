@@ -40,7 +40,7 @@ def models(draw):
         force_offset=draw(st.floats(-10.0, 10.0)),
         force_scale=draw(positive),
         current_offset=draw(st.floats(-0.1, 0.1)),
-        current_scale=draw(positive),
+        current_scale=draw(st.floats(min_value=1e-3, max_value=100.0)),
         input=draw(st.sampled_from(['current', 'current_squared'])))
 
 

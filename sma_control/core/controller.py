@@ -5,6 +5,10 @@ Every sample the model is frozen at the newest measured output (chi = sqrt(y)),
 the PI gains are placed for that frozen model (``gains``), and the
 incremental law (``pi_law``) advances one step with saturation in amperes.
 A linear (fixed-gain) PI is the same class with ``model.a1`` of length one.
+
+A sample whose arithmetic is not finite (a force far outside the operating
+range, which validation cannot bound) gives 0 A, a reset, and the reason:
+the next sample that computes finitely resumes from 0 A (docs/safety.md).
 """
 import math
 from dataclasses import dataclass
@@ -37,7 +41,7 @@ class ControllerConfig:
 class ControlStep:
     """The result of one sample (gains in model units, see ``model.py``)."""
 
-    command: float    # A, inside current_limits
+    command: float    # A, inside current_limits (0 A exactly on a fault)
     error: float      # N, reference - force
     chi: float        # scheduling variable sqrt(max(y, 0))
     a1: float         # frozen-model a1(chi)
@@ -119,7 +123,12 @@ class GainScheduledPI:
         self._feedforward = config.feedforward
 
     def step(self, force: float, reference: float) -> ControlStep:
-        """Compute the command [A] from a force sample and the reference [N]."""
+        """
+        Compute the command [A] from a force sample and the reference [N].
+
+        If the sample's arithmetic is not finite, return 0 A with ``fault``
+        saying why, and reset (the next step starts from 0 A).
+        """
         if not (math.isfinite(force) and math.isfinite(reference)):
             raise ValueError(f'force and reference must be finite, got {force}, {reference}')
         scale = self._force_scale
@@ -130,15 +139,31 @@ class GainScheduledPI:
         a1 = polyval(self._a1, chi)
         kp = -(a1 + self._l1l2) / self._b1
         ki = self._ki
-        extra = 0.0
+        extra = ff = 0.0
         if self._feedforward:
             ff = self._model.steady_state_u((reference - self._force_offset) / scale)
             extra = ff - self._ff_prev
-            self._ff_prev = ff
+        result = self._pi.step(e, kp, ki, integrate=not abs(error) < self._deadband,
+                               extra=extra)
+        if result is None:
+            return self._fault(force, reference, error, chi, a1, kp, ki, y, e, ff)
+        self._ff_prev = ff
         self._last_reference = reference
-        _, command, saturated = self._pi.step(
-            e, kp, ki, integrate=not abs(error) < self._deadband, extra=extra)
-        return ControlStep(command, error, chi, a1, kp, ki, saturated)
+        return ControlStep(result[1], error, chi, a1, kp, ki, result[2])
+
+    def _fault(self, force: float, reference: float, error: float, chi: float, a1: float,
+               kp: float, ki: float, y: float, e: float, ff: float) -> ControlStep:
+        """Reset and return the 0 A step of a sample whose arithmetic is not finite."""
+        what = 'the PI increment overflows'
+        for name, value in (('model output y', y), ('error e', e), ('a1(chi)', a1),
+                            ('kp', kp), ('feedforward input', ff)):
+            if not math.isfinite(value):
+                what = f'{name} = {value}'
+                break
+        self.reset(0.0)
+        reason = (f'non-finite control law at force {force:.6g} N, reference '
+                  f'{reference:.6g} N ({what}): 0 A, state reset')
+        return ControlStep(0.0, error, chi, a1, kp, ki, False, reason)
 
     def reset(self, command: float = 0.0) -> None:
         """
@@ -216,7 +241,10 @@ class GainScheduledPI:
         # changes act through it.
         self._ff_prev = 0.0
         if config.feedforward and self._last_reference is not None:
-            self._ff_prev = new.steady_state_u(new.force_to_y(self._last_reference))
+            ff = new.steady_state_u(new.force_to_y(self._last_reference))
+            # a last reference outside the new operating range may not compute:
+            # count no feedforward as held then (the next step adds it in full)
+            self._ff_prev = ff if math.isfinite(ff) else 0.0
 
 
 def _same_scaling(a: ModelConfig, b: ModelConfig) -> bool:

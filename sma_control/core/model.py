@@ -23,6 +23,9 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from sma_control.core.bounds import (A1_LIMIT, B1_RANGE, CURRENT_OFFSET_LIMIT,
+                                     CURRENT_SCALE_RANGE, FORCE_LIMIT, FORCE_SCALE_RANGE)
+
 INPUT_CURRENT = 'current'
 INPUT_CURRENT_SQUARED = 'current_squared'
 INPUTS = (INPUT_CURRENT, INPUT_CURRENT_SQUARED)
@@ -124,29 +127,44 @@ def polyval(coefficients: Sequence[float], x):
 
 
 def validate_model(model: ModelConfig) -> Optional[str]:
-    """Return why ``model`` cannot be used, or None."""
-    if not _finite(model.b1):
+    """Return why ``model`` cannot be used, or None (bounds: ``bounds.py``)."""
+    if not finite_number(model.b1):
         return f'model.b1 must be a finite number, got {model.b1}'
     if model.b1 == 0.0:
         return 'model.b1 must not be 0 (the current would have no effect on the force)'
+    lo, hi = B1_RANGE
+    if not lo <= abs(model.b1) <= hi:
+        return (f'model.b1 = {model.b1:g} is outside {lo:g} <= |b1| <= {hi:g}: '
+                f'the gains would overflow or lose their precision')
     if len(model.a1) == 0:
         return 'model.a1 needs at least one coefficient (c0)'
-    if not all(_finite(c) for c in model.a1):
+    if not all(finite_number(c) for c in model.a1):
         return f'model.a1 coefficients must be finite, got {list(model.a1)}'
-    for name in ('force_offset', 'current_offset'):
+    if not all(abs(c) <= A1_LIMIT for c in model.a1):
+        return (f'model.a1 coefficients must each be at most {A1_LIMIT:g} in magnitude '
+                f'(a1 is the frozen model\'s pole, about -1), got {list(model.a1)}')
+    for name, limit, unit in (('force_offset', FORCE_LIMIT, 'N'),
+                              ('current_offset', CURRENT_OFFSET_LIMIT, 'A')):
         value = getattr(model, name)
-        if not _finite(value):
+        if not finite_number(value):
             return f'model.{name} must be a finite number, got {value}'
-    for name in ('force_scale', 'current_scale'):
+        if not abs(value) <= limit:
+            return f'model.{name} must be within [-{limit:g}, {limit:g}] {unit}, got {value:g}'
+    for name, (lo, hi), unit in (('force_scale', FORCE_SCALE_RANGE, 'N'),
+                                 ('current_scale', CURRENT_SCALE_RANGE, 'A')):
         value = getattr(model, name)
-        if not _finite(value) or value <= 0.0:
+        if not finite_number(value) or value <= 0.0:
             return f'model.{name} must be a finite number > 0, got {value}'
+        if not lo <= value <= hi:
+            return (f'model.{name} must be within [{lo:g}, {hi:g}] {unit} per model unit, '
+                    f'got {value:g}')
     if model.input not in INPUTS:
         return f"model.input must be one of {', '.join(INPUTS)}, got '{model.input}'"
     return None
 
 
-def _finite(value) -> bool:
+def finite_number(value) -> bool:
+    """Tell whether ``value`` is a finite number (False for NaN, inf, None, text)."""
     try:
         return math.isfinite(value)
     except TypeError:

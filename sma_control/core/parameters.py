@@ -16,6 +16,8 @@ from sma_control.core.controller_kinds import AnyConfig, KINDS, validate_any_con
 from sma_control.core.hysteresis import HysteresisModel, KIND as HYSTERESIS, ModelError
 from sma_control.core.hysteresis_control import HysteresisControllerConfig
 from sma_control.core.model import ModelConfig
+from sma_control.core.operating_range import (validate_operating_range,
+                                              validate_reference_limits)
 
 #: The paper's TVP model with y in gf above the 295 gf preload and u = I^2 in
 #: mA^2 (see config/paper_tvp.yaml for why this interpretation).
@@ -137,6 +139,45 @@ def validate_model_parameters(values: Mapping[str, Any],
     except TypeError:
         return 'model.a1, poles and current_limits must be arrays of numbers'
     return validate_any_config(config)
+
+
+def validate_parameters(values: Mapping[str, Any]) -> Optional[str]:
+    """
+    Return why the controller's parameter set ``values`` cannot run, or None.
+
+    One rule for the whole set, at start and for every change at run time:
+    the law's configuration (either kind), the node's limits, and the
+    operating range (``operating_range.py``: no overflow over
+    reference_limits; for the tvp kind, whose arithmetic it bounds).
+    """
+    max_current = _number(values['max_current'])
+    if not math.isfinite(max_current) or max_current <= 0.0:
+        return f'max_current must be > 0 A, got {values["max_current"]}'
+    reason = validate_model_parameters(values)
+    if reason:
+        return reason
+    config = config_from_parameters(values)
+    lo, hi = config.current_limits
+    if lo < 0.0:
+        return f'current_limits min must be >= 0 A, got {lo}'
+    if hi > max_current:
+        return (f'current_limits max {hi} A exceeds max_current {max_current} A '
+                f'(the rated current, read-only): lower current_limits, '
+                f'e.g. current_limits:=[{lo}, {max_current}]')
+    try:
+        reference_limits = [_number(v) for v in values['reference_limits']]
+    except TypeError:
+        reference_limits = []
+    if config.kind == 'tvp':
+        reason = validate_operating_range(config, reference_limits)
+    else:
+        reason = validate_reference_limits(reference_limits)
+    if reason:
+        return reason
+    timeout = _number(values['force_timeout'])
+    if not math.isfinite(timeout) or timeout <= 0.0:
+        return f'force_timeout must be > 0 s, got {values["force_timeout"]}'
+    return None
 
 
 def load_params_file(path, node_name: str = 'controller', namespace: str = '/') -> Dict[str, Any]:

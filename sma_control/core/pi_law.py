@@ -8,7 +8,12 @@ and a positional PI (kp e + kI sum e) would jump whenever kp changes; here a
 gain change only scales the next increment.  Why store the *saturated* u: the
 law then cannot wind up, and it resumes from the limit as soon as the error
 asks for less.  ``d`` is an extra increment (the feedforward's change).
+
+Why a step can refuse: an increment that is not a finite number (an overflow
+or a NaN upstream) would poison the stored u for every later sample, so the
+law keeps its state and tells the caller, which decides what is safe.
 """
+import math
 from typing import Optional, Tuple
 
 from sma_control.core.model import ModelConfig
@@ -71,11 +76,13 @@ class IncrementalPI:
         self.e_prev = None
 
     def step(self, e: float, kp: float, ki: float, integrate: bool = True,
-             extra: float = 0.0) -> Tuple[float, float, bool]:
+             extra: float = 0.0) -> Optional[Tuple[float, float, bool]]:
         """
         Advance one sample; return (u, current [A], saturated).
 
         ``integrate`` False skips the kI e increment (the error deadband).
+        Return None and change nothing if e, kp or the new u is not a finite
+        number (one sum tests all: inf and NaN propagate through it).
         """
         e_prev = self.e_prev
         candidate = self.u + extra
@@ -83,6 +90,8 @@ class IncrementalPI:
             candidate += kp * (e - e_prev)
         if integrate:
             candidate += ki * e
+        if not math.isfinite(candidate + e + kp):
+            return None
         u, current, saturated = self.saturation.apply(candidate)
         self.u = u
         self.e_prev = e

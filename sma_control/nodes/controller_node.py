@@ -15,7 +15,10 @@ Safety, in the order it is applied:
 - the reference is clamped to ``reference_limits`` (WARN);
 - before the first reference, and while ``~/enable`` is false: 0 A;
 - the command is saturated to ``current_limits``, whose max is capped by
-  the read-only ``max_current``.
+  the read-only ``max_current``;
+- a sample whose arithmetic is not finite -> 0 A, the law reset, ERROR with
+  the reason; the next finite sample resumes from 0 A.  Parameter sets that
+  could overflow over the operating range are refused (docs/safety.md).
 """
 import math
 from array import array
@@ -27,10 +30,13 @@ from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 
-from sma_control.core.controller import GainScheduledPI, validate_config
+from sma_control.core.controller import GainScheduledPI
+from sma_control.core.bounds import (A1_LIMIT, B1_RANGE, CURRENT_OFFSET_LIMIT,
+                                     CURRENT_SCALE_RANGE, FORCE_LIMIT, FORCE_SCALE_RANGE)
 from sma_control.core.gains import kp_warning
 from sma_control.core.model import INPUTS
-from sma_control.core.parameters import config_from_parameters, DEFAULTS, NODE_DEFAULTS
+from sma_control.core.parameters import (config_from_parameters, DEFAULTS, NODE_DEFAULTS,
+                                         validate_parameters)
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
@@ -70,19 +76,24 @@ PURPOSE = ('Gain-scheduled PI force control of one SMA wire: every force sample 
 SPECS = (
     ParamSpec('model.b1', DEFAULTS['model.b1'],
               'model input gain b1 of y[k+1] = -a1(chi) y[k] + b1 u[k] (model units)',
-              constraints='!= 0; > 0 for kI > 0'),
+              constraints=f'> 0 for kI > 0; {B1_RANGE[0]:g} <= |b1| <= {B1_RANGE[1]:g}'),
     ParamSpec('model.a1', DEFAULTS['model.a1'],
               'coefficients [c0, c1, ...] of a1(chi) = sum c_i chi^i, chi = sqrt(max(y, 0)); '
-              'one coefficient = the linear (fixed-gain) PI', element_type=float),
+              'one coefficient = the linear (fixed-gain) PI', element_type=float,
+              constraints=f'each |c_i| <= {A1_LIMIT:g}'),
     ParamSpec('model.force_offset', DEFAULTS['model.force_offset'],
-              'force at model output y = 0 (y = (F - force_offset) / force_scale)', unit='N'),
+              'force at model output y = 0 (y = (F - force_offset) / force_scale)', unit='N',
+              constraints=f'within [-{FORCE_LIMIT:g}, {FORCE_LIMIT:g}]'),
     ParamSpec('model.force_scale', DEFAULTS['model.force_scale'],
-              'force per model output unit', constraints='> 0', unit='N'),
+              'force per model output unit', unit='N',
+              constraints=f'in [{FORCE_SCALE_RANGE[0]:g}, {FORCE_SCALE_RANGE[1]:g}]'),
     ParamSpec('model.current_offset', DEFAULTS['model.current_offset'],
               'current at model input v = 0 (v = (I - current_offset) / current_scale)',
-              unit='A'),
+              unit='A',
+              constraints=f'within [-{CURRENT_OFFSET_LIMIT:g}, {CURRENT_OFFSET_LIMIT:g}]'),
     ParamSpec('model.current_scale', DEFAULTS['model.current_scale'],
-              'current per model input unit', constraints='> 0', unit='A'),
+              'current per model input unit', unit='A',
+              constraints=f'in [{CURRENT_SCALE_RANGE[0]:g}, {CURRENT_SCALE_RANGE[1]:g}]'),
     ParamSpec('model.input', DEFAULTS['model.input'],
               'model input u: current (u = v) or current_squared (u = v^2, Joule heating)',
               constraints=' | '.join(INPUTS)),
@@ -93,7 +104,8 @@ SPECS = (
               '[min, max] of current_command', constraints='0 <= min < max <= max_current',
               element_type=float, unit='A'),
     ParamSpec('reference_limits', NODE_DEFAULTS['reference_limits'],
-              '[min, max]; a reference outside is clamped (WARN)', constraints='min < max',
+              '[min, max]; a reference outside is clamped (WARN)',
+              constraints=f'min < max, within [-{FORCE_LIMIT:g}, {FORCE_LIMIT:g}]',
               element_type=float, unit='N'),
     ParamSpec('force_timeout', NODE_DEFAULTS['force_timeout'],
               'no finite force sample for this long -> 0 A and ERROR',
@@ -107,32 +119,6 @@ SPECS = (
               'rated current of the wire; caps current_limits',
               read_only=True, value_range=(0.0, 10.0), unit='A'),
 )
-
-
-def validate(values: Values) -> Optional[str]:
-    """Return why the parameter set ``values`` cannot run, or None."""
-    max_current = values['max_current']
-    if not math.isfinite(max_current) or max_current <= 0.0:
-        return f'max_current must be > 0 A, got {max_current}'
-    reason = validate_config(config_from_parameters(values))
-    if reason:
-        return reason
-    lo, hi = values['current_limits']
-    if lo < 0.0:
-        return f'current_limits min must be >= 0 A, got {lo}'
-    if hi > max_current:
-        return (f'current_limits max {hi} A exceeds max_current {max_current} A '
-                f'(the rated current, read-only): lower current_limits, '
-                f'e.g. current_limits:=[{lo}, {max_current}]')
-    limits = values['reference_limits']
-    if len(limits) != 2 or not all(math.isfinite(v) for v in limits) or \
-            not limits[0] < limits[1]:
-        return f'reference_limits must be two finite numbers [min, max] N with min < max, ' \
-               f'got {list(limits)}'
-    timeout = values['force_timeout']
-    if not math.isfinite(timeout) or timeout <= 0.0:
-        return f'force_timeout must be > 0 s, got {timeout}'
-    return None
 
 
 class ControllerNode(Node):
@@ -151,9 +137,11 @@ class ControllerNode(Node):
         self._silent_ticks = 0
         self._last_step = None
         self._kp_warning: Optional[str] = None
+        self._fault: Optional[str] = None   # the law's last non-finite sample, until one computes
+        self._last_fault = ''               # the reason of the last one, for the status
         self._last_stamp = 0.0   # s, newest accepted force stamp (0: none / unstamped)
         self._counts = dict(samples=0, nan_force=0, stale_force=0, nan_reference=0,
-                            clamped=0, saturated=0, timeouts=0)
+                            clamped=0, saturated=0, timeouts=0, faults=0)
         self._counts_at_tick = dict(self._counts)
 
         self._command_msg = Float64()
@@ -166,7 +154,7 @@ class ControllerNode(Node):
         self._publish_state = self._state_pub.publish
         self._diagnostics = DiagnosticsPublisher(self)
 
-        self._params = ParameterSet(self, SPECS, validate, self._apply)
+        self._params = ParameterSet(self, SPECS, validate_parameters, self._apply)
         # The reference subscription first: when a reference and a force sample
         # are both waiting, the executor takes them in creation order, so the
         # command uses the newest reference.
@@ -236,6 +224,8 @@ class ControllerNode(Node):
         step = self._pi.step(force, reference)
         self._command_msg.data = step.command
         self._publish_command(self._command_msg)
+        if step.fault is not None or self._fault is not None:
+            self._fault_changed(step.fault)
         if step.saturated:
             counts['saturated'] += 1
         self._last_step = step
@@ -243,6 +233,20 @@ class ControllerNode(Node):
             t, reference, force, step.error, step.chi,
             step.a1, step.kp, step.ki, step.command, 1.0 if step.saturated else 0.0, 1.0))
         self._publish_state(self._state_msg)
+
+    def _fault_changed(self, fault: Optional[str]) -> None:
+        """Count, log and report a non-finite sample of the law, or the first finite one after."""
+        first = self._fault is None
+        self._fault = fault
+        if fault is None:
+            self.get_logger().info('the control law computes finitely again: '
+                                   'control resumes from 0 A')
+        else:
+            self._counts['faults'] += 1
+            self._last_fault = fault
+            self.get_logger().error(fault, throttle_duration_sec=WARN_THROTTLE)
+        if first or fault is None:
+            self._refresh_status()
 
     def _is_new_sample(self, t: float) -> bool:
         """
@@ -344,8 +348,11 @@ class ControllerNode(Node):
         new_nan_force = counts['nan_force'] - before['nan_force']
         new_stale_force = counts['stale_force'] - before['stale_force']
         new_nan_reference = counts['nan_reference'] - before['nan_reference']
+        new_faults = counts['faults'] - before['faults']
         if self._timed_out:
             level, message = ERROR, self._timeout_text()
+        elif self._fault is not None or new_faults:
+            level, message = ERROR, self._fault or self._last_fault
         elif not self._enabled:
             level, message = OK, 'disabled (~/enable false): commanding 0 A'
         elif self._reference is None:
@@ -372,6 +379,7 @@ class ControllerNode(Node):
             'references clamped': counts['clamped'],
             'saturated samples': counts['saturated'],
             'force timeouts': counts['timeouts'],
+            'non-finite law samples (0 A)': counts['faults'],
             'enabled': self._enabled,
             'reference [N]': 'none' if self._reference is None else f'{self._reference:g}',
             'last command [A]': 'none' if step is None else f'{step.command:.6g}',
