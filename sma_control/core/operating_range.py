@@ -68,8 +68,8 @@ def validate_operating_range(config, reference_limits: Sequence[float]) -> Optio
     e_max = 1.5 * span / model.force_scale
     where = (f'over the operating range {f_lo:g} .. {f_hi:g} N '
              f'(reference_limits widened by half their span)')
-    reason = _bounded('model output y', max(abs(y_lo), abs(y_hi)), where) or \
-        _bounded('error e', e_max, where)
+    reason = _bounded('model output y', max(abs(y_lo), abs(y_hi)), where, 'model.force_scale') or \
+        _bounded('error e', e_max, where, 'model.force_scale')
     if reason:
         return reason
     terms = a1_term_sum(model.a1, model.chi(y_hi))
@@ -82,14 +82,15 @@ def validate_operating_range(config, reference_limits: Sequence[float]) -> Optio
     if not (math.isfinite(kp_max) and math.isfinite(ki)):
         return f'the gains overflow {where}: |kp| up to {kp_max:g}, kI = {ki:g}'
     u_ends = [model.current_to_u(c) for c in config.current_limits]
-    reason = _bounded('model input u at current_limits', max(abs(u) for u in u_ends), '')
+    reason = _bounded('model input u at current_limits', max(abs(u) for u in u_ends), '',
+                      'model.current_scale')
     if reason:
         return reason
     if config.feedforward:
         y_ref = max(abs(model.force_to_y(r)) for r in reference_limits)
         terms_ref = a1_term_sum(model.a1, model.chi(model.force_to_y(reference_limits[1])))
         u_ff = y_ref * (1.0 + terms_ref) / abs(model.b1)
-        reason = _bounded('feedforward input u', u_ff, 'over reference_limits')
+        reason = _bounded('feedforward input u', u_ff, 'over reference_limits', 'model.b1')
         if reason:
             return reason
         currents = (model.u_to_current(u_ff), model.u_to_current(-u_ff))
@@ -98,9 +99,9 @@ def validate_operating_range(config, reference_limits: Sequence[float]) -> Optio
     return None
 
 
-def _bounded(what: str, value: float, where: str) -> Optional[str]:
+def _bounded(what: str, value: float, where: str, suspect: str) -> Optional[str]:
     if value <= MODEL_VALUE_LIMIT:      # False for NaN too
         return None
     return (f'{what} reaches {value:.3g} model units {where}'.rstrip() +
             f' (more than {MODEL_VALUE_LIMIT:g}): the per-sample arithmetic could '
-            f'overflow; check model.force_scale, model.current_scale and reference_limits')
+            f'overflow; check {suspect}')
