@@ -10,11 +10,12 @@ import subprocess
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from std_msgs.msg import Float64
 
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
-from sma_control.rosutil.qos import SENSOR_QOS
+from sma_control.rosutil.qos import DIAGNOSTICS_QOS, SENSOR_QOS
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 SIM = {'lockstep': True, 'use_sim_time': True, 'seed': 3}
@@ -40,9 +41,8 @@ def model_file(tmp_path_factory):
 
 def test_controller_with_identified_model_tracks_a_step(model_file):
     forces, stamps = [], []
-    with NodeProcess('sim_plant', params=SIM) as plant, \
-            NodeProcess('controller', params={'use_sim_time': True},
-                        ros_args=['--params-file', str(model_file)]) as ctrl, \
+    with NodeProcess('controller', params={'use_sim_time': True},
+                     ros_args=['--params-file', str(model_file)]) as ctrl, \
             RosTestNode('e2e_probe') as ros:
         ref = ros.node.create_publisher(Float64, 'reference', SENSOR_QOS)
 
@@ -52,8 +52,20 @@ def test_controller_with_identified_model_tracks_a_step(model_file):
             ref.publish(Float64(data=STEP))
 
         ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
-        ok = ros.spin_until(lambda: stamps and stamps[-1] > 40.0, 120.0)
-        assert ok, plant.output() + ctrl.output()
+        # The lockstep plant runs 40 s in a few wall seconds once started: the
+        # controller must hold the reference before (else 0 A throughout).
+        held = []
+        ros.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: held.extend(
+            kv.value for s in m.status if s.name == 'controller' for kv in s.values
+            if kv.key == 'reference [N]'), DIAGNOSTICS_QOS)
+
+        def reference_held() -> bool:
+            ref.publish(Float64(data=STEP))
+            return f'{STEP:g}' in held
+        assert ros.spin_until(reference_held, 30.0), ctrl.output()
+        with NodeProcess('sim_plant', params=SIM) as plant:
+            ok = ros.spin_until(lambda: stamps and stamps[-1] > 40.0, 120.0)
+            assert ok, plant.output() + ctrl.output()
     t = np.array(stamps)
     f = np.array(forces)
     late = f[t > 30.0]
