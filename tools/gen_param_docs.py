@@ -21,8 +21,9 @@ in front, is exactly the declared set.  ``docs/parameters.md`` indexes
 every executable and holds the table of any that no page asks for, so a new
 executable with ``SPECS`` gets a table without further registration.
 
-Run ``python tools/gen_param_docs.py`` after changing a declaration (it
-rewrites the pages); ``--check`` only reports pages that are out of date.
+Run ``python tools/gen_param_docs.py`` after changing a declaration and
+rebuilding (``tools/setup.sh``): it reads the installed package, as the test
+does, and rewrites the pages; ``--check`` only reports stale pages.
 """
 import argparse
 import ast
@@ -275,5 +276,4 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.path.insert(0, ROOT)
     sys.exit(main())
