@@ -16,6 +16,9 @@ from sma_control.rosutil import topics
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 
+PURPOSE = "Benchmark floor: republish each force sample's value as current_command."
+SPECS = ()   # no parameters
+
 
 class EchoNode(Node):
     """Force in, the same number out as a command."""

@@ -322,14 +322,23 @@ def test_a_sample_that_does_not_compute_gives_0_A_and_error_then_control_resumes
     status = loop.wait_diagnostic(DiagnosticStatus.ERROR, 'non-finite control law at force '
                                   '1e+308 N, reference 6 N (model output y = inf)')
     assert status.message.endswith('0 A, state reset')
+    # the first report, published at once (later ones may follow the recovery below)
+    first = next(s for s in loop.diagnostics if s.message == status.message)
+    assert {kv.key: kv.value for kv in first.values}['last command [A]'] == '0'
+    after_error = loop.diagnostics.index(first)
     # the next sample computes: control resumes from 0 A, as the reset core
     for f in (5.0, 5.0, 5.1):
         state = loop.force(f)
         assert state['command'] == pytest.approx(core.step(f, 6.0).command, abs=1e-12)
     assert state['command'] > 0.0
-    loop.wait_diagnostic(DiagnosticStatus.OK, 'controlling')
-    values = loop.wait_values({'non-finite law samples (0 A)': '1'})
-    assert values['last command [A]'] != '0'
+
+    def recovered():
+        return [s for s in loop.diagnostics[after_error:]
+                if s.level == DiagnosticStatus.OK and s.message == 'controlling']
+    assert loop.ros.spin_until(recovered, TIMEOUT), loop.diagnostics[-3:]
+    values = {kv.key: kv.value for kv in recovered()[0].values}
+    assert values['non-finite law samples (0 A)'] == '1'
+    assert float(values['last command [A]']) == pytest.approx(state['command'], rel=1e-5)
 
 
 def test_clock_source_is_fixed_at_start(rig):

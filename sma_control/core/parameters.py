@@ -16,8 +16,8 @@ from sma_control.core.controller_kinds import AnyConfig, KINDS, validate_any_con
 from sma_control.core.hysteresis import HysteresisModel, KIND as HYSTERESIS, ModelError
 from sma_control.core.hysteresis_control import HysteresisControllerConfig
 from sma_control.core.model import ModelConfig
-from sma_control.core.operating_range import (validate_operating_range,
-                                              validate_reference_limits)
+from sma_control.core.operating_range import validate_operating_range
+from sma_control.core.supervisor import SupervisorConfig, validate_supervisor_config
 
 #: The paper's TVP model with y in gf above the 295 gf preload and u = I^2 in
 #: mA^2 (see config/paper_tvp.yaml for why this interpretation).
@@ -149,7 +149,9 @@ def validate_parameters(values: Mapping[str, Any]) -> Optional[str]:
     the law's configuration (either kind), the node's limits, and the
     operating range (``operating_range.py``: no overflow over
     reference_limits; for the tvp kind, whose arithmetic it bounds).
+    Missing names take their defaults.
     """
+    values = {**DEFAULTS, **NODE_DEFAULTS, **values}
     max_current = _number(values['max_current'])
     if not math.isfinite(max_current) or max_current <= 0.0:
         return f'max_current must be > 0 A, got {values["max_current"]}'
@@ -164,20 +166,27 @@ def validate_parameters(values: Mapping[str, Any]) -> Optional[str]:
         return (f'current_limits max {hi} A exceeds max_current {max_current} A '
                 f'(the rated current, read-only): lower current_limits, '
                 f'e.g. current_limits:=[{lo}, {max_current}]')
-    try:
-        reference_limits = [_number(v) for v in values['reference_limits']]
-    except TypeError:
-        reference_limits = []
-    if config.kind == 'tvp':
-        reason = validate_operating_range(config, reference_limits)
-    else:
-        reason = validate_reference_limits(reference_limits)
+    supervisor = supervisor_config_from_parameters(values)
+    reason = validate_supervisor_config(supervisor)
     if reason:
         return reason
-    timeout = _number(values['force_timeout'])
-    if not math.isfinite(timeout) or timeout <= 0.0:
-        return f'force_timeout must be > 0 s, got {values["force_timeout"]}'
+    if config.kind == 'tvp':
+        return validate_operating_range(config, supervisor.reference_limits)
     return None
+
+
+def supervisor_config_from_parameters(values: Mapping[str, Any],
+                                      defaults: Mapping[str, Any] = NODE_DEFAULTS
+                                      ) -> SupervisorConfig:
+    """Build the supervisor's limits from parameter values (taken as given, no validation)."""
+    v = dict(defaults)
+    v.update(values)
+    try:
+        reference_limits = tuple(_number(r) for r in v['reference_limits'])
+    except TypeError:
+        reference_limits = ()
+    return SupervisorConfig(reference_limits=reference_limits,
+                            force_timeout=_number(v['force_timeout']))
 
 
 def load_params_file(path, node_name: str = 'controller', namespace: str = '/') -> Dict[str, Any]:

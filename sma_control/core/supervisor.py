@@ -1,0 +1,381 @@
+"""
+The controller's input supervisor: what reaches the law, and the status it reports.
+
+Pure python (no ROS), the controller's twin of ``sma_hw/safety.py``.  The
+``controller`` node passes every force sample, reference, ``~/enable``
+request and watchdog tick through one :class:`InputSupervisor`, which owns
+the law; the node keeps parameters, topics and timers.  In the order applied:
+
+* a NaN/inf force or reference is ignored (counted, a throttled warning);
+* a force sample not newer than the last one is ignored: answered again it
+  would apply its integral increment twice (unstamped samples are taken in
+  arrival order, a stamp older by more than ``force_timeout`` is a
+  restarted source);
+* the reference is clamped to ``reference_limits``;
+* before the first reference, and while disabled: 0 A;
+* no force sample for ``force_timeout`` (``WATCHDOG_TICKS`` ticks) -> 0 A and
+  ERROR until samples are back; control then resumes from 0 A;
+* otherwise the law's answer, or 0 A and ERROR with the reason if its
+  arithmetic did not compute (the law resets; the next sample that computes
+  resumes from 0 A).
+
+What the node should log comes back as :class:`Note` rows (``drain_notes``),
+and ``status_changed`` says when the status should be published at once.
+"""
+from dataclasses import dataclass
+import math
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+
+from sma_control.core.controller_kinds import AnyConfig, Controller, make_controller, reconfigure
+from sma_control.core.gains import kp_warning as tvp_kp_warning
+from sma_control.core.hysteresis_control import kp_warning as hysteresis_kp_warning
+from sma_control.core.operating_range import validate_reference_limits
+
+#: status levels (the values of diagnostic_msgs/DiagnosticStatus)
+OK, WARN, ERROR = 0, 1, 2
+
+#: Fields of a sample's state row (the node's ``~/state``), in this order.
+#: NaN marks a value not computed on that sample (no reference yet, or disabled).
+STATE_FIELDS = (
+    'stamp',       # s: header.stamp of the force sample this command answers
+    'reference',   # N: reference used (after clamping)
+    'force',       # N: the force sample
+    'error',       # N: reference - force
+    'chi',         # sqrt(max(y, 0)), the scheduling variable (model units)
+    'a1',          # frozen-model a1(chi)
+    'kp',          # proportional gain (model units)
+    'ki',          # integral gain (model units)
+    'command',     # A: current_command published for this sample
+    'saturated',   # 1 if the law asked for a current outside current_limits
+    'enabled',     # 1 if ~/enable is true
+)
+#: index of the command [A] in a state row
+COMMAND = STATE_FIELDS.index('command')
+
+#: The watchdog ticks this many times per force_timeout.
+WATCHDOG_TICKS = 4
+#: Operating points (forces across reference_limits) checked for kp <= 0.
+KP_CHECK_POINTS = 64
+
+#: event counters (keys of ``InputSupervisor.counts``)
+COUNTS = ('samples', 'nan_force', 'stale_force', 'nan_reference', 'clamped', 'saturated',
+          'timeouts', 'faults')
+
+_NAN = math.nan
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """The supervisor's limits (the ``controller`` parameters of the same names)."""
+
+    reference_limits: Tuple[float, float] = (0.0, 12.0)   # N
+    force_timeout: float = 0.5                            # s
+
+
+def validate_supervisor_config(config: SupervisorConfig) -> Optional[str]:
+    """Return why ``config`` cannot be used, or None."""
+    reason = validate_reference_limits(config.reference_limits)
+    if reason:
+        return reason
+    timeout = config.force_timeout
+    if not isinstance(timeout, (int, float)) or not math.isfinite(timeout) or timeout <= 0.0:
+        return f'force_timeout must be > 0 s, got {timeout}'
+    return None
+
+
+@dataclass(frozen=True)
+class Note:
+    """A line for the node's log."""
+
+    level: str          # 'info', 'warning' or 'error'
+    text: str
+    throttle: str = ''  # non-empty: a key; the node repeats a key at most every few seconds
+
+
+@dataclass(frozen=True)
+class Status:
+    """The supervisor's status, for ``/diagnostics``."""
+
+    level: int                  # OK, WARN or ERROR
+    message: str
+    values: Dict[str, object]
+
+
+def kp_warning_over(config: AnyConfig, reference_limits: Tuple[float, float]) -> Optional[str]:
+    """Return a warning if kp <= 0 somewhere over ``reference_limits``, else None."""
+    if config.kind != 'tvp':
+        return hysteresis_kp_warning(config)
+    model = config.model
+    forces = np.linspace(reference_limits[0], reference_limits[1], KP_CHECK_POINTS)
+    return tvp_kp_warning(model.a1_of_y(model.force_to_y(forces)), model.b1, config.poles)
+
+
+class InputSupervisor:
+    """Guards the law's inputs, runs the force watchdog and keeps the status."""
+
+    def __init__(self, law_config: AnyConfig, config: SupervisorConfig,
+                 force_topic: str = 'force') -> None:
+        """Start disabled from nothing: enabled, no reference, no sample yet."""
+        self._force_topic = force_topic   # for the text of the start-up timeout
+        self._law: Optional[Controller] = None
+        self._reference: Optional[float] = None       # N, clamped
+        self._reference_raw: Optional[float] = None   # N, as received
+        self._clamped = False
+        self._enabled = True
+        self._timed_out = False
+        self._silent_ticks = 0
+        self._last_stamp = 0.0   # s, newest accepted force stamp (0: none / unstamped)
+        self._kp_warning: Optional[str] = None
+        self._fault: Optional[str] = None   # the law's last non-finite sample, until one computes
+        self._last_fault = ''               # the reason of the last one, for the status
+        self.last_step = None
+        self._last_command: Optional[float] = None   # A, the last command of the law
+        self.counts: Dict[str, int] = {name: 0 for name in COUNTS}
+        self._counts_at_tick = dict(self.counts)
+        self.notes: List[Note] = []
+        self.status_changed = True
+        self.configure(law_config, config)
+
+    # -- configuration ------------------------------------------------------
+    @property
+    def law(self) -> Controller:
+        """Return the control law in use."""
+        return self._law
+
+    @property
+    def config(self) -> SupervisorConfig:
+        """Return the limits in force."""
+        return self._config
+
+    @property
+    def watchdog_period(self) -> float:
+        """Return the period [s] the node's watchdog timer should tick at."""
+        return self._config.force_timeout / WATCHDOG_TICKS
+
+    @property
+    def enabled(self) -> bool:
+        """Tell whether control is on (the ``~/enable`` service)."""
+        return self._enabled
+
+    def configure(self, law_config: AnyConfig, config: SupervisorConfig) -> None:
+        """
+        Use a new law configuration and limits, bumplessly (the law keeps its state).
+
+        Raises ValueError (and changes nothing) if either is invalid.
+        """
+        reason = validate_supervisor_config(config)
+        if reason:
+            raise ValueError(reason)
+        if self._law is None:
+            self._law = make_controller(law_config)
+        else:
+            self._law = reconfigure(self._law, law_config)
+        self._config = config
+        self._kp_warning = kp_warning_over(law_config, config.reference_limits)
+        if self._kp_warning:
+            self._note('warning', f'over reference_limits: {self._kp_warning}')
+        if self._reference_raw is not None:
+            self._set_reference(self._reference_raw)
+        self.status_changed = True
+
+    # -- per-sample path ----------------------------------------------------
+    def force_sample(self, force: float, stamp: float) -> Optional[Tuple[float, ...]]:
+        """
+        Answer one force sample [N] stamped ``stamp`` [s] (0: unstamped).
+
+        Return its state row (``STATE_FIELDS``; the command [A] at
+        ``COMMAND``), or None if it gets no command (non-finite, duplicated
+        or out of order).
+        """
+        if not math.isfinite(force):
+            self.counts['nan_force'] += 1
+            self._note('warning', f'ignored a non-finite force sample ({force}): '
+                       'no command for it', 'nan_force')
+            return None
+        if not self._is_new_sample(stamp):
+            return None
+        self._silent_ticks = 0
+        if self._timed_out:
+            self._timed_out = False
+            self._note('info', 'force samples are back: control resumes from 0 A')
+            self.status_changed = True
+        counts = self.counts
+        counts['samples'] += 1
+        reference = self._reference
+        if reference is None or not self._enabled:
+            self._law.idle(1, 0.0)
+            return (stamp, _NAN if reference is None else reference, force, _NAN, _NAN, _NAN,
+                    _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0)
+        step = self._law.step(force, reference)
+        command = step.command
+        fault = step.fault
+        if fault is None and not math.isfinite(command):   # any law: never a NaN out
+            self._law.reset(0.0)
+            fault = f'the law returned a non-finite command ({command}): 0 A, state reset'
+            command = 0.0
+        if fault is not None or self._fault is not None:
+            self._fault_changed(fault)
+        if step.saturated:
+            counts['saturated'] += 1
+        self.last_step = step
+        self._last_command = command
+        return (stamp, reference, force, step.error, step.chi, step.a1, step.kp, step.ki,
+                command, 1.0 if step.saturated else 0.0, 1.0)
+
+    def _is_new_sample(self, t: float) -> bool:
+        last = self._last_stamp
+        if t == 0.0 or last == 0.0 or t > last:
+            self._last_stamp = t
+            return True
+        if last - t >= self._config.force_timeout:
+            self._note('info', f'force stamps went back {last - t:.3f} s (> force_timeout): '
+                       'a restarted source, new time base')
+            self._last_stamp = t
+            return True
+        self.counts['stale_force'] += 1
+        self._note('warning', f'ignored a force sample stamped {t:.6f} s, not newer than the '
+                   f'last one ({last:.6f} s): duplicated or out of order, no command for it',
+                   'stale_force')
+        return False
+
+    def _fault_changed(self, fault: Optional[str]) -> None:
+        """Count and report a sample the law could not compute, or the first one after."""
+        first = self._fault is None
+        self._fault = fault
+        if fault is None:
+            self._note('info', 'the control law computes finitely again: '
+                       'control resumes from 0 A')
+        else:
+            self.counts['faults'] += 1
+            self._last_fault = fault
+            self._note('error', fault, 'fault')
+        if first or fault is None:
+            self.status_changed = True
+
+    # -- reference, enable, watchdog ----------------------------------------
+    def reference(self, value: float) -> None:
+        """Take a new reference [N]: ignored if not finite, else clamped to the limits."""
+        if not math.isfinite(value):
+            self.counts['nan_reference'] += 1
+            self._note('warning', f'ignored a non-finite reference ({value}): keeping '
+                       f'{self._reference if self._reference is not None else "none"}',
+                       'nan_reference')
+            return
+        self._set_reference(value)
+
+    def _set_reference(self, value: float) -> None:
+        self._reference_raw = value
+        lo, hi = self._config.reference_limits
+        clamped = lo if value < lo else hi if value > hi else value
+        if clamped != value:
+            self.counts['clamped'] += 1
+            self._note('warning', f'reference {value:g} N outside reference_limits '
+                       f'[{lo:g}, {hi:g}] N: clamped to {clamped:g} N', 'clamped')
+        first = self._reference is None
+        clamp_changed = (clamped != value) != self._clamped
+        self._clamped = clamped != value
+        self._reference = clamped
+        if first:
+            self._note('info', f'first reference {clamped:g} N: control starts')
+        if first or clamp_changed:
+            self.status_changed = True
+
+    def set_enabled(self, on: bool) -> Tuple[bool, str]:
+        """
+        Enable or disable control; return (whether it changed, the answer for the caller).
+
+        A change resets the law (0 A; back on, control resumes from 0 A
+        without a proportional kick); a repeated request changes nothing.
+        """
+        on = bool(on)
+        if on == self._enabled:
+            return False, f"already {'enabled' if on else 'disabled'}"
+        self._enabled = on
+        self._law.reset(0.0)
+        message = ('enabled: control resumes from 0 A' if on
+                   else 'disabled: commanding 0 A, integrator reset')
+        self._note('info', message)
+        self.status_changed = True
+        return True, message
+
+    def tick(self) -> Tuple[bool, Status]:
+        """
+        Advance the watchdog one tick; return (command 0 A now, the status to publish).
+
+        ``WATCHDOG_TICKS`` ticks without a force sample time out: the law
+        resets and every tick commands 0 A until samples are back.  The
+        warnings about ignored inputs last until the tick after the last one.
+        """
+        self._silent_ticks += 1
+        counts = self.counts
+        if not self._timed_out and self._silent_ticks >= WATCHDOG_TICKS:
+            self._timed_out = True
+            counts['timeouts'] += 1
+            self._law.reset(0.0)
+            # normal while the force source starts: say it, without alarm
+            self._note('error' if counts['samples'] else 'warning', self._timeout_text())
+        status = self.status()
+        self._counts_at_tick = dict(counts)
+        return self._timed_out, status
+
+    def _timeout_text(self) -> str:
+        timeout = self._config.force_timeout
+        if not self.counts['samples']:
+            return (f"no force sample received yet on '{self._force_topic}'"
+                    f' (force_timeout {timeout:g} s): commanding 0 A')
+        return f'no force sample for {timeout:g} s (force_timeout): commanding 0 A'
+
+    # -- reporting ----------------------------------------------------------
+    def _note(self, level: str, text: str, throttle: str = '') -> None:
+        self.notes.append(Note(level, text, throttle))
+
+    def drain_notes(self) -> List[Note]:
+        """Return the notes since the last call, and forget them."""
+        notes, self.notes = self.notes, []
+        return notes
+
+    def status(self) -> Status:
+        """Return the status now (the first case that holds) and clear ``status_changed``."""
+        self.status_changed = False
+        counts, before = self.counts, self._counts_at_tick
+        new = {name: counts[name] - before[name] for name in COUNTS}
+        if self._timed_out:
+            level, message = ERROR, self._timeout_text()
+        elif self._fault is not None or new['faults']:
+            level, message = ERROR, self._fault or self._last_fault
+        elif not self._enabled:
+            level, message = OK, 'disabled (~/enable false): commanding 0 A'
+        elif self._reference is None:
+            level, message = OK, 'waiting for the first reference: commanding 0 A'
+        elif new['nan_force'] or new['nan_reference']:
+            level, message = WARN, (f"ignored non-finite inputs: {counts['nan_force']} force, "
+                                    f"{counts['nan_reference']} reference samples so far")
+        elif new['stale_force']:
+            level, message = WARN, (f"ignored duplicated or out-of-order force samples: "
+                                    f"{counts['stale_force']} so far")
+        elif self._clamped:
+            level, message = WARN, (f'reference {self._reference_raw:g} N clamped to '
+                                    f'{self._reference:g} N (reference_limits)')
+        elif self._kp_warning:
+            level, message = WARN, self._kp_warning
+        else:
+            level, message = OK, 'controlling'
+        step = self.last_step
+        values = {
+            'force samples': counts['samples'],
+            'non-finite force samples ignored': counts['nan_force'],
+            'stale force samples ignored': counts['stale_force'],
+            'non-finite references ignored': counts['nan_reference'],
+            'references clamped': counts['clamped'],
+            'saturated samples': counts['saturated'],
+            'force timeouts': counts['timeouts'],
+            'non-finite law samples (0 A)': counts['faults'],
+            'enabled': self._enabled,
+            'reference [N]': 'none' if self._reference is None else f'{self._reference:g}',
+            'last command [A]': 'none' if step is None else f'{self._last_command:.6g}',
+            'last kp': 'none' if step is None else f'{step.kp:.6g}',
+            'last ki': 'none' if step is None else f'{step.ki:.6g}',
+        }
+        return Status(level, message, values)

@@ -1,0 +1,247 @@
+"""
+InputSupervisor: what reaches the law, the force watchdog and the status, without ROS.
+
+The node test (test_controller_node.py) checks the same behaviour over DDS;
+here each rule is exercised directly, sample by sample and tick by tick.
+"""
+import dataclasses
+import math
+
+import pytest
+
+from sma_control.core.controller import GainScheduledPI
+from sma_control.core.parameters import config_from_parameters, supervisor_config_from_parameters
+from sma_control.core.supervisor import (COMMAND, ERROR, InputSupervisor, OK, STATE_FIELDS,
+                                         SupervisorConfig, validate_supervisor_config,
+                                         WARN, WATCHDOG_TICKS)
+
+LAW = config_from_parameters({})                 # the paper's TVP model (node defaults)
+LIMITS = SupervisorConfig(reference_limits=(0.0, 12.0), force_timeout=0.5)
+FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
+
+
+def supervisor(**limits) -> InputSupervisor:
+    """Return a fresh supervisor of the default law, its notes and status taken."""
+    sup = InputSupervisor(LAW, dataclasses.replace(LIMITS, **limits), '/force')
+    sup.drain_notes()
+    sup.status()
+    return sup
+
+
+def texts(sup: InputSupervisor):
+    """Return (level, text) of the notes since the last call."""
+    return [(n.level, n.text) for n in sup.drain_notes()]
+
+
+def run_ticks(sup: InputSupervisor, n: int):
+    """Tick the watchdog n times; return the last (timed out, status)."""
+    for _ in range(n):
+        result = sup.tick()
+    return result
+
+
+# --- configuration ----------------------------------------------------------------------------
+@pytest.mark.parametrize('limits, words', [
+    (dict(reference_limits=(5.0, 1.0)), 'min < max'),
+    (dict(reference_limits=(0.0, 1e308)), 'within [-1000, 1000] N'),
+    (dict(reference_limits=(0.0,)), 'two finite numbers'),
+    (dict(force_timeout=0.0), 'force_timeout must be > 0 s'),
+    (dict(force_timeout=math.nan), 'force_timeout must be > 0 s'),
+])
+def test_unusable_limits_are_refused_with_their_reason_and_change_nothing(limits, words):
+    bad = dataclasses.replace(LIMITS, **limits)
+    reason = validate_supervisor_config(bad)
+    assert reason and words in reason
+    sup = supervisor()
+    with pytest.raises(ValueError, match='.'):
+        sup.configure(LAW, bad)
+    assert sup.config == LIMITS
+
+
+def test_limits_from_parameters_and_the_watchdog_period():
+    config = supervisor_config_from_parameters({'reference_limits': [1.0, 9.0],
+                                                'force_timeout': 2.0})
+    assert config == SupervisorConfig((1.0, 9.0), 2.0)
+    assert supervisor(force_timeout=2.0).watchdog_period == 2.0 / WATCHDOG_TICKS
+
+
+# --- force samples ----------------------------------------------------------------------------
+def test_zero_amperes_before_the_first_reference_then_the_law():
+    sup, law = supervisor(), GainScheduledPI(LAW)
+    row = sup.force_sample(5.0, 1.0)
+    assert row[COMMAND] == 0.0 and math.isnan(row[FIELD['reference']])
+    assert row[FIELD['enabled']] == 1.0 and len(row) == len(STATE_FIELDS)
+    assert sup.status().message == 'waiting for the first reference: commanding 0 A'
+    sup.reference(6.0)
+    assert texts(sup) == [('info', 'first reference 6 N: control starts')]
+    row = sup.force_sample(5.0, 2.0)
+    step = law.step(5.0, 6.0)
+    assert row == (2.0, 6.0, 5.0, step.error, step.chi, step.a1, step.kp, step.ki,
+                   step.command, 0.0, 1.0)
+    assert sup.status().level == OK and sup.status().message == 'controlling'
+
+
+def test_non_finite_force_samples_get_no_command_and_a_warning_for_one_tick():
+    sup = supervisor()
+    sup.reference(6.0)
+    for bad in (math.nan, math.inf, -math.inf):
+        assert sup.force_sample(bad, 1.0) is None
+    notes = sup.drain_notes()
+    assert [n.throttle for n in notes][-3:] == ['nan_force'] * 3
+    assert notes[-1].text == 'ignored a non-finite force sample (-inf): no command for it'
+    assert sup.counts['nan_force'] == 3 and sup.counts['samples'] == 0
+    timed_out, status = sup.tick()
+    assert not timed_out and status.level == WARN
+    assert status.message == 'ignored non-finite inputs: 3 force, 0 reference samples so far'
+    assert sup.force_sample(5.0, 1.0) is not None
+    assert sup.tick()[1].message == 'controlling'        # one tick later: OK again
+
+
+def test_duplicated_and_older_stamps_are_ignored_unstamped_and_restarts_answered():
+    sup = supervisor(force_timeout=0.5)
+    sup.reference(6.0)
+    assert sup.force_sample(5.0, 10.0) is not None
+    assert sup.force_sample(5.0, 10.0) is None             # duplicate
+    assert sup.force_sample(5.0, 9.8) is None              # older, within force_timeout
+    note = sup.drain_notes()[-1]
+    assert note.throttle == 'stale_force' and note.text.startswith(
+        'ignored a force sample stamped 9.800000 s, not newer than the last one (10.000000 s)')
+    assert sup.counts['stale_force'] == 2
+    assert sup.tick()[1].message == 'ignored duplicated or out-of-order force samples: 2 so far'
+    assert sup.force_sample(5.0, 0.0) is not None           # unstamped: arrival order
+    assert sup.force_sample(5.0, 10.1) is not None
+    assert sup.force_sample(5.0, 0.05) is not None          # back by 10 s: a restarted source
+    assert ('info', 'force stamps went back 10.050 s (> force_timeout): a restarted source, '
+            'new time base') in texts(sup)
+
+
+# --- references -------------------------------------------------------------------------------
+@pytest.mark.parametrize('value, used', [
+    (1e308, 12.0), (-1e308, 0.0), (5e-324, 5e-324), (-0.0, 0.0), (1e-300, 1e-300),
+    (12.0, 12.0), (20.0, 12.0),
+])
+def test_references_are_clamped_without_overflow(value, used):
+    sup, law = supervisor(), GainScheduledPI(LAW)
+    sup.reference(value)
+    row = sup.force_sample(5.0, 1.0)
+    assert row[FIELD['reference']] == used
+    assert row[COMMAND] == law.step(5.0, used).command
+    assert all(math.isfinite(v) for v in row)
+
+
+def test_a_clamped_reference_warns_while_it_is_outside_and_limits_reclamp_it():
+    sup = supervisor()
+    sup.reference(20.0)
+    assert ('warning', 'reference 20 N outside reference_limits [0, 12] N: clamped to 12 N') \
+        in texts(sup)
+    assert sup.status_changed
+    status = sup.status()
+    assert status.level == WARN and status.message == \
+        'reference 20 N clamped to 12 N (reference_limits)'
+    assert status.values['references clamped'] == 1
+    sup.configure(LAW, dataclasses.replace(LIMITS, reference_limits=(0.0, 30.0)))
+    assert sup.status().message == 'controlling'           # 20 N is inside the new limits
+    assert sup.force_sample(5.0, 1.0)[FIELD['reference']] == 20.0
+
+
+def test_a_non_finite_reference_is_ignored_and_the_last_one_kept():
+    sup = supervisor()
+    sup.reference(6.0)
+    sup.reference(math.nan)
+    assert texts(sup)[-1] == ('warning', 'ignored a non-finite reference (nan): keeping 6.0')
+    assert sup.force_sample(5.0, 1.0)[FIELD['reference']] == 6.0
+    assert sup.counts['nan_reference'] == 1
+
+
+# --- enable and the watchdog ------------------------------------------------------------------
+def test_disable_gives_zero_amperes_and_enable_resumes_from_zero_without_a_kick():
+    sup, law = supervisor(), GainScheduledPI(LAW)
+    sup.reference(6.0)
+    for t in (1.0, 2.0):
+        sup.force_sample(5.0, t)
+    assert sup.set_enabled(False) == (True, 'disabled: commanding 0 A, integrator reset')
+    assert sup.set_enabled(False) == (False, 'already disabled')
+    row = sup.force_sample(5.0, 3.0)
+    assert row[COMMAND] == 0.0 and row[FIELD['enabled']] == 0.0
+    assert sup.status().message == 'disabled (~/enable false): commanding 0 A'
+    assert sup.set_enabled(True) == (True, 'enabled: control resumes from 0 A')
+    assert sup.force_sample(5.0, 4.0)[COMMAND] == law.step(5.0, 6.0).command   # from reset
+
+
+def test_silence_for_force_timeout_gives_zero_amperes_error_and_a_restart_from_zero():
+    sup, law = supervisor(), GainScheduledPI(LAW)
+    timed_out, status = run_ticks(sup, WATCHDOG_TICKS)
+    assert timed_out and status.level == ERROR
+    assert status.message == ("no force sample received yet on '/force' (force_timeout 0.5 s): "
+                              'commanding 0 A')
+    assert texts(sup)[-1][0] == 'warning'                  # at start-up: no alarm in the log
+    sup.reference(6.0)
+    sup.force_sample(5.0, 1.0)
+    assert ('info', 'force samples are back: control resumes from 0 A') in texts(sup)
+    law.step(5.0, 6.0)
+    assert not sup.tick()[0]
+    assert not run_ticks(sup, WATCHDOG_TICKS - 2)[0]       # 3 silent ticks: not yet
+    timed_out, status = sup.tick()
+    assert timed_out and status.message == \
+        'no force sample for 0.5 s (force_timeout): commanding 0 A'
+    assert texts(sup)[-1] == ('error', status.message)
+    assert sup.tick()[0]                                   # every tick: 0 A again
+    assert sup.counts['timeouts'] == 2
+    law.reset(0.0)
+    assert sup.force_sample(5.0, 2.0)[COMMAND] == law.step(5.0, 6.0).command
+
+
+# --- the law's faults and warnings ------------------------------------------------------------
+def test_a_sample_that_does_not_compute_gives_zero_error_and_control_resumes():
+    sup, law = supervisor(), GainScheduledPI(LAW)
+    sup.reference(6.0)
+    for t in (1.0, 2.0):
+        assert sup.force_sample(5.0, t)[COMMAND] == law.step(5.0, 6.0).command
+    row = sup.force_sample(1e308, 3.0)
+    assert row[COMMAND] == 0.0 and sup.counts['faults'] == 1
+    level, text = texts(sup)[-1]
+    assert level == 'error' and text.startswith('non-finite control law at force 1e+308 N')
+    status = sup.status()
+    assert status.level == ERROR and status.message == text
+    assert status.values['last command [A]'] == '0'
+    law.reset(0.0)
+    assert sup.force_sample(5.0, 4.0)[COMMAND] == law.step(5.0, 6.0).command
+    assert texts(sup) == [('info', 'the control law computes finitely again: '
+                                   'control resumes from 0 A')]
+    assert sup.status().level == ERROR                 # until the tick after the last fault
+    sup.tick()
+    assert sup.tick()[1].message == 'controlling'
+
+
+def test_a_law_that_returns_a_non_finite_command_still_gives_zero_amperes():
+    # no law of the package does (their own guard answers first); a future one might
+    class NanLaw(GainScheduledPI):
+        def step(self, force, reference):
+            return dataclasses.replace(super().step(force, reference), command=math.nan)
+
+    sup = supervisor()
+    sup._law = NanLaw(LAW)
+    sup.reference(6.0)
+    assert sup.force_sample(5.0, 1.0)[COMMAND] == 0.0
+    assert sup.status().message == \
+        'the law returned a non-finite command (nan): 0 A, state reset'
+
+
+def test_kp_not_positive_over_the_reference_range_is_a_warning():
+    fast = dataclasses.replace(LAW, poles=(0.99, 0.99))       # lambda1*lambda2 > -a1
+    sup = InputSupervisor(fast, LIMITS)
+    assert any(n.level == 'warning' and n.text.startswith('over reference_limits: kp <= 0')
+               for n in sup.drain_notes())
+    sup.reference(6.0)
+    assert sup.status().message.startswith('kp <= 0 (down to')
+
+
+def test_the_status_values_count_every_event():
+    sup = supervisor()
+    values = sup.status().values
+    assert set(values) == {
+        'force samples', 'non-finite force samples ignored', 'stale force samples ignored',
+        'non-finite references ignored', 'references clamped', 'saturated samples',
+        'force timeouts', 'non-finite law samples (0 A)', 'enabled', 'reference [N]',
+        'last command [A]', 'last kp', 'last ki'}
+    assert values['reference [N]'] == 'none' and values['last command [A]'] == 'none'
