@@ -6,7 +6,7 @@ import pytest
 
 from bag_factory import (PERIOD_NS, signals, write_mcap_independent, write_project_bag,
                          write_sqlite_independent)
-from sma_control.ident.bag_io import BagError, read_bag
+from sma_control.ident.bag_io import BagError, read_bag, resolve_topic
 
 
 def _check(series, n=300, current_topic='/current'):
@@ -50,6 +50,30 @@ def test_namespaced_topics_resolve(tmp_path):
                             current_topic='/left/current')
     series = read_bag(str(bag))
     assert series.force.topic == '/left/force' and series.current.topic == '/left/current'
+
+
+def test_topics_without_a_leading_slash_resolve(tmp_path):
+    """rosbag2's own test bags record 'force', 'AAA': exact names first, then '/name'."""
+    bag = write_project_bag(tmp_path / 'b', force_topic='force', current_topic='AAA')
+    series = read_bag(str(bag), force_topic='force', current_topics=['AAA'])
+    assert series.force.topic == 'force' and series.current.topic == 'AAA'
+    assert read_bag(str(bag), force_topic='/force', current_topics=['/AAA']).force.topic == \
+        'force'
+    both = write_project_bag(tmp_path / 'c', force_topic='force', current_topic='/force_copy')
+    assert read_bag(str(both), current_topics=['force_copy']).current.topic == '/force_copy'
+
+
+def test_resolution_order_exact_then_slash_then_one_namespace():
+    topics = ['force', '/force', '/left/force', '/right/current', 'ns/x']
+    assert resolve_topic('force', topics) == 'force'
+    assert resolve_topic('/force', topics) == '/force'
+    assert resolve_topic('current', topics) == '/right/current'
+    assert resolve_topic('x', topics) == 'ns/x'
+    assert resolve_topic('/left/force', topics) == '/left/force'
+    assert resolve_topic('left/force', topics) == '/left/force'
+    assert resolve_topic('other/force', topics) is None
+    with pytest.raises(BagError, match=r"topic 'y' is ambiguous in the bag: \['/a/y', '/b/y'\]"):
+        resolve_topic('y', ['/a/y', '/b/y'])
 
 
 def test_missing_topic_lists_topics_with_types(tmp_path):

@@ -6,7 +6,9 @@ sample, and publishes the next one only after the command for the previous
 one arrived (answering each command with ``current``), so the test checks
 excite's one-command-per-sample contract without the plant model.
 """
+import os
 import signal
+import subprocess
 import time
 
 import numpy as np
@@ -15,7 +17,7 @@ from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
-from sma_control.rosutil.node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import executable_path, NodeProcess, RosTestNode
 from sma_control.ident.bag_io import read_bag
 from sma_control.ident.excitation import prs_levels
 from sma_control.rosutil.qos import SENSOR_QOS
@@ -103,6 +105,72 @@ def test_excite_lockstep_records_one_command_per_sample(tmp_path, storage):
     assert np.allclose(a.force[1:], 10.0 * a.current[:-1])
 
 
+class LateCurrent(Responder):
+    """A plant whose ``current`` publisher appears late: answers before that are lost."""
+
+    def __init__(self, ros: RosTestNode) -> None:
+        super().__init__(ros)
+        ros.node.destroy_publisher(self.current_pub)
+        self.current_pub = None
+        self.lost = 0
+
+    def ready(self) -> bool:
+        return self.force_pub.get_subscription_count() > 0
+
+    def advertise_current(self) -> None:
+        self.current_pub = self.ros.node.create_publisher(Float64, 'current', SENSOR_QOS)
+
+    def _on_command(self, msg: Float64) -> None:
+        self.commands.append(msg.data)
+        self.applied = msg.data
+        if self.current_pub is None:
+            self.lost += 1
+        else:
+            self.current_pub.publish(Float64(data=msg.data))
+        self.k += 1
+        self.sample()
+
+
+def test_first_command_waits_until_current_is_matched(tmp_path):
+    """The first force sample is answered only once the current subscription is matched."""
+    out = tmp_path / 'bag'
+    with RosTestNode('late_plant') as ros:
+        plant = LateCurrent(ros)
+        with NodeProcess('excite', params={'output': str(out), 'use_sim_time': True,
+                                           'samples': 200}) as proc:
+            assert ros.spin_until(plant.ready, 20.0), proc.output()
+            ros.spin_for(0.3)
+            plant.sample()                  # sample 0, while nothing publishes current
+            ros.spin_for(1.5)
+            assert plant.commands == [], 'a command was sent before current was matched'
+            plant.advertise_current()
+            assert ros.spin_until(lambda: not proc.alive(), 60.0), proc.output()
+            assert proc.proc.wait(10) == 0, proc.output()
+    assert plant.lost == 0
+    series = read_bag(str(out))
+    assert len(series.force.value) == 200
+    assert len(series.current.value) == 200          # every answer recorded
+    assert len(plant.commands) == 201                 # and the final 0 A
+
+
+def test_without_a_current_publisher_it_starts_after_the_match_timeout_and_says_so(tmp_path):
+    from sma_control.nodes.excite_node import MATCH_TIMEOUT
+    out = tmp_path / 'bag'
+    with RosTestNode('late_plant') as ros:
+        plant = LateCurrent(ros)            # never advertises current
+        with NodeProcess('excite', params={'output': str(out), 'use_sim_time': True,
+                                           'samples': 20}) as proc:
+            assert ros.spin_until(plant.ready, 20.0), proc.output()
+            ros.spin_for(0.3)
+            start = time.monotonic()
+            plant.sample()
+            assert ros.spin_until(lambda: plant.commands, MATCH_TIMEOUT + 10.0)
+            assert time.monotonic() - start >= MATCH_TIMEOUT - 0.5
+            assert ros.spin_until(lambda: not proc.alive(), 30.0), proc.output()
+    assert 'no publisher of /current matched within 5 s: starting anyway' in proc.output()
+    assert len(plant.commands) == 21
+
+
 def test_independent_reader_accepts_excite_bag(tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -133,6 +201,17 @@ def test_existing_output_refused_and_left_alone(tmp_path):
     assert code == 2
     assert 'exists; refusing to overwrite' in proc.output()
     assert [p.name for p in out.iterdir()] == ['keep.txt']
+
+
+def test_output_in_a_missing_or_unwritable_folder_refused_at_start(tmp_path):
+    for folder, message in ((tmp_path / 'nope', 'does not exist (create it first)'),
+                            ('/sys', 'cannot write in folder /sys (')):
+        res = subprocess.run([executable_path('excite'), '--ros-args', '-p',
+                              f'output:={folder}/bag'], capture_output=True, text=True,
+                             timeout=30, cwd=tmp_path)
+        assert res.returncode == 2
+        assert f'[excite] error: output {folder}/bag: ' in res.stderr and message in res.stderr
+    assert os.listdir(tmp_path) == []
 
 
 @pytest.mark.parametrize('params, message', [

@@ -17,7 +17,7 @@ anything else (another layout, big-endian data) goes through the deserializer.
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 from rosbags.rosbag2 import Reader
@@ -131,16 +131,28 @@ def _check_against_deserializer(raws: List[bytes], msgtype: str, values: np.ndar
 _DECODERS = {FORCE_TYPE: _decode_wrench, FLOAT_TYPE: _decode_float64}
 
 
-def _resolve(topic: str, available: Dict[str, str]) -> Optional[str]:
-    """'force' matches '/force' or a single '/<ns>/force'; '/x/force' must match exactly."""
-    if topic.startswith('/'):
-        return topic if topic in available else None
-    if '/' + topic in available:
-        return '/' + topic
-    hits = [t for t in available if t.endswith('/' + topic)]
+def resolve_topic(topic: str, available: Iterable[str]) -> Optional[str]:
+    """
+    Return the bag topic that ``topic`` names, or None.
+
+    In order: the exact name; the same name with or without its leading
+    slash (rosbag2's own test bags record ``force``, ``AAA``); for a name
+    without namespace, the one ``/<ns>/force`` (or ``<ns>/force``) of the
+    bag.  Raises BagError naming the candidates if that last step finds more
+    than one.
+    """
+    names = set(available)
+    if topic in names:
+        return topic
+    other = topic[1:] if topic.startswith('/') else '/' + topic
+    if other in names:
+        return other
+    base = topic.lstrip('/')
+    if '/' in base:
+        return None
+    hits = sorted(t for t in names if t.endswith('/' + base))
     if len(hits) > 1:
-        raise BagError(f'topic {topic!r} is ambiguous in the bag: {sorted(hits)}; '
-                       f'give the full name')
+        raise BagError(f'topic {topic!r} is ambiguous in the bag: {hits}; give the full name')
     return hits[0] if hits else None
 
 
@@ -228,12 +240,12 @@ def read_bag(path: str, force_topic: str = 'force',
         topics = {t: (types[t], counts[t]) for t in types}
         if not topics:
             raise BagError(f'bag {path} is empty: it has no topics')
-        f_name = _resolve(force_topic, types)
+        f_name = resolve_topic(force_topic, types)
         if f_name is None:
             raise BagError(f'force topic {force_topic!r} not in the bag; {_listing(topics)}')
         c_name = None
         for cand in current_topics:
-            c_name = _resolve(cand, types)
+            c_name = resolve_topic(cand, types)
             if c_name is not None:
                 break
         if c_name is None:

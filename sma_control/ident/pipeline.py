@@ -23,6 +23,9 @@ from sma_control.ident.structure_search import SearchRow, search
 
 FIRST_ORDER = Structure(1, 1, 1)
 CHOICES = ('auto',) + INPUTS
+#: input:=auto: two inputs whose TVP simulation errors (1 - R_T^2) are within this
+#: fraction of each other are indistinguishable on the data (the pick is arbitrary)
+SAME_FIT = 0.05
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,27 @@ class Identification:
     def fit(self) -> InputFit:
         """Return the chosen input's fit."""
         return self.fits[self.chosen]
+
+    def input_choice(self) -> Optional[str]:
+        """Say which input ``input:=auto`` picked, by how much, and if the data can tell."""
+        if self.options.input != 'auto' or len(self.fits) < 2:
+            return None
+        best = self.chosen
+        other = next(k for k in self.fits if k != best)
+        r_best, r_other = self.fits[best].tvp_rt2_sim, self.fits[other].tvp_rt2_sim
+        if not math.isfinite(r_best):
+            return (f'input:=auto: the TVP model diverges in simulation with either input; '
+                    f'{best} is written, neither is usable open loop')
+        if not math.isfinite(r_other):
+            return (f'input:=auto picked {best}: TVP R_T^2 {r_best:.6f} (simulation); with '
+                    f'{other} the TVP model diverges')
+        text = (f'input:=auto picked {best}: TVP R_T^2 {r_best:.6f} against {r_other:.6f} '
+                f'for {other} (simulation), better by {r_best - r_other:.2g}')
+        if 1.0 - r_other <= (1.0 - r_best) * (1.0 + SAME_FIT):
+            text += (f'; the two inputs are indistinguishable on this data (simulation '
+                     f'errors within {SAME_FIT:.0%} of each other): the pick is arbitrary, '
+                     f'set input:=current or input:=current_squared to choose')
+        return text
 
     def static_warning(self) -> Optional[str]:
         """Say why the chosen TVP model is unsound open loop at the top of the data, or None."""

@@ -36,9 +36,15 @@ the findings) is stored in the bag's ``metadata.yaml`` ``custom_data``
 (``sma_control.ident.excite_record``).  The bag is created at start (an
 existing one is never overwritten) and closed on completion, SIGINT or
 SIGTERM, so it is readable up to the interruption; the node then sends 0 A.
+
+The first command goes out only when it and its answers can be recorded:
+``current_command`` has a subscriber and the ``force`` and ``current``
+subscriptions are matched to a publisher (a ``current`` message published
+before discovery matched it would never reach the bag), or, for the
+latter, ``MATCH_TIMEOUT`` passed (then with a warning).  In event mode the
+force sample that arrived meanwhile is answered then.
 """
 from dataclasses import replace
-import os
 import struct
 import time
 from typing import List, Optional
@@ -57,6 +63,7 @@ from sma_control.ident.excitation import PrsDesign
 from sma_control.ident.excite_record import DESIGNS, ExciteRecord
 from sma_control.ident.staircase import (StaircaseDesign, StaircaseError, analyse_staircase,
                                          format_findings)
+from sma_control.output_files import check_new_folder, OutputError
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
@@ -67,6 +74,9 @@ STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 MODES = ('event', 'timer')
 #: wall time after the last command to wait for its current/force answer [s]
 FINISH_WAIT = 1.0
+#: wall time to wait, once a plant answers, for the force and current subscriptions to be
+#: matched to a publisher; then the experiment starts anyway, with a warning [s]
+MATCH_TIMEOUT = 5.0
 _CDR_LE = b'\x00\x01'
 
 #: excite's experiment when no parameter says otherwise
@@ -199,6 +209,9 @@ class ExciteNode(Node):
         self.offset_ns = 0              # event mode: order after the last force stamp
         self.finished = False
         self.started = False
+        self._force_seen = False        # a force sample arrived (start_timeout)
+        self._pending_force: Optional[bytes] = None   # event mode: sample k = 0, unanswered
+        self._match_since: Optional[float] = None
         self._finish_at: Optional[float] = None
         self._t0 = time.monotonic()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -208,11 +221,11 @@ class ExciteNode(Node):
         self.pub = self.create_publisher(Float64, topics.CURRENT_COMMAND, SENSOR_QOS)
         # current before force: when both are ready the executor serves current
         # first, so the current answering sample k is filed before sample k+1
-        self.create_subscription(Float64, topics.CURRENT, self._on_current, SENSOR_QOS,
-                                 raw=True)
+        self._current_sub = self.create_subscription(Float64, topics.CURRENT,
+                                                     self._on_current, SENSOR_QOS, raw=True)
         from geometry_msgs.msg import WrenchStamped
-        self.create_subscription(WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS,
-                                 raw=True)
+        self._force_sub = self.create_subscription(WrenchStamped, topics.FORCE,
+                                                   self._on_force, SENSOR_QOS, raw=True)
         if not self.event_mode:
             self.create_timer(1.0 / v['sample_rate'], self._on_tick)
         self.create_timer(0.05, self._on_wall_tick, clock=self._wall)
@@ -244,9 +257,10 @@ class ExciteNode(Node):
 
     # -- bag -------------------------------------------------------------------------
     def _open_bag(self, storage: str) -> None:
-        if os.path.exists(self.path):
-            raise ConfigurationError(f'output {self.path} exists; refusing to overwrite it '
-                                     f'(choose another output)')
+        try:
+            check_new_folder(self.path)
+        except OutputError as exc:
+            raise ConfigurationError(str(exc)) from None
         try:
             self.writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
             self.writer.open()
@@ -278,13 +292,16 @@ class ExciteNode(Node):
     def _on_force(self, raw: bytes) -> None:
         if self.finished or self.writer is None:
             return
+        self._force_seen = True
         if self.event_mode:
             if self.sent >= len(self.sequence) and not self._designing:
                 self._finish('done')
                 return
             if not self.started:
-                if self.pub.get_subscription_count() < 1:
-                    return   # the command would be lost to discovery: wait for the next
+                if not self._ready_to_start():
+                    self._pending_force = raw    # answered once everything is matched
+                    return
+                self._pending_force = None
                 self._start()
         elif not self.started:
             return
@@ -318,7 +335,7 @@ class ExciteNode(Node):
         if self.finished or self.writer is None:
             return
         if not self.started:
-            if self.pub.get_subscription_count() < 1:
+            if not self._ready_to_start():
                 return
             self._start()
         if self._designing:
@@ -335,9 +352,17 @@ class ExciteNode(Node):
         """Start timeout, the wait for the last answer, progress diagnostics."""
         now = time.monotonic()
         timeout = self.params.values['start_timeout']
+        if (self._pending_force is not None and not self.started and not self.finished
+                and self._ready_to_start()):
+            self._on_force(self._pending_force)
         if not self.started and timeout > 0 and now - self._t0 > timeout:
-            self._abandon(f'no force samples on {self.resolve_topic_name(topics.FORCE)} '
-                          f'within {timeout:g} s: is hardware or sim_plant running?')
+            if not self._force_seen:
+                self._abandon(f'no force samples on {self.resolve_topic_name(topics.FORCE)} '
+                              f'within {timeout:g} s: is hardware or sim_plant running?')
+            if self.pub.get_subscription_count() < 1:
+                self._abandon(f'force samples arrive, but nothing subscribes to '
+                              f'{self.resolve_topic_name(topics.CURRENT_COMMAND)} within '
+                              f'{timeout:g} s: is hardware or sim_plant running?')
         if self.sent >= len(self.sequence) and not self.finished and not self._designing:
             if self._finish_at is None:
                 self._finish_at = now + FINISH_WAIT
@@ -351,6 +376,32 @@ class ExciteNode(Node):
                 force_recorded=self.forces, current_recorded=self.currents)
 
     # -- experiment ------------------------------------------------------------------
+    def _ready_to_start(self) -> bool:
+        """
+        Return True once the first command can go out and its answers be recorded.
+
+        The command publisher must have a subscriber (else the command is
+        lost), and the force and current subscriptions a publisher: answers
+        published before discovery matched them never reach the bag.  After
+        MATCH_TIMEOUT without the latter, start anyway with a warning.
+        """
+        if self.pub.get_subscription_count() < 1:
+            return False
+        unmatched = [self.resolve_topic_name(topic) for topic, sub in
+                     ((topics.FORCE, self._force_sub), (topics.CURRENT, self._current_sub))
+                     if sub.get_publisher_count() < 1]
+        if not unmatched:
+            return True
+        now = time.monotonic()
+        if self._match_since is None:
+            self._match_since = now
+        if now - self._match_since < MATCH_TIMEOUT:
+            return False
+        self.get_logger().warning(
+            f'no publisher of {" and ".join(unmatched)} matched within {MATCH_TIMEOUT:g} s: '
+            f'starting anyway; what it publishes before it is matched is not recorded')
+        return True
+
     def _start(self) -> None:
         self.started = True
         self.diagnostics.set(OK, 'recording', {'bag': self.path})

@@ -4,10 +4,12 @@
 A short-lived rclpy node, so its options are ROS parameters like every other
 executable's (``--ros-args -p bag:=... -p output:=...``) and ``apply_to`` can
 reach a running controller's parameter service.  Order of work, so that a
-bad input writes nothing: check the parameters and the output paths, read
-and align the bag, fit, and only then write the parameter file and the
-report (each to a temporary name first, then renamed), then push to the
-controller if asked.  Exit status: 0 on success, 1 when the data or the
+bad input writes nothing: check the parameters and every output path
+(folder exists and is writable, names free unless ``overwrite``, output and
+report apart), read and align the bag, fit, and only then write the
+parameter file and the report under temporary names and give them their
+final names all at once, each only if still free (``output_files``), then
+push to the controller if asked.  Exit status: 0 on success, 1 when the data or the
 controller refused, 2 for invalid parameters.
 
 The fitting modules (scipy) are imported when the work starts, not with
@@ -18,7 +20,6 @@ from __future__ import annotations
 import math
 import os
 import sys
-import tempfile
 from typing import Dict, List, Optional, TYPE_CHECKING
 
 import rclpy
@@ -31,6 +32,7 @@ from sma_control.ident.align import DEFAULT_TOLERANCE, AlignmentError, align
 from sma_control.ident.bag_io import BagError, read_bag
 from sma_control.ident.data import DataError
 from sma_control.ident.param_file import Value, model_parameters, params_text
+from sma_control.output_files import check_outputs, NewFiles, OutputError
 from sma_control.rosutil import cli
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.runner import ConfigurationError, init_ros
@@ -115,21 +117,10 @@ class IdentifyNode(Node):
 
     # -- checks before any work -------------------------------------------------------
     def _check_outputs(self) -> None:
+        """Every output path, before the bag is read: usable, free, apart from each other."""
+        from sma_control.ident.report import FILES
         v = self.params.values
-        if v['output'] and os.path.exists(v['output']) and not v['overwrite']:
-            raise IdentifyError(f'output {v["output"]} exists (set overwrite:=true to '
-                                f'replace it)')
-        if v['output'] and os.path.isdir(v['output']):
-            raise IdentifyError(f'output {v["output"]} is a folder, not a file')
-        folder = v['report']
-        from sma_control.ident import report as report_mod
-        if folder:
-            if os.path.exists(folder) and not os.path.isdir(folder):
-                raise IdentifyError(f'report {folder} exists and is not a folder')
-            clash = [f for f in report_mod.FILES if os.path.exists(os.path.join(folder, f))]
-            if clash and not v['overwrite']:
-                raise IdentifyError(f'report folder {folder} already has {clash} (set '
-                                    f'overwrite:=true to replace them)')
+        check_outputs(v['output'], v['report'], FILES, v['overwrite'])
 
     def _service_client(self):
         target = self.params.values['apply_to']
@@ -167,11 +158,16 @@ class IdentifyNode(Node):
                        'dropped_leading': aligned.dropped, 'start_ns': aligned.start_ns},
         }
         params = self._controller_parameters(ident)
+        with NewFiles(v['overwrite'], prefix='.identify_') as files:
+            if v['report']:     # first: it creates the folder, which may hold the output
+                self._write_report(files, ident, provenance, aligned)
+            if v['output']:
+                files.text(v['output'], params_text(params, self._comments(ident, provenance)))
+            files.commit()     # every file, or (a name taken meanwhile) none
         if v['output']:
-            _atomic_write(v['output'], params_text(params, self._comments(ident, provenance)))
             print(f'wrote {v["output"]}')
         if v['report']:
-            self._write_report(ident, provenance, aligned)
+            print(f'wrote report {v["report"]}/')
         if client is not None:
             self._apply(client, {k: p for k, p in params.items() if k.startswith('model.')})
         return 0
@@ -200,8 +196,7 @@ class IdentifyNode(Node):
             f'topics: {prov["force_topic"]} (force), {prov["current_topic"]} (current)',
             f'samples: {ident.samples}, sampling time {ident.period:.6g} s '
             f'({1 / ident.period:.6g} Hz); the controller must run at this rate',
-            f'input: {fit.input} (auto choice)' if ident.options.input == 'auto'
-            else f'input: {fit.input}',
+            ident.input_choice() or f'input: {fit.input}',
             f'units: y = (F - force_offset)/force_scale [N], v = (I - current_offset)/'
             f'current_scale [A], u = {"v^2" if fit.input == "current_squared" else "v"}',
         ]
@@ -241,31 +236,23 @@ class IdentifyNode(Node):
         warning = ident.static_warning()
         if warning and self.params.values['model'] == 'tvp':
             print(f'\nwarning: {warning}')
-        if len(ident.fits) > 1:
+        if ident.input_choice():
+            print(f'\n{ident.input_choice()}')
+        elif len(ident.fits) > 1:
             better = max(ident.fits, key=lambda k: _finite_or_worst(ident.fits[k].tvp_rt2_sim))
-            print(f'\nbetter input (TVP R_T^2 in simulation): {better}'
-                  + ('' if ident.options.input == 'auto'
-                     else f'; writing input = {ident.options.input} as requested'))
+            print(f'\nbetter input (TVP R_T^2 in simulation): {better}; writing input = '
+                  f'{ident.options.input} as requested')
 
-    def _write_report(self, ident: Identification, prov, aligned) -> None:
+    def _write_report(self, files: NewFiles, ident: Identification, prov, aligned) -> None:
+        """Write the report's files into a folder staged in ``files``."""
         from sma_control.ident import report as report_mod
         from sma_control.ident.structure_search import format_table
-        folder = self.params.values['report']
-        os.makedirs(folder, exist_ok=True)
         data = report_mod.summary(ident, prov, self.params.values['model'])
         data['table_text'] = {n: format_table(f.search) for n, f in ident.fits.items()}
-        tmp = tempfile.mkdtemp(prefix='.identify_', dir=folder)
-        try:
-            report_mod.write_json(os.path.join(tmp, report_mod.SUMMARY), data)
-            report_mod.write_sdp_csv(os.path.join(tmp, report_mod.SDP_CSV), ident.fit)
-            report_mod.plot_all(tmp, ident, aligned.t, aligned.force, aligned.current)
-            for name in report_mod.FILES:
-                os.replace(os.path.join(tmp, name), os.path.join(folder, name))
-        finally:
-            for name in os.listdir(tmp):
-                os.remove(os.path.join(tmp, name))
-            os.rmdir(tmp)
-        print(f'wrote report {folder}/ ({", ".join(report_mod.FILES)})')
+        tmp = files.folder(self.params.values['report'], report_mod.FILES)
+        report_mod.write_json(os.path.join(tmp, report_mod.SUMMARY), data)
+        report_mod.write_sdp_csv(os.path.join(tmp, report_mod.SDP_CSV), ident.fit)
+        report_mod.plot_all(tmp, ident, aligned.t, aligned.force, aligned.current)
 
     def _apply(self, client, params: Dict[str, Value]) -> None:
         req = SetParametersAtomically.Request()
@@ -304,19 +291,6 @@ def _param_msg(name: str, value: Value) -> ParameterMsg:
     return ParameterMsg(name=name, value=pv)
 
 
-def _atomic_write(path: str, text: str) -> None:
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix='.identify_', dir=folder)
-    try:
-        with os.fdopen(fd, 'w') as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
 def run(args: Optional[List[str]] = None) -> int:
     """Parse ROS arguments, run once, return the exit status."""
     argv = sys.argv if args is None else args
@@ -328,7 +302,7 @@ def run(args: Optional[List[str]] = None) -> int:
     except ConfigurationError as exc:
         cli.print_error(str(exc), 'identify')
         return 2
-    except (IdentifyError, BagError, AlignmentError, DataError) as exc:
+    except (IdentifyError, OutputError, BagError, AlignmentError, DataError) as exc:
         cli.print_error(str(exc), 'identify')
         return 1
     finally:
