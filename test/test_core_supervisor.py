@@ -10,14 +10,19 @@ import math
 import pytest
 
 from sma_control.core.controller import GainScheduledPI
+from sma_control.core.hysteresis_control import HysteresisPI
 from sma_control.core.parameters import config_from_parameters, supervisor_config_from_parameters
 from sma_control.core.supervisor import (COMMAND, ERROR, InputSupervisor, OK, STATE_FIELDS,
                                          SupervisorConfig, validate_supervisor_config,
                                          WARN, WATCHDOG_TICKS)
 
+from hysteresis_models import wire_model  # noqa: I100 - test helper
+
 LAW = config_from_parameters({})                 # the paper's TVP model (node defaults)
 LIMITS = SupervisorConfig(reference_limits=(0.0, 12.0), force_timeout=0.5)
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
+#: fields only the hysteresis kind fills (NaN with tvp)
+HYSTERESIS_FIELDS = ('theta', 'slope', 'model_force')
 
 
 def supervisor(**limits) -> InputSupervisor:
@@ -77,7 +82,7 @@ def test_zero_amperes_before_the_first_reference_then_the_law():
     row = sup.force_sample(5.0, 2.0)
     step = law.step(5.0, 6.0)
     assert row == (2.0, 6.0, 5.0, step.error, step.chi, step.a1, step.kp, step.ki,
-                   step.command, 0.0, 1.0)
+                   step.command, 0.0, 1.0, step.theta, step.slope, step.model_force)
     assert sup.status().level == OK and sup.status().message == 'controlling'
 
 
@@ -126,7 +131,8 @@ def test_references_are_clamped_without_overflow(value, used):
     row = sup.force_sample(5.0, 1.0)
     assert row[FIELD['reference']] == used
     assert row[COMMAND] == law.step(5.0, used).command
-    assert all(math.isfinite(v) for v in row)
+    assert all(math.isfinite(row[FIELD[name]]) for name in STATE_FIELDS
+               if name not in HYSTERESIS_FIELDS)
 
 
 def test_a_clamped_reference_warns_while_it_is_outside_and_limits_reclamp_it():
@@ -243,5 +249,34 @@ def test_the_status_values_count_every_event():
         'force samples', 'non-finite force samples ignored', 'stale force samples ignored',
         'non-finite references ignored', 'references clamped', 'saturated samples',
         'force timeouts', 'non-finite law samples (0 A)', 'enabled', 'reference [N]',
-        'last command [A]', 'last kp', 'last ki'}
+        'last command [A]', 'last kp', 'last ki', 'model kind'}
     assert values['reference [N]'] == 'none' and values['last command [A]'] == 'none'
+
+
+# --- a law with memory ------------------------------------------------------------------------
+def test_a_hysteresis_law_follows_the_samples_answered_with_0_A_and_a_timeout_gap():
+    model = wire_model()
+    law = config_from_parameters(dict(model.to_parameters(), feedforward=True))
+    sup = InputSupervisor(law, LIMITS, '/force')
+    twin = HysteresisPI(law)
+    dt = model.sample_time
+    sup.reference(8.0)
+    for k in range(1, 101):                       # heat the wire under control
+        row = sup.force_sample(4.0, k * dt)
+        assert row[COMMAND] == twin.step(4.0, 8.0).command
+        assert row[FIELD['theta']] == pytest.approx(row[FIELD['chi']])
+    sup.set_enabled(False)
+    twin.reset(0.0)
+    for k in range(101, 111):                     # disabled: 0 A, the memory cools
+        assert sup.force_sample(4.0, k * dt)[COMMAND] == 0.0
+        twin.idle()
+    assert sup.law.state.theta == pytest.approx(twin.state.theta)
+    sup.set_enabled(True)
+    run_ticks(sup, WATCHDOG_TICKS)                # a force timeout: 40 samples missed
+    row = sup.force_sample(4.0, 151 * dt)
+    twin.reset(0.0)
+    twin.idle(40)
+    assert row[COMMAND] == pytest.approx(twin.step(4.0, 8.0).command, abs=1e-12)
+    values = sup.status().values
+    assert values['model kind'] == 'hysteresis'
+    assert float(values['thermal state']) == pytest.approx(twin.state.theta, rel=1e-5)

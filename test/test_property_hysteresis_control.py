@@ -6,7 +6,8 @@ scaling), the law's options and the force and reference samples, so the
 promises hold for any model ``identify`` or a user can produce: the command
 is a number inside current_limits (never above max_current), and nothing
 the law keeps (thermal state, model force, slope, gains) is ever NaN or
-infinite.
+infinite.  A sample whose arithmetic overflows gives exactly 0 A and its
+reason, as the tvp law does (docs/safety.md).
 """
 import math
 
@@ -67,8 +68,10 @@ def configs(draw):
 
 
 def check(ctrl, step, limits) -> None:
+    """Inside current_limits, or exactly 0 A on a sample that did not compute (safety.md)."""
     lo, hi = limits
-    assert math.isfinite(step.command) and lo <= step.command <= hi
+    assert math.isfinite(step.command)
+    assert lo <= step.command <= hi or (step.fault and step.command == 0.0)
     for value in (step.kp, step.ki, step.theta, step.slope, step.model_force):
         assert math.isfinite(value)
     assert math.isfinite(ctrl.state.theta) and math.isfinite(ctrl.model_force())

@@ -1,6 +1,9 @@
 """
 Random parameter sets sent to the running ``controller`` and ``sim_plant``.
 
+The controller runs once with its defaults (tvp) and once with a hysteresis
+model file, so both kinds' parameters are fuzzed on a running law.
+
 Hypothesis draws sets of one to four parameters (declared names and unknown
 ones) with values of any type: NaN, infinities, huge numbers, wrong types,
 empty and NaN-filled arrays, and sends them atomically or one by one
@@ -21,11 +24,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
 
+from sma_control.ident.param_file import params_text
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.nodes.controller_node import SPECS as CONTROLLER_SPECS
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_hw.nodes.rig_node import common_specs
 from sma_hw.nodes.sim_plant_node import sim_specs
+
+from hysteresis_models import wire_model  # noqa: I100 - test helper
 
 pytestmark = pytest.mark.ros
 
@@ -115,9 +121,16 @@ def check_set(client: ParamClient, names: List[str], params: Dict[str, object],
 CONTROLLER_NAMES = [s.name for s in CONTROLLER_SPECS]
 
 
-@pytest.fixture(scope='module')
-def controller():
-    with RosTestNode('fuzz_controller') as ros, NodeProcess('controller') as proc:
+@pytest.fixture(scope='module', params=['tvp', 'hysteresis'])
+def controller(request, tmp_path_factory):
+    """Start the controller with its defaults (tvp), or with a hysteresis model file."""
+    ros_args = []
+    if request.param == 'hysteresis':
+        path = tmp_path_factory.mktemp('fuzz') / 'wire.yaml'
+        path.write_text(params_text(dict(wire_model().to_parameters(), feedforward=True), []))
+        ros_args = ['--params-file', str(path)]
+    with RosTestNode('fuzz_controller') as ros, \
+            NodeProcess('controller', ros_args=ros_args) as proc:
         commands: List[float] = []
         ros.node.create_subscription(Float64, 'current_command',
                                      lambda m: commands.append(m.data), DEEP)

@@ -188,6 +188,11 @@ class GainScheduledPI:
         """Return the last reference [N] stepped on, None after a reset."""
         return self._last_reference
 
+    @property
+    def sample_time(self) -> Optional[float]:
+        """Return the model's sampling time [s]: not recorded in a tvp model (None)."""
+        return None
+
     def idle(self, samples: int = 1, current: float = 0.0) -> None:
         """Follow samples answered without the law: nothing to do (no memory in this model)."""
 

@@ -166,6 +166,11 @@ class HysteresisPI:
         return self._saturation.apply(self._pi.u)[1]
 
     @property
+    def sample_time(self) -> float:
+        """Return the model's sampling time [s] (one step of its memory per force sample)."""
+        return self._ts
+
+    @property
     def last_error(self) -> Optional[float]:
         """Return the last error [N], None right after a reset."""
         return self._pi.e_prev

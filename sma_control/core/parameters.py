@@ -236,7 +236,9 @@ def _flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:
 
 
 def _unset(value: Any) -> bool:
-    """Tell whether a hysteresis entry still has its placeholder default (empty, 0)."""
+    """Tell whether a hysteresis entry still has its placeholder default (empty, 0, None)."""
+    if value is None:       # a ROS array parameter declared without a value
+        return True
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return value == 0.0
     return hasattr(value, '__len__') and not isinstance(value, str) and len(value) == 0

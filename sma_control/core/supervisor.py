@@ -15,6 +15,9 @@ the law; the node keeps parameters, topics and timers.  In the order applied:
 * before the first reference, and while disabled: 0 A;
 * no force sample for ``force_timeout`` (``WATCHDOG_TICKS`` ticks) -> 0 A and
   ERROR until samples are back; control then resumes from 0 A;
+* a law with memory (``hysteresis``) follows every sample answered with 0 A
+  here, and the samples a force timeout missed (``idle``), so its model
+  cools as the wire does;
 * otherwise the law's answer, or 0 A and ERROR with the reason if its
   arithmetic did not compute (the law resets; the next sample that computes
   resumes from 0 A).
@@ -37,19 +40,23 @@ from sma_control.core.operating_range import validate_reference_limits
 OK, WARN, ERROR = 0, 1, 2
 
 #: Fields of a sample's state row (the node's ``~/state``), in this order.
-#: NaN marks a value not computed on that sample (no reference yet, or disabled).
+#: NaN marks a value not computed on that sample (no reference yet, disabled,
+#: or not of this model kind).
 STATE_FIELDS = (
-    'stamp',       # s: header.stamp of the force sample this command answers
-    'reference',   # N: reference used (after clamping)
-    'force',       # N: the force sample
-    'error',       # N: reference - force
-    'chi',         # sqrt(max(y, 0)), the scheduling variable (model units)
-    'a1',          # frozen-model a1(chi)
-    'kp',          # proportional gain (model units)
-    'ki',          # integral gain (model units)
-    'command',     # A: current_command published for this sample
-    'saturated',   # 1 if the law asked for a current outside current_limits
-    'enabled',     # 1 if ~/enable is true
+    'stamp',        # s: header.stamp of the force sample this command answers
+    'reference',    # N: reference used (after clamping)
+    'force',        # N: the force sample
+    'error',        # N: reference - force
+    'chi',          # scheduling variable: tvp sqrt(max(y, 0)) (model units); hysteresis theta
+    'a1',           # local model a1: tvp a1(chi); hysteresis -alpha (thermal pole)
+    'kp',           # proportional gain (tvp: model units; hysteresis: heating power per N)
+    'ki',           # integral gain (same units as kp, per sample)
+    'command',      # A: current_command published for this sample
+    'saturated',    # 1 if the law asked for a current outside current_limits
+    'enabled',      # 1 if ~/enable is true
+    'theta',        # hysteresis: the model's thermal state (normalised heating power)
+    'slope',        # hysteresis: branch slope dF/dtheta [N per unit theta], before the floor
+    'model_force',  # N, hysteresis: the model's force at its memory (before this command)
 )
 #: index of the command [A] in a state row
 COMMAND = STATE_FIELDS.index('command')
@@ -194,11 +201,13 @@ class InputSupervisor:
             self._note('warning', f'ignored a non-finite force sample ({force}): '
                        'no command for it', 'nan_force')
             return None
+        previous = self._last_stamp
         if not self._is_new_sample(stamp):
             return None
         self._silent_ticks = 0
         if self._timed_out:
             self._timed_out = False
+            self._law.idle(self._missed_samples(previous, stamp))
             self._note('info', 'force samples are back: control resumes from 0 A')
             self.status_changed = True
         counts = self.counts
@@ -207,7 +216,7 @@ class InputSupervisor:
         if reference is None or not self._enabled:
             self._law.idle(1, 0.0)
             return (stamp, _NAN if reference is None else reference, force, _NAN, _NAN, _NAN,
-                    _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0)
+                    _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0, _NAN, _NAN, _NAN)
         step = self._law.step(force, reference)
         command = step.command
         fault = step.fault
@@ -222,7 +231,15 @@ class InputSupervisor:
         self.last_step = step
         self._last_command = command
         return (stamp, reference, force, step.error, step.chi, step.a1, step.kp, step.ki,
-                command, 1.0 if step.saturated else 0.0, 1.0)
+                command, 1.0 if step.saturated else 0.0, 1.0, step.theta, step.slope,
+                step.model_force)
+
+    def _missed_samples(self, previous: float, t: float) -> int:
+        """Return how many samples a force timeout missed between stamps ``previous`` and ``t``."""
+        sample_time = self._law.sample_time
+        if not (sample_time and previous > 0.0 and t > previous):
+            return 0
+        return max(int(round((t - previous) / sample_time)) - 1, 0)
 
     def _is_new_sample(self, t: float) -> bool:
         last = self._last_stamp
@@ -378,4 +395,5 @@ class InputSupervisor:
             'last kp': 'none' if step is None else f'{step.kp:.6g}',
             'last ki': 'none' if step is None else f'{step.ki:.6g}',
         }
+        values.update(self._law.model_status())
         return Status(level, message, values)

@@ -2,7 +2,9 @@
 The ``controller`` node: gain-scheduled PI force control over ROS topics.
 
 Event-driven: every force sample yields one ``current_command``, computed
-from that sample and the newest reference, so the loop runs at whatever rate
+by the law of ``model.kind`` (``tvp``: the paper's gain-scheduled PI;
+``hysteresis``: docs/hysteresis-control.md) from that sample and the newest
+reference, so the loop runs at whatever rate
 the force source samples (20 Hz on the rig, many times faster on a lockstep
 simulator).  This module only translates: parameters, topics, the
 ``~/enable`` service, the watchdog timer and the log.  What reaches the law
@@ -25,6 +27,7 @@ from std_srvs.srv import SetBool
 
 from sma_control.core.bounds import (A1_LIMIT, B1_RANGE, CURRENT_OFFSET_LIMIT,
                                      CURRENT_SCALE_RANGE, FORCE_LIMIT, FORCE_SCALE_RANGE)
+from sma_control.core.controller_kinds import KINDS
 from sma_control.core.model import INPUTS
 from sma_control.core.parameters import (config_from_parameters, DEFAULTS, NODE_DEFAULTS,
                                          supervisor_config_from_parameters,
@@ -47,7 +50,9 @@ _LEVELS = {STATUS_OK: OK, STATUS_WARN: WARN, STATUS_ERROR: ERROR}
 
 PURPOSE = ('Gain-scheduled PI force control of one SMA wire: every force sample on '
            "'force' is answered by one 'current_command' (A), computed from the newest "
-           "'reference' (N) with gains placed on the model frozen at that force. 0 A "
+           "'reference' (N) with gains placed on the model frozen at that force "
+           '(model.kind tvp), or on the local linearisation of a hysteresis model run '
+           'alongside, plus its inverse feedforward (model.kind hysteresis). 0 A '
            'before the first reference, while ~/enable is false and when force samples '
            'stop for force_timeout.')
 
@@ -59,22 +64,45 @@ SPECS = (
               'coefficients [c0, c1, ...] of a1(chi) = sum c_i chi^i, chi = sqrt(max(y, 0)); '
               'one coefficient = the linear (fixed-gain) PI', element_type=float,
               constraints=f'each |c_i| <= {A1_LIMIT:g}'),
+    ParamSpec('model.kind', DEFAULTS['model.kind'],
+              "model and law: 'tvp' (the paper's gain-scheduled PI; linear = one model.a1 "
+              "coefficient) or 'hysteresis' (inverse feedforward at the model's memory plus a "
+              'PI placed on its local linearisation: docs/hysteresis-control.md)',
+              constraints=' | '.join(KINDS)),
     ParamSpec('model.force_offset', DEFAULTS['model.force_offset'],
-              'force at model output y = 0 (y = (F - force_offset) / force_scale)', unit='N',
-              constraints=f'within [-{FORCE_LIMIT:g}, {FORCE_LIMIT:g}]'),
+              'tvp: force at model output y = 0 (y = (F - force_offset) / force_scale); '
+              'hysteresis: force with every relay off (w0)', unit='N',
+              constraints=f'tvp: within [-{FORCE_LIMIT:g}, {FORCE_LIMIT:g}]'),
     ParamSpec('model.force_scale', DEFAULTS['model.force_scale'],
               'force per model output unit', unit='N',
               constraints=f'in [{FORCE_SCALE_RANGE[0]:g}, {FORCE_SCALE_RANGE[1]:g}]'),
     ParamSpec('model.current_offset', DEFAULTS['model.current_offset'],
-              'current at model input v = 0 (v = (I - current_offset) / current_scale)',
-              unit='A',
+              'current at model input v = 0 (v = (I - current_offset) / current_scale); '
+              'hysteresis: the current that heats nothing', unit='A',
               constraints=f'within [-{CURRENT_OFFSET_LIMIT:g}, {CURRENT_OFFSET_LIMIT:g}]'),
     ParamSpec('model.current_scale', DEFAULTS['model.current_scale'],
-              'current per model input unit', unit='A',
+              'current per model input unit; hysteresis: the current of unit heating power',
+              unit='A',
               constraints=f'in [{CURRENT_SCALE_RANGE[0]:g}, {CURRENT_SCALE_RANGE[1]:g}]'),
     ParamSpec('model.input', DEFAULTS['model.input'],
-              'model input u: current (u = v) or current_squared (u = v^2, Joule heating)',
+              'tvp model input u: current (u = v) or current_squared (u = v^2, Joule heating); '
+              'hysteresis: always heating power v^2 (this entry is not used)',
               constraints=' | '.join(INPUTS)),
+    ParamSpec('model.sample_time', DEFAULTS['model.sample_time'],
+              'hysteresis: sampling time the model was identified at (the controller must run '
+              'at this rate; 0: not set)', unit='s', value_range=(0.0, 1.0e6)),
+    ParamSpec('model.tau', DEFAULTS['model.tau'],
+              'hysteresis: thermal time constant (0: not set)', unit='s',
+              value_range=(0.0, 1.0e6)),
+    ParamSpec('model.thresholds', DEFAULTS['model.thresholds'],
+              'hysteresis: grid q_0 < ... < q_n of the thermal state (normalised heating '
+              'power); empty: not set', element_type=float),
+    ParamSpec('model.weights', DEFAULTS['model.weights'],
+              'hysteresis: relay mass of each grid cell, n(n+1)/2 values row by row, >= 0; '
+              'empty: not set', element_type=float, unit='N'),
+    ParamSpec('model.reversible_weights', DEFAULTS['model.reversible_weights'],
+              'hysteresis: reversible ramp of each grid interval, n values >= 0; empty: not set',
+              element_type=float, unit='N'),
     ParamSpec('poles', DEFAULTS['poles'],
               'closed-loop pole locations [lambda1, lambda2] in the z-plane',
               constraints='each in (0, 1)', element_type=float),
@@ -92,7 +120,22 @@ SPECS = (
               'while |reference - force| is below this, the integral increment is skipped '
               '(0 = the paper\'s law)', value_range=(0.0, 100.0), unit='N'),
     ParamSpec('feedforward', DEFAULTS['feedforward'],
-              'add the model steady-state current for the reference (inside the saturation)'),
+              'tvp: add the model steady-state current for the reference; hysteresis: the '
+              "inverse feedforward through the model's memory (inside the saturation)"),
+    ParamSpec('feedforward_pole', DEFAULTS['feedforward_pole'],
+              'hysteresis: pole with which the feedforward moves the thermal state to the one '
+              'the branch inverse asks for (0: in one sample)', constraints='0 <= pole < 1',
+              value_range=(0.0, 1.0)),
+    ParamSpec('reference_lead', DEFAULTS['reference_lead'],
+              'hysteresis: the feedforward aims at reference + lead * d(reference)/dt (a ramp '
+              'is led, a step is not)', unit='s', value_range=(0.0, 60.0)),
+    ParamSpec('lead_step', DEFAULTS['lead_step'],
+              'hysteresis: a reference change larger than this in one sample is a step (no '
+              'lead across it)', unit='N', constraints='> 0', value_range=(0.0, 1.0e3)),
+    ParamSpec('slope_floor', DEFAULTS['slope_floor'],
+              'hysteresis: least branch slope dF/dtheta the gains are placed on (a branch is '
+              'flat just after a reversal)', unit='N', constraints='> 0',
+              value_range=(0.0, 1.0e6)),
     ParamSpec('max_current', NODE_DEFAULTS['max_current'],
               'rated current of the wire; caps current_limits',
               read_only=True, value_range=(0.0, 10.0), unit='A'),

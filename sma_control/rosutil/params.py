@@ -66,6 +66,18 @@ class ParamSpec:
             return _ARRAY_TYPES[elem]
         return _TYPES[type(self.default)]
 
+    def declared_default(self) -> Any:
+        """
+        Return what to declare the parameter with: its default, or its type if unset.
+
+        rclpy types a bare ``[]`` as a byte array: an empty array default is
+        declared with its array type instead, and ``ParameterSet`` then gives
+        it the empty value of that type if no params file or ``-p`` did.
+        """
+        if isinstance(self.default, (list, tuple)) and not self.default:
+            return Parameter.Type(self.parameter_type())
+        return self.default
+
     def descriptor(self) -> ParameterDescriptor:
         """Build the ParameterDescriptor users see with ``ros2 param describe``."""
         desc = ParameterDescriptor(
@@ -187,11 +199,16 @@ class ParameterSet:
         _take_integers_as_doubles(node, specs)
         try:
             declared = node.declare_parameters(
-                '', [(s.name, s.default, s.descriptor()) for s in specs])
+                '', [(s.name, s.declared_default(), s.descriptor()) for s in specs])
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             # e.g. '-p offset:=7' for a double: a message, not a traceback
             raise ConfigurationError(f'invalid parameters: {exc}') from exc
-        self.values: Values = {p.name: _plain(p.value) for p in declared}
+        unset = [Parameter(p.name, Parameter.Type(self._specs[p.name].parameter_type()), [])
+                 for p in declared if p.value is None]
+        if unset:
+            node.set_parameters(unset)
+        self.values: Values = {p.name: _plain(p.value) if p.value is not None else []
+                               for p in declared}
         if last:
             refuse_unknown_parameters(node)
         reason = validate(dict(self.values))
