@@ -29,6 +29,7 @@ setup(
             'excite = sma_control.nodes.excite_node:main',
             'identify = sma_control.nodes.identify_cli:main',
             'demo = sma_loop.demo:main',
+            'tune = sma_loop.tune_cli:main',
             'sim_plant = sma_hw.nodes.sim_plant_node:main',
             'hardware = sma_hw.nodes.hardware_node:main',
         ],

@@ -9,11 +9,14 @@ Closed loop in lockstep: the installed ``sim_plant`` (``lockstep:=true``,
 ``use_sim_time:=true``) with the installed ``controller`` (``use_sim_time``)
 and a constant reference from this process; the plant advances one sample
 as soon as the command for the previous one arrives, so the rate is set by
-the round trip plant -> controller -> plant.  The echo node
-(``bench/echo_node.py``, no computation) in the controller's place is the
-middleware floor; the two are run as alternated A/B pairs.
+the round trip plant -> controller -> plant.  Two floors beside it: the echo
+node (``bench/echo_node.py``, no computation) in the controller's place, and
+the bare pair, ``bench/lockstep_plant_node.py`` (a plant with no physics, no
+``/clock``, no diagnostics: one force out, one command in) with the echo
+node, the least two rclpy processes do in lockstep.  The three are run in
+alternated order, ``--pairs`` times.
 
-    python bench/bench_sim.py                 # open loop + 2 lockstep pairs of 10 s
+    python bench/bench_sim.py                 # open loop + 2 rounds of 10 s runs
     python bench/bench_sim.py --seconds 5 --pairs 1
 """
 import argparse
@@ -49,23 +52,39 @@ def open_loop(name: str, rate: float, samples: int, seed: int = 1) -> Dict[str, 
     return {'samples_per_s': samples / wall, 'rtf': samples * dt / wall}
 
 
-def _echo_process() -> NodeProcess:
+KINDS = ('controller', 'echo', 'bare')
+
+
+def _echo_process(sim_time: bool = True) -> NodeProcess:
     # on simulated time like the controller, so that both also take /clock
     script = os.path.join(benchlib.BENCH, 'echo_node.py')
     return NodeProcess('echo', command=[sys.executable, script],
-                       params={'use_sim_time': True})
+                       params={'use_sim_time': sim_time})
+
+
+def _plant_process(kind: str, rate: float) -> NodeProcess:
+    if kind == 'bare':
+        script = os.path.join(benchlib.BENCH, 'lockstep_plant_node.py')
+        return NodeProcess('lockstep_plant', command=[sys.executable, script],
+                           params={'sample_rate': rate})
+    return NodeProcess('sim_plant', params={'lockstep': True, 'use_sim_time': True,
+                                            'sample_rate': rate})
 
 
 def lockstep(kind: str, rate: float, seconds: float) -> Dict[str, float]:
-    """Run sim_plant in lockstep with ``kind`` (controller | echo) for ``seconds`` of wall time."""
-    sim_params = {'lockstep': True, 'use_sim_time': True, 'sample_rate': rate}
+    """
+    Run one lockstep loop for ``seconds`` of wall time.
+
+    ``kind``: controller (sim_plant + controller), echo (sim_plant + echo
+    node) or bare (lockstep_plant_node + echo node, neither on /clock).
+    """
     with RosTestNode('sim_bench') as ros:
         probe = benchlib.RigProbe(ros.node, 'sim_plant')
         stamps, diag = probe.stamps, probe.diag
         ref = ros.node.create_publisher(Float64, 'reference', SENSOR_QOS)
         loop = (NodeProcess('controller', params={'use_sim_time': True})
-                if kind == 'controller' else _echo_process())
-        with loop, NodeProcess('sim_plant', params=sim_params) as sim:
+                if kind == 'controller' else _echo_process(kind != 'bare'))
+        with loop, _plant_process(kind, rate) as sim:
             if kind == 'controller':
                 if not ros.spin_until(lambda: ref.get_subscription_count() > 0, 30.0):
                     raise RuntimeError(f'controller did not come up:\n{loop.output()}')
@@ -80,13 +99,16 @@ def lockstep(kind: str, rate: float, seconds: float) -> Dict[str, float]:
             wall = time.monotonic() - t0
             s1 = stamps[-1]
             c1 = (benchlib.cpu_seconds(sim.proc.pid), benchlib.cpu_seconds(loop.proc.pid))
-            ros.spin_until(lambda: 'lockstep_timeouts' in diag, 3.0)
+            if kind != 'bare':
+                ros.spin_until(lambda: 'lockstep_timeouts' in diag, 3.0)
             if not (sim.alive() and loop.alive()):
                 raise RuntimeError(f'a node died:\n{sim.output()}\n{loop.output()}')
     # samples from the stamps: the probe's own reader may skip a few, the clock does not
-    return {'samples_per_s': (s1 - s0) * 1e-9 * rate / wall, 'rtf': (s1 - s0) * 1e-9 / wall,
+    samples = max(1.0, (s1 - s0) * 1e-9 * rate)
+    return {'samples_per_s': samples / wall, 'rtf': (s1 - s0) * 1e-9 / wall,
             'sim_cpu': 100.0 * (c1[0] - c0[0]) / wall,
             'loop_cpu': 100.0 * (c1[1] - c0[1]) / wall,
+            'cpu_us': 1e6 * (c1[0] - c0[0] + c1[1] - c0[1]) / samples,
             'timeouts': diag.get('lockstep_timeouts', '?')}
 
 
@@ -115,23 +137,32 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 0
 
     rows = []
-    results: Dict[str, List[Dict[str, float]]] = {'controller': [], 'echo': []}
+    results: Dict[str, List[Dict[str, float]]] = {kind: [] for kind in KINDS}
     for pair in range(args.pairs):
-        for kind in (('controller', 'echo') if pair % 2 == 0 else ('echo', 'controller')):
+        for kind in (KINDS if pair % 2 == 0 else tuple(reversed(KINDS))):
             r = lockstep(kind, args.rate, args.seconds)
             results[kind].append(r)
             rows.append([kind, pair, f'{args.rate:g}', r['samples_per_s'], r['rtf'],
-                         r['sim_cpu'], r['loop_cpu'], r['timeouts']])
+                         r['sim_cpu'], r['loop_cpu'], r['cpu_us'], r['timeouts']])
             print(f'  lockstep {kind} pair {pair}: {r["samples_per_s"]:.0f} samples/s',
                   flush=True)
     print(f'\nlockstep, paper_rig preset, {args.seconds:g} s of wall time per run')
-    print(benchlib.table(['loop node', 'pair', 'sample rate Hz', 'samples/s',
-                          'real-time factor', 'sim_plant CPU %', 'loop node CPU %',
-                          'lockstep timeouts'], rows))
-    ratio = benchlib.median_ratio([r['samples_per_s'] for r in results['controller']],
-                                  [r['samples_per_s'] for r in results['echo']])
+    print(benchlib.table(['loop', 'round', 'sample rate Hz', 'samples/s',
+                          'real-time factor', 'plant CPU %', 'loop node CPU %',
+                          'CPU us per sample (both)', 'lockstep timeouts'], rows))
+    rates = {kind: [r['samples_per_s'] for r in results[kind]] for kind in KINDS}
+    ratio = benchlib.median_ratio(rates['controller'], rates['echo'])
     if ratio is not None:
-        print(f'\nlockstep samples/s, controller/echo (median of pairs): {ratio:.2f}')
+        print(f'\nlockstep samples/s, controller/echo (median of rounds): {ratio:.2f}')
+    ratio = benchlib.median_ratio(rates['bare'], rates['controller'])
+    if ratio is not None:
+        print(f'lockstep time per sample, sim_plant + controller against the bare '
+              f'plant-and-echo pair (median of rounds): {ratio:.2f}x')
+    cpu = {kind: [r['cpu_us'] for r in results[kind]] for kind in KINDS}
+    ratio = benchlib.median_ratio(cpu['controller'], cpu['bare'])
+    if ratio is not None:
+        print(f'CPU per sample (both processes), sim_plant + controller against the bare '
+              f'pair (median of rounds): {ratio:.2f}x')
     return 0
 
 

@@ -59,6 +59,7 @@ class Score:
     max_error: float      # N
     iae: float            # N s
     peak_current: float   # A
+    worst_settling_time: float = math.nan   # s, slowest step; inf if one did not settle
 
 
 def _mean(values: List[float]) -> float:
@@ -81,11 +82,13 @@ def score(trace: Trace, preset: str, trajectory: str, controller: str,
         rise = _mean([s.rise_time for s in steps])
         settling = _mean([s.settling_time for s in steps])
         settled = f'{sum(s.settled for s in steps)}/{len(steps)}'
+        worst = max(s.settling_time if s.settled else math.inf for s in steps)
     else:
-        overshoot = rise = settling = math.nan
+        overshoot = rise = settling = worst = math.nan
         settled = '-'
     return Score(preset, trajectory, controller, overshoot, rise, settling, settled,
-                 tracking.rms_error, tracking.max_error, tracking.iae, tracking.peak_current)
+                 tracking.rms_error, tracking.max_error, tracking.iae, tracking.peak_current,
+                 worst)
 
 
 _COLUMNS = (

@@ -72,3 +72,14 @@ def params_text(params: Dict[str, Value], comments: List[str]) -> str:
         for key, value in items.items():
             lines.append(f'{indent}{key}: {_render(value)}')
     return '\n'.join(lines) + '\n'
+
+
+def leading_comments(path: str) -> List[str]:
+    """Return the comment lines at the top of a parameter file (without '# '), for provenance."""
+    lines = []
+    with open(path) as f:
+        for line in f:
+            if not line.startswith('#'):
+                break
+            lines.append(line[1:].rstrip('\n').removeprefix(' '))
+    return lines

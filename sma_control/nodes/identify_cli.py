@@ -23,9 +23,6 @@ import sys
 from typing import Dict, List, Optional, TYPE_CHECKING
 
 import rclpy
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
 
 from sma_control.ident.align import DEFAULT_TOLERANCE, AlignmentError, align
@@ -34,6 +31,7 @@ from sma_control.ident.data import DataError
 from sma_control.ident.param_file import Value, model_parameters, params_text
 from sma_control.output_files import check_outputs, NewFiles, OutputError
 from sma_control.rosutil import cli
+from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.runner import ConfigurationError, init_ros
 
@@ -41,7 +39,6 @@ if TYPE_CHECKING:
     from sma_control.ident.pipeline import Identification, Options
 
 MODELS = ('tvp', 'linear')
-SERVICE_TIMEOUT = 5.0
 
 PURPOSE = ('Fit the wire\'s linear and state-dependent (TVP) models to a rosbag2 bag '
            "of 'force' and 'current' (e.g. recorded by excite) and write the "
@@ -122,17 +119,9 @@ class IdentifyNode(Node):
         v = self.params.values
         check_outputs(v['output'], v['report'], FILES, v['overwrite'])
 
-    def _service_client(self):
+    def _service_client(self) -> Optional[ParameterPusher]:
         target = self.params.values['apply_to']
-        if not target:
-            return None
-        name = target.rstrip('/') + '/set_parameters_atomically'
-        client = self.create_client(SetParametersAtomically, name)
-        if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):
-            raise IdentifyError(f'apply_to: no parameter service {name} within '
-                                f'{SERVICE_TIMEOUT:g} s (is the controller running? is the '
-                                f'name right?); nothing written')
-        return client
+        return ParameterPusher(self, target) if target else None
 
     # -- the work --------------------------------------------------------------------
     def run(self) -> int:
@@ -169,7 +158,8 @@ class IdentifyNode(Node):
         if v['report']:
             print(f'wrote report {v["report"]}/')
         if client is not None:
-            self._apply(client, {k: p for k, p in params.items() if k.startswith('model.')})
+            print(client.push({k: p for k, p in params.items() if k.startswith('model.')},
+                              'model'))
         return 0
 
     def _model(self, ident: Identification):
@@ -254,21 +244,6 @@ class IdentifyNode(Node):
         report_mod.write_sdp_csv(os.path.join(tmp, report_mod.SDP_CSV), ident.fit)
         report_mod.plot_all(tmp, ident, aligned.t, aligned.force, aligned.current)
 
-    def _apply(self, client, params: Dict[str, Value]) -> None:
-        req = SetParametersAtomically.Request()
-        req.parameters = [_param_msg(k, val) for k, val in params.items()]
-        future = client.call_async(req)
-        rclpy.spin_until_future_complete(self, future, timeout_sec=SERVICE_TIMEOUT)
-        target = self.params.values['apply_to']
-        if not future.done() or future.result() is None:
-            raise IdentifyError(f'apply_to: {target} did not answer within '
-                                f'{SERVICE_TIMEOUT:g} s; its parameters are unchanged')
-        result = future.result().result
-        if not result.successful:
-            raise IdentifyError(f'apply_to: {target} refused the model ({result.reason}); '
-                                f'none of its parameters changed')
-        print(f'applied {len(params)} model parameters to {target} atomically')
-
 
 def _rt2(value: float) -> str:
     return f'{value:.4f}' if value == value else 'undefined, it diverges,'
@@ -277,18 +252,6 @@ def _rt2(value: float) -> str:
 def _terms(coeffs) -> List[str]:
     return [f'{c:.6g}' + (f'*chi^{i}' if i > 1 else '*chi' if i == 1 else '')
             for i, c in enumerate(coeffs)]
-
-
-def _param_msg(name: str, value: Value) -> ParameterMsg:
-    pv = ParameterValue()
-    if isinstance(value, str):
-        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
-    elif isinstance(value, (list, tuple)):
-        pv.type = ParameterType.PARAMETER_DOUBLE_ARRAY
-        pv.double_array_value = [float(x) for x in value]
-    else:
-        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, float(value)
-    return ParameterMsg(name=name, value=pv)
 
 
 def run(args: Optional[List[str]] = None) -> int:
@@ -302,7 +265,7 @@ def run(args: Optional[List[str]] = None) -> int:
     except ConfigurationError as exc:
         cli.print_error(str(exc), 'identify')
         return 2
-    except (IdentifyError, OutputError, BagError, AlignmentError, DataError) as exc:
+    except (IdentifyError, ApplyError, OutputError, BagError, AlignmentError, DataError) as exc:
         cli.print_error(str(exc), 'identify')
         return 1
     finally:

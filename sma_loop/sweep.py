@@ -1,0 +1,261 @@
+"""
+A sweep of controller candidates on the in-process closed loop: run, score, rank.
+
+A candidate is the start file with other poles (and, where asked, another
+``error_deadband`` or ``feedforward``); its model entries never change.
+Each candidate runs the whole trajectory on the engine
+(:mod:`sma_loop.engine`) and is scored by :func:`sma_control.report.score`
+(IAE from the end of the warm-up, step overshoot and settling) against the
+constraints.  A candidate that cannot run (refused by the controller's
+validation) or stops early (the plant faulted: a diverging loop) is skipped
+and counted with its reason; it never ends the sweep.
+
+The closed loop depends on the poles only through lambda1 lambda2 and
+(1 - lambda1)(1 - lambda2) (``sma_control.core.gains``), so (a, b) and
+(b, a) are the same controller: a grid runs each unordered pair once.
+
+Pure python (no rclpy): workers of a ``multiprocessing`` pool import this
+module and the engine only.
+"""
+from dataclasses import dataclass, field
+import math
+import multiprocessing
+import os
+import time
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+from sma_control.report import Score, score, Trace
+from sma_control.trajectories import paper_trajectories, Trajectory
+from sma_hw.plant.presets import PRESETS
+from sma_loop.engine import (LoopController, model_simulator, ModelPlant, Plant, run_loop,
+                             SAMPLE_RATE, WirePlant)
+
+#: plant names: a simulator preset, or the controller file's own model
+MODEL_PLANT = 'model'
+PLANTS = tuple(PRESETS) + (MODEL_PLANT,)
+#: engine samples per second assumed before a sweep is timed (paper_rig, a busy core)
+ASSUMED_RATE = 20000.0
+#: below this many estimated seconds of work a sweep runs in this process
+POOL_THRESHOLD = 2.0
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """The controller options a sweep varies."""
+
+    poles: Tuple[float, float]
+    error_deadband: float
+    feedforward: bool
+
+    def parameters(self) -> Dict[str, Any]:
+        """Return the controller parameters this candidate sets."""
+        return {'poles': [float(p) for p in self.poles],
+                'error_deadband': float(self.error_deadband),
+                'feedforward': bool(self.feedforward)}
+
+    def label(self) -> str:
+        """Return a short name: poles, deadband, feedforward."""
+        return (f'poles [{self.poles[0]:.3g}, {self.poles[1]:.3g}] deadband '
+                f'{self.error_deadband:g} N' + (' feedforward' if self.feedforward else ''))
+
+
+@dataclass(frozen=True)
+class SweepSetup:
+    """What every run of a sweep shares."""
+
+    controller: Mapping[str, Any]   # the start file's controller parameters (dotted names)
+    plant: str                      # one of PLANTS
+    trajectory: Trajectory
+    seed: int = 0                   # the simulated wire's noise
+    max_overshoot: float = 0.0      # %, worst step; 0 = no constraint
+    max_settling_time: float = 0.0  # s, slowest step; 0 = no constraint
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One candidate's result: its score, or why it was skipped."""
+
+    candidate: Candidate
+    score: Optional[Score] = None
+    failure: str = ''
+    violations: Tuple[str, ...] = ()
+    samples: int = 0
+
+    @property
+    def ran(self) -> bool:
+        """Return True if the run completed and was scored."""
+        return self.score is not None
+
+    @property
+    def feasible(self) -> bool:
+        """Return True if it ran and meets every constraint."""
+        return self.ran and not self.violations
+
+
+def pole_grid(points: int) -> List[float]:
+    """Return ``points`` pole locations evenly inside (0, 1): (i + 0.5) / points."""
+    if points < 1:
+        raise ValueError(f'a pole grid needs at least 1 point per axis, got {points}')
+    return [(i + 0.5) / points for i in range(points)]
+
+
+def candidates(points: int, deadbands: Sequence[float],
+               feedforwards: Sequence[bool]) -> List[Candidate]:
+    """Return every distinct candidate: unordered pole pairs x deadbands x feedforward."""
+    grid = pole_grid(points)
+    return [Candidate((a, b), d, f)
+            for d in dict.fromkeys(float(d) for d in deadbands)
+            for f in dict.fromkeys(bool(f) for f in feedforwards)
+            for i, a in enumerate(grid) for b in grid[i:]]
+
+
+def validate_setup(setup: SweepSetup) -> Optional[str]:
+    """Return why ``setup`` cannot be swept, or None."""
+    if setup.plant not in PLANTS:
+        return f'plant must be one of {", ".join(PLANTS)}, not {setup.plant!r}'
+    for name, unit in (('max_overshoot', '%'), ('max_settling_time', 's')):
+        value = getattr(setup, name)
+        if not (math.isfinite(value) and value >= 0.0):
+            return f'{name} must be a finite number >= 0 {unit} (0 = none), not {value}'
+    if setup.seed < 0:
+        return f'seed must be >= 0, not {setup.seed}'
+    return None
+
+
+def trajectory_named(name: str) -> Trajectory:
+    """Return the demo trajectory ``name``; ValueError lists the known ones."""
+    known = paper_trajectories()
+    if name not in known:
+        raise ValueError(f'unknown trajectory {name!r}: choose from {", ".join(known)}')
+    return known[name]
+
+
+def make_plant(name: str, loop: LoopController, seed: int) -> Plant:
+    """Return the plant ``name``: a simulator preset, or the controller's own model."""
+    if name == MODEL_PLANT:
+        return ModelPlant(model_simulator(loop.config))
+    return WirePlant(name, seed)
+
+
+def violations(result: Score, setup: SweepSetup) -> Tuple[str, ...]:
+    """Return the constraints ``result`` misses (steps only: a sine has none to miss)."""
+    missed = []
+    if setup.max_overshoot > 0.0 and result.overshoot > setup.max_overshoot:
+        missed.append(f'overshoot {result.overshoot:.1f} % > {setup.max_overshoot:g} %')
+    if setup.max_settling_time > 0.0 and result.worst_settling_time > setup.max_settling_time:
+        worst = ('a step did not settle' if math.isinf(result.worst_settling_time)
+                 else f'settling {result.worst_settling_time:.2f} s')
+        missed.append(f'{worst} > {setup.max_settling_time:g} s')
+    return tuple(missed)
+
+
+def run_candidate(setup: SweepSetup, candidate: Candidate) -> Tuple[Outcome, Optional[Trace]]:
+    """Run and score one candidate; a refused or diverging one comes back with its reason."""
+    params = dict(setup.controller, **candidate.parameters())
+    try:
+        loop = LoopController.from_parameters(params)
+    except ValueError as exc:
+        return Outcome(candidate, failure=f'refused: {exc}'), None
+    trajectory = setup.trajectory
+    result = run_loop(loop, make_plant(setup.plant, loop, setup.seed), trajectory.waveform,
+                      trajectory.duration)
+    if result.failure:
+        t = (result.samples - 1) / SAMPLE_RATE
+        return Outcome(candidate, failure=f'diverged at {t:.1f} s: {result.failure}',
+                       samples=result.samples), result.trace
+    if result.control_faults:
+        return Outcome(candidate, failure=f'the control law did not compute at '
+                                          f'{result.control_faults} samples',
+                       samples=result.samples), result.trace
+    scored = score(result.trace, setup.plant, trajectory.name, candidate.label(),
+                   trajectory.warmup)
+    if not math.isfinite(scored.iae):
+        return Outcome(candidate, failure=f'IAE is {scored.iae}', samples=result.samples), \
+            result.trace
+    return Outcome(candidate, scored, violations=violations(scored, setup),
+                   samples=result.samples), result.trace
+
+
+# --- the pool: one setup per worker, candidates as tasks ----------------------------------
+_WORKER_SETUP: Optional[SweepSetup] = None
+
+
+def _init_worker(setup: SweepSetup) -> None:
+    global _WORKER_SETUP
+    _WORKER_SETUP = setup
+
+
+def _run_in_worker(candidate: Candidate) -> Outcome:
+    return run_candidate(_WORKER_SETUP, candidate)[0]
+
+
+def available_cores() -> int:
+    """Return the number of CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:   # not Linux
+        return os.cpu_count() or 1
+
+
+@dataclass
+class SweepResult:
+    """All outcomes in candidate order, and how the sweep ran."""
+
+    outcomes: List[Outcome]
+    seconds: float
+    workers: int
+    samples: int = 0
+    notes: List[str] = field(default_factory=list)
+
+    @property
+    def failed(self) -> List[Outcome]:
+        """Return the skipped candidates (refused or diverged)."""
+        return [o for o in self.outcomes if not o.ran]
+
+
+def sweep(setup: SweepSetup, todo: Sequence[Candidate], workers: int = 0,
+          progress: Optional[Progress] = None) -> SweepResult:
+    """
+    Run every candidate; ``workers`` processes (0: one per available core).
+
+    Work estimated under ``POOL_THRESHOLD`` seconds runs in this process:
+    starting a pool costs more than it saves.  Workers are spawned (fresh
+    interpreters), never forked, so a caller with DDS threads is safe.
+    """
+    reason = validate_setup(setup)
+    if reason:
+        raise ValueError(reason)
+    workers = workers or available_cores()
+    samples_each = setup.trajectory.duration * SAMPLE_RATE
+    estimate = len(todo) * samples_each / ASSUMED_RATE
+    workers = max(1, min(workers, len(todo)))
+    if workers == 1 or estimate < POOL_THRESHOLD:
+        workers = 1
+    started = time.monotonic()
+    outcomes: List[Optional[Outcome]] = [None] * len(todo)
+    if workers == 1:
+        for i, candidate in enumerate(todo):
+            outcomes[i] = run_candidate(setup, candidate)[0]
+            if progress is not None:
+                progress(i + 1, len(todo))
+    else:
+        index = {c: i for i, c in enumerate(todo)}
+        context = multiprocessing.get_context('spawn')
+        with context.Pool(workers, initializer=_init_worker, initargs=(setup,)) as pool:
+            chunk = max(1, len(todo) // (workers * 8))
+            for done, outcome in enumerate(pool.imap_unordered(_run_in_worker, todo, chunk),
+                                           start=1):
+                outcomes[index[outcome.candidate]] = outcome
+                if progress is not None:
+                    progress(done, len(todo))
+    seconds = time.monotonic() - started
+    final = [o for o in outcomes if o is not None]
+    return SweepResult(final, seconds, workers, sum(o.samples for o in final))
+
+
+def rank(outcomes: Iterable[Outcome]) -> List[Outcome]:
+    """Return the candidates that ran: those meeting the constraints first, each by IAE."""
+    ran = [o for o in outcomes if o.ran]
+    return sorted(ran, key=lambda o: (not o.feasible, o.score.iae))

@@ -1,0 +1,292 @@
+"""
+``tune``: choose the closed-loop poles of a controller file on a closed loop simulated in process.
+
+A short-lived rclpy node like ``identify``: its options are ROS parameters
+(``--ros-args -p params_file:=... -p output:=...``) and ``apply_to`` reaches
+a running controller's parameter service.  Order of work, so that bad input
+writes nothing: check the parameters, the start file (the controller's own
+validation) and the output paths, find ``apply_to``'s service, run the start
+file and the sweep (:mod:`sma_loop.sweep`), print the ranked table and the
+chosen point against the start file, and only then write the parameter file
+(the start file with the chosen poles and options: its model entries
+unchanged) and the report, then push to the controller if asked.  Exit
+status: 0 on success, 1 when the input, the constraints or the controller
+refused, 2 for invalid parameters.
+"""
+import math
+import os
+import sys
+from typing import Any, Dict, List, Optional
+
+import rclpy
+from rclpy.node import Node
+import yaml
+
+from sma_control.core.parameters import load_params_file
+from sma_control.ident.param_file import (leading_comments, output_problem, params_text,
+                                          write_atomic)
+from sma_control.nodes import controller_node
+from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
+from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.runner import ConfigurationError
+from sma_control.trajectories import paper_trajectories
+from sma_loop import tune_report
+from sma_loop.progress import ProgressBar
+from sma_loop.sweep import (Candidate, candidates, PLANTS, pole_grid, rank, run_candidate,
+                            sweep, SweepSetup, trajectory_named, validate_setup)
+
+#: most points per pole axis (50 x 50: 1275 distinct pairs)
+MAX_GRID = 50
+
+PURPOSE = ('Sweep the closed-loop poles (and, where asked, error_deadband and feedforward) '
+           'of a controller parameter file on a closed loop simulated in this process -- the '
+           "controller's own core around a simulator preset or the file's own model -- rank "
+           'the candidates by IAE under the overshoot and settling constraints, and write the '
+           'best as a parameter file the controller loads as it is (model entries unchanged), '
+           'a report folder, and/or push it to a running controller (apply_to). Runs once and '
+           'exits: 0 done, 1 the input, the constraints or the controller refused, 2 invalid '
+           'parameters.')
+
+SPECS = [
+    ParamSpec('params_file', '', 'controller parameter file to start from (e.g. written by '
+              'identify): its model, limits and options; the sweep varies the poles'),
+    ParamSpec('plant', 'model', "the plant of the simulated loop: 'model' (the file's own "
+              "model), or a simulator preset", constraints=' | '.join(PLANTS)),
+    ParamSpec('trajectory', 'steps', 'reference trajectory of the runs (the demo\'s): '
+              + ', '.join(paper_trajectories()),
+              constraints=' | '.join(paper_trajectories())),
+    ParamSpec('poles_grid', 10, 'points per pole axis: poles (i + 0.5) / n, i = 0..n-1, '
+              'each unordered pair once', constraints=f'1 to {MAX_GRID}'),
+    ParamSpec('output', '', "parameter file to write with the chosen poles ('' = none)"),
+    ParamSpec('overwrite', False, 'replace an existing output file or report files'),
+    ParamSpec('report', '', "folder for table.md, candidates.csv, summary.json and the "
+              "plots ('' = none)"),
+    ParamSpec('apply_to', '', "controller node to push the chosen poles and options to, "
+              "e.g. 'controller' or '/left_wire/controller' ('' = none)"),
+    ParamSpec('max_overshoot', 0.0, '%: largest step overshoot a candidate may have '
+              '(0 = no constraint)', constraints='>= 0'),
+    ParamSpec('max_settling_time', 0.0, 's: every step must settle within this '
+              '(0 = no constraint)', constraints='>= 0'),
+    ParamSpec('deadbands', [], 'N: error_deadband values to try (empty = keep the file\'s)',
+              element_type=float),
+    ParamSpec('try_feedforward', False, 'try feedforward both off and on (false = keep the '
+              'file\'s)'),
+    ParamSpec('seed', 0, 'noise seed of the simulated wire (presets only)',
+              constraints='>= 0'),
+    ParamSpec('workers', 0, 'processes for the sweep (0 = one per available core)',
+              constraints='>= 0'),
+]
+
+
+class TuneError(RuntimeError):
+    """Tuning cannot go on for a reason the user must act on."""
+
+
+def _validate(v: Values) -> Optional[str]:
+    if not v['params_file']:
+        return 'params_file is required: tune --ros-args -p params_file:=<controller yaml>'
+    try:
+        trajectory_named(v['trajectory'])
+    except ValueError as exc:
+        return str(exc)
+    if v['poles_grid'] < 1:
+        return f'poles_grid must be at least 1 point per pole axis, not {v["poles_grid"]}'
+    if v['poles_grid'] > MAX_GRID:
+        return f'poles_grid must be at most {MAX_GRID}, not {v["poles_grid"]}'
+    bad = [d for d in v['deadbands'] if not (math.isfinite(d) and 0.0 <= d <= 100.0)]
+    if bad:
+        return f'deadbands must be numbers in [0, 100] N, not {bad}'
+    if v['workers'] < 0:
+        return f'workers must be >= 0 (0 = one per core), not {v["workers"]}'
+    return validate_setup(_setup(v, {}))
+
+
+def _setup(v: Values, controller: Dict[str, Any]) -> SweepSetup:
+    return SweepSetup(controller, v['plant'], trajectory_named(v['trajectory']),
+                      int(v['seed']), float(v['max_overshoot']),
+                      float(v['max_settling_time']))
+
+
+def read_start_file(path: str) -> Dict[str, Any]:
+    """Return the controller parameters of ``path``, checked as the controller checks them."""
+    try:
+        values = load_params_file(path)
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        raise TuneError(f'params_file: cannot read controller parameters: {exc}') from exc
+    declared = {s.name: s.default for s in controller_node.SPECS}
+    unknown = sorted(set(values) - set(declared) - {'use_sim_time'})
+    if unknown:
+        raise TuneError(f'params_file {path}: {unknown} are not controller parameters')
+    reason = controller_node.validate(dict(declared, **values))
+    if reason:
+        raise TuneError(f'params_file {path} fails the controller\'s validation: {reason}')
+    return values
+
+
+def _start_candidate(values: Dict[str, Any]) -> Candidate:
+    defaults = {s.name: s.default for s in controller_node.SPECS}
+    merged = dict(defaults, **values)
+    return Candidate(tuple(float(p) for p in merged['poles']),
+                     float(merged['error_deadband']), bool(merged['feedforward']))
+
+
+class TuneNode(Node):
+    """Holds the parameters; ``run`` does the work once."""
+
+    def __init__(self) -> None:
+        super().__init__('tune')
+        self.params = ParameterSet(self, SPECS, _validate, lambda _v: None)
+
+    def _check_outputs(self) -> None:
+        v = self.params.values
+        problem = v['output'] and output_problem(v['output'], v['overwrite'])
+        if problem:
+            raise TuneError(problem)
+        folder = v['report']
+        if folder:
+            if os.path.exists(folder) and not os.path.isdir(folder):
+                raise TuneError(f'report {folder} exists and is not a folder')
+            clash = [f for f in tune_report.FILES if os.path.exists(os.path.join(folder, f))]
+            if clash and not v['overwrite']:
+                raise TuneError(f'report folder {folder} already has {clash} (set '
+                                f'overwrite:=true to replace them)')
+
+    def run(self) -> int:
+        """Tune, print, write, apply; raise TuneError with the reason on failure."""
+        v = self.params.values
+        start_values = read_start_file(v['params_file'])
+        self._check_outputs()
+        pusher = ParameterPusher(self, v['apply_to']) if v['apply_to'] else None
+        setup = _setup(v, start_values)
+        start = _start_candidate(start_values)
+        todo = candidates(int(v['poles_grid']), v['deadbands'] or [start.error_deadband],
+                          [False, True] if v['try_feedforward'] else [start.feedforward])
+        trajectory = setup.trajectory
+        print(f'tune: {v["params_file"]} on plant {setup.plant}, trajectory {trajectory.name} '
+              f'({trajectory.duration:g} s, scored after {trajectory.warmup:g} s): '
+              f'{len(todo)} candidates and the start file')
+        start_outcome, start_trace = run_candidate(setup, start)
+        bar = ProgressBar('tune')
+        try:
+            result = sweep(setup, todo, int(v['workers']), bar)
+        finally:
+            bar.close()
+        outcomes = result.outcomes + ([] if start in todo else [start_outcome])
+        ranked = rank(outcomes)
+        failed = [o for o in outcomes if not o.ran]
+        print(f'{len(result.outcomes)} runs ({result.samples} samples) in {result.seconds:.1f} s '
+              f'on {result.workers} process{"es" if result.workers > 1 else ""}; '
+              f'{len(failed)} skipped')
+        for o in failed[:5]:
+            print(f'  skipped {o.candidate.label()}: {o.failure}')
+        if len(failed) > 5:
+            print(f'  ... and {len(failed) - 5} more (all in the report\'s candidates.csv)')
+        table = tune_report.format_ranked(ranked, start_outcome)
+        print('\n' + tune_report.format_ranked(ranked, start_outcome, top=10) + '\n')
+        best = ranked[0] if ranked and ranked[0].feasible else None
+        settings = self._settings(setup, result)
+        traces = {}
+        if start_outcome.ran:
+            traces['start file'] = start_trace
+        if best is not None:
+            print('\n'.join(tune_report.comparison(best, start_outcome)))
+            traces['tuned'] = (start_trace if best.candidate == start
+                               else run_candidate(setup, best.candidate)[1])
+        if v['report']:
+            title = (f'tune: {os.path.basename(v["params_file"])}, plant {setup.plant}, '
+                     f'{trajectory.title or trajectory.name}')
+            data = tune_report.summary(settings, ranked, start_outcome, best, failed)
+            tune_report.write_report(v['report'], table, outcomes, data,
+                                     pole_grid(int(v['poles_grid'])), best, start,
+                                     traces or {'start file': start_trace}, title,
+                                     trajectory.warmup)
+            print(f'wrote report {v["report"]}/ ({", ".join(tune_report.FILES)})')
+        if best is None:
+            raise TuneError(self._no_winner(ranked, len(outcomes)))
+        chosen = best.candidate.parameters()
+        if v['output']:
+            params = dict(start_values, **chosen)
+            write_atomic(v['output'], params_text(params, self._comments(
+                setup, best, start_outcome, result, len(failed))))
+            print(f'wrote {v["output"]}')
+        if pusher is not None:
+            print(pusher.push(chosen, 'tuned'))
+        return 0
+
+    def _settings(self, setup: SweepSetup, result) -> Dict[str, Any]:
+        v = self.params.values
+        return {'params_file': os.path.abspath(v['params_file']), 'plant': setup.plant,
+                'seed': setup.seed, 'trajectory': setup.trajectory.name,
+                'poles_grid': v['poles_grid'], 'deadbands': list(v['deadbands']),
+                'try_feedforward': v['try_feedforward'], 'objective': 'IAE',
+                'max_overshoot': setup.max_overshoot,
+                'max_settling_time': setup.max_settling_time,
+                'seconds': result.seconds, 'workers': result.workers}
+
+    @staticmethod
+    def _no_winner(ranked: List, total: int) -> str:
+        if not ranked:
+            return f'all {total} candidates were skipped (see above): nothing written'
+        best = ranked[0]
+        return (f'no candidate meets the constraints (the lowest IAE, '
+                f'{best.candidate.label()}, misses {"; ".join(best.violations)}): relax '
+                f'max_overshoot or max_settling_time; nothing written')
+
+    def _comments(self, setup: SweepSetup, best, start, result, skipped: int) -> List[str]:
+        v = self.params.values
+        c, s = best.candidate, best.score
+        constraints = ', '.join(
+            f'{name} {value:g} {unit}' for name, value, unit in (
+                ('max_overshoot', setup.max_overshoot, '%'),
+                ('max_settling_time', setup.max_settling_time, 's')) if value > 0.0) or 'none'
+        plant = (f"the file's own model" if setup.plant == 'model'
+                 else f'simulator preset {setup.plant} (seed {setup.seed})')
+        lines = [
+            'Controller parameters written by sma_control tune; load with',
+            '  controller --ros-args --params-file <this file>',
+            f'tuned from: {os.path.abspath(v["params_file"])} (model entries unchanged)',
+            f'plant: {plant}; trajectory: {setup.trajectory.name}, '
+            f'{setup.trajectory.duration:g} s, scored after {setup.trajectory.warmup:g} s',
+            f'objective: IAE; constraints: {constraints}',
+            f'candidates: {v["poles_grid"]} x {v["poles_grid"]} pole grid, '
+            f'{len(result.outcomes)} runs, {skipped} skipped',
+            f'chosen: poles [{c.poles[0]:.6g}, {c.poles[1]:.6g}], error_deadband '
+            f'{c.error_deadband:g} N, feedforward {str(c.feedforward).lower()}: IAE '
+            f'{s.iae:.4g} N s, worst overshoot {s.overshoot:.3g} %, settled {s.settled}',
+        ]
+        if start.ran:
+            lines.append(f'start file: IAE {start.score.iae:.4g} N s '
+                         f'(poles {list(start.candidate.poles)})')
+        old = leading_comments(v['params_file'])
+        if old:
+            lines.append('the start file said:')
+            lines += [f'  {line}' for line in old]
+        return lines
+
+
+def run(args: Optional[List[str]] = None) -> int:
+    """Parse ROS arguments, run once, return the exit status."""
+    rclpy.init(args=sys.argv if args is None else args)
+    node = None
+    try:
+        node = TuneNode()
+        return node.run()
+    except ConfigurationError as exc:
+        print(f'tune: error: {exc}', file=sys.stderr)
+        return 2
+    except (TuneError, ApplyError) as exc:
+        print(f'tune: error: {exc}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('tune: interrupted: nothing written', file=sys.stderr)
+        return 130
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def main() -> None:
+    """Console entry point."""
+    sys.exit(run())
