@@ -43,7 +43,7 @@ def _group(filename: str) -> str:
 
 
 def _samples(node) -> int:
-    """Samples the node handled so far (its own counter)."""
+    """Return the samples the node handled so far (its own counter)."""
     counts = getattr(node, '_counts', None)
     return counts['samples'] if counts is not None else node._lockstep_samples
 

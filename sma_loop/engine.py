@@ -183,8 +183,9 @@ class ModelPlant(Plant):
 
     The model's sampling time must be the loop's (a file from ``identify``
     says its rate).  The rig's safety rules apply as on the wire: currents
-    in [0, max_current], and a force above ``max_force`` (or not finite) is
-    a fault: the model has left the range it was identified on.
+    in [0, max_current]; a force above ``max_force``, at or below 0 N (the
+    load cell's lower rail, a slack wire) or not finite is a fault: the
+    model has left the range it was identified on.
     """
 
     def __init__(self, simulator: ModelSimulator,
@@ -207,8 +208,8 @@ class ModelPlant(Plant):
             self.state = self.simulator.advance(self.state, self.current)
         self._stepped = True
         force = self.simulator.force(self.state)
-        if not math.isfinite(force):
-            self.fault = f'the model diverged: force {force}'
+        if not math.isfinite(force) or force <= 0.0:
+            self.fault = f'the model diverged: force {force:.6g} N'
             self.current = 0.0
         elif self.supervisor.check_force(force, False):
             self.fault = self.supervisor.fault

@@ -216,11 +216,12 @@ class SweepResult:
 
 
 def sweep(setup: SweepSetup, todo: Sequence[Candidate], workers: int = 0,
-          progress: Optional[Progress] = None) -> SweepResult:
+          progress: Optional[Progress] = None,
+          pool_threshold: float = POOL_THRESHOLD) -> SweepResult:
     """
     Run every candidate; ``workers`` processes (0: one per available core).
 
-    Work estimated under ``POOL_THRESHOLD`` seconds runs in this process:
+    Work estimated under ``pool_threshold`` seconds runs in this process:
     starting a pool costs more than it saves.  Workers are spawned (fresh
     interpreters), never forked, so a caller with DDS threads is safe.
     """
@@ -231,7 +232,7 @@ def sweep(setup: SweepSetup, todo: Sequence[Candidate], workers: int = 0,
     samples_each = setup.trajectory.duration * SAMPLE_RATE
     estimate = len(todo) * samples_each / ASSUMED_RATE
     workers = max(1, min(workers, len(todo)))
-    if workers == 1 or estimate < POOL_THRESHOLD:
+    if workers == 1 or estimate < pool_threshold:
         workers = 1
     started = time.monotonic()
     outcomes: List[Optional[Outcome]] = [None] * len(todo)

@@ -165,6 +165,9 @@ class TuneNode(Node):
         print(f'tune: {v["params_file"]} on plant {setup.plant}, trajectory {trajectory.name} '
               f'({trajectory.duration:g} s, scored after {trajectory.warmup:g} s): '
               f'{len(todo)} candidates and the start file')
+        if setup.plant == 'model':
+            print("note: the plant is the file's own model: no noise, no quantisation, no "
+                  'hysteresis beyond the model\'s; fast poles look better here than on a wire')
         start_outcome, start_trace = run_candidate(setup, start)
         bar = ProgressBar('tune')
         try:
@@ -239,7 +242,7 @@ class TuneNode(Node):
             f'{name} {value:g} {unit}' for name, value, unit in (
                 ('max_overshoot', setup.max_overshoot, '%'),
                 ('max_settling_time', setup.max_settling_time, 's')) if value > 0.0) or 'none'
-        plant = (f"the file's own model" if setup.plant == 'model'
+        plant = ("the file's own model" if setup.plant == 'model'
                  else f'simulator preset {setup.plant} (seed {setup.seed})')
         lines = [
             'Controller parameters written by sma_control tune; load with',

@@ -68,10 +68,16 @@ def format_ranked(ranked: Sequence[Outcome], start: Optional[Outcome],
     return '\n'.join([line(_HEADER), rule] + [line(r) for r in rows])
 
 
-def _change(new: float, old: float, unit: str, fmt: str = '{:.3f}') -> str:
-    text = f'{_num(new, fmt)} {unit} (start file {_num(old, fmt)} {unit}'
-    if math.isfinite(new) and math.isfinite(old) and old != 0.0:
-        text += f', {100.0 * (new - old) / abs(old):+.1f} %'
+def _value(value: float, unit: str, fmt: str) -> str:
+    text = _num(value, fmt)
+    return text if text in ('-', 'not settled') else f'{text} {unit}'
+
+
+def _change(new: float, old: float, unit: str, fmt: str = '{:.3f}',
+            relative: bool = True) -> str:
+    text = f'{_value(new, unit, fmt)} (start file {_value(old, unit, fmt)}'
+    if relative and math.isfinite(new) and math.isfinite(old) and old > 0.0:
+        text += f', {100.0 * (new - old) / old:+.1f} %'
     return text + ')'
 
 
@@ -88,9 +94,12 @@ def comparison(best: Outcome, start: Outcome) -> List[str]:
         lines.append(f'  IAE {s.iae:.3f} N*s, worst overshoot {_num(s.overshoot, "{:.1f}")} %')
         return lines
     b, s = best.score, start.score
+    overshoot = _change(b.overshoot, s.overshoot, '%', '{:.1f}', relative=False)
+    settling = _change(b.worst_settling_time, s.worst_settling_time, 's', '{:.2f}',
+                       relative=False)
     lines += [f'  IAE {_change(b.iae, s.iae, "N*s")}',
-              f'  worst step overshoot {_change(b.overshoot, s.overshoot, "%", "{:.1f}")}',
-              f'  slowest settling {_change(b.worst_settling_time, s.worst_settling_time, "s", "{:.2f}")}',  # noqa: E501
+              f'  worst step overshoot {overshoot}',
+              f'  slowest settling {settling}',
               f'  RMS error {_change(b.rms_error, s.rms_error, "N")}']
     if start.violations:
         lines.append(f'  the start file misses the constraints: {"; ".join(start.violations)}')

@@ -1,0 +1,206 @@
+"""``tune``: the sweep (pure) and the installed executable (outputs, refusals, apply_to)."""
+import io
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from sma_control.core.parameters import load_params_file
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
+from sma_loop.demo import controller_parameters, model_file
+from sma_loop.progress import ProgressBar
+from sma_loop.sweep import (Candidate, candidates, pole_grid, rank, run_candidate, sweep,
+                            SweepSetup, trajectory_named)
+
+PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
+MODEL_KEYS = ('model.b1', 'model.a1', 'model.force_offset', 'model.force_scale',
+              'model.current_offset', 'model.current_scale', 'model.input')
+
+
+def shipped_path() -> str:
+    return model_file('tvp', 'paper_rig', {'tvp_file': ''})
+
+
+def shipped() -> dict:
+    return controller_parameters(shipped_path())
+
+
+def runaway() -> dict:
+    """Return a file whose own model has no steady state: as a plant it runs away."""
+    return dict(shipped(), **{'model.a1': [-1.2]})
+
+
+def write(path, values: dict) -> str:
+    with open(path, 'w') as f:
+        yaml.safe_dump({'/**': {'ros__parameters': values}}, f)
+    return str(path)
+
+
+# --- the sweep, in process -----------------------------------------------------------------
+def test_the_grid_lies_inside_the_unit_square_and_runs_each_pair_once():
+    assert pole_grid(4) == [0.125, 0.375, 0.625, 0.875]
+    todo = candidates(10, [0.0, 0.1, 0.1], [False])
+    assert len(todo) == 2 * 55                     # two distinct deadbands, 55 unordered pairs
+    assert len(set(todo)) == len(todo)
+    assert all(0.0 < a <= b < 1.0 for a, b in (c.poles for c in todo))
+    assert len(candidates(3, [0.0], [False, True])) == 12
+    with pytest.raises(ValueError, match='at least 1 point'):
+        pole_grid(0)
+
+
+def test_a_diverging_candidate_is_skipped_with_its_reason():
+    setup = SweepSetup(runaway(), 'model', trajectory_named('steps'))
+    outcome, _ = run_candidate(setup, Candidate((0.5, 0.5), 0.0, False))
+    assert not outcome.ran and outcome.failure.startswith('diverged at')
+    result = sweep(setup, candidates(2, [0.0], [False]))
+    assert len(result.outcomes) == 3 and len(result.failed) == 3 and rank(result.outcomes) == []
+
+
+def test_constraints_rank_feasible_candidates_first_each_by_iae():
+    setup = SweepSetup(shipped(), 'paper_rig', trajectory_named('steps'), max_overshoot=1.0)
+    outcomes = sweep(setup, candidates(3, [0.0], [False])).outcomes
+    assert all(o.ran for o in outcomes)
+    ranked = rank(outcomes)
+    feasible = [o.feasible for o in ranked]
+    assert feasible == sorted(feasible, reverse=True) and any(feasible) and not all(feasible)
+    for group in (True, False):
+        iae = [o.score.iae for o in ranked if o.feasible == group]
+        assert iae == sorted(iae)
+    for o in ranked:
+        assert o.feasible == (o.score.overshoot <= 1.0)
+        assert bool(o.violations) == (not o.feasible)
+
+
+def test_a_pool_of_workers_scores_exactly_what_this_process_scores():
+    setup = SweepSetup(shipped(), 'paper_rig', trajectory_named('steps'), seed=2)
+    todo = candidates(2, [0.0], [False])
+    here = sweep(setup, todo, workers=1)
+    pool = sweep(setup, todo, workers=2, pool_threshold=0.0)
+    assert here.workers == 1 and pool.workers == 2
+    assert [o.score for o in pool.outcomes] == [o.score for o in here.outcomes]
+
+
+def test_the_progress_bar_waits_a_second_then_draws_tenths_in_a_log():
+    quiet = io.StringIO()
+    bar = ProgressBar('tune', stream=quiet, after=10.0)
+    for done in range(1, 51):
+        bar(done, 50)
+    assert quiet.getvalue() == ''
+    log = io.StringIO()
+    bar = ProgressBar('tune', stream=log, after=0.0)
+    for done in range(1, 51):
+        bar(done, 50)
+    lines = log.getvalue().splitlines()
+    assert 10 <= len(lines) <= 11 and lines[-1].startswith('tune [' + '#' * 30 + '] 50/50')
+
+
+# --- the executable ------------------------------------------------------------------------
+def tune(*params: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    cmd = [executable_path('tune'), '--ros-args']
+    for p in params:
+        cmd += ['-p', p]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.ros
+def test_tune_writes_a_file_the_controller_loads_and_a_report(tmp_path):
+    out, rep = tmp_path / 'tuned.yaml', tmp_path / 'report'
+    res = tune(f'params_file:={shipped_path()}', 'plant:=paper_rig', 'poles_grid:=3',
+               f'output:={out}', f'report:={rep}', 'deadbands:=[0.0, 0.05]')
+    assert res.returncode == 0, res.stderr
+    assert '12 runs' in res.stdout and '0 skipped' in res.stdout
+    assert '(start file)' in res.stdout and 'chosen: poles [' in res.stdout
+    assert 'IAE ' in res.stdout and 'start file ' in res.stdout
+    written, start = load_params_file(str(out)), shipped()
+    for key in MODEL_KEYS:
+        assert written[key] == start[key], key           # the model entries unchanged
+    summary = json.loads((rep / 'summary.json').read_text())
+    chosen = summary['chosen']
+    assert written['poles'] == chosen['poles'] and set(chosen['poles']) <= set(pole_grid(3))
+    assert written['error_deadband'] == chosen['error_deadband'] in (0.0, 0.05)
+    assert chosen['iae'] <= summary['start']['iae']
+    assert summary['counts'] == {'ran': 13, 'feasible': 13, 'skipped': 0}
+    text = out.read_text()
+    assert 'written by sma_control tune' in text and f'tuned from: {shipped_path()}' in text
+    assert 'the start file said:' in text and 'written by sma_control identify' in text
+    for name in ('iae_grid.png', 'best_trace.png'):
+        assert (rep / name).read_bytes()[:8] == PNG_MAGIC
+    rows = (rep / 'candidates.csv').read_text().splitlines()
+    assert len(rows) == 1 + 13
+    # the controller takes the file as it is
+    ns = f'/tune_test_{os.getpid()}'
+    with NodeProcess('controller', ros_args=['--params-file', str(out), '-r', f'__ns:={ns}']) \
+            as controller, RosTestNode('probe') as ros:
+        from rcl_interfaces.srv import GetParameters
+        client = ros.node.create_client(GetParameters, f'{ns}/controller/get_parameters')
+        assert client.wait_for_service(timeout_sec=20.0), controller.output()
+        future = client.call_async(GetParameters.Request(names=['poles', 'model.b1']))
+        assert ros.spin_until(future.done, 10.0)
+        got = future.result().values
+        assert list(got[0].double_array_value) == written['poles']
+        assert got[1].double_value == start['model.b1']
+        assert controller.alive(), controller.output()
+
+
+@pytest.mark.ros
+def test_tune_pushes_the_chosen_poles_to_a_running_controller(tmp_path):
+    ns = f'/tune_apply_{os.getpid()}'
+    with NodeProcess('controller', ros_args=['--params-file', shipped_path(),
+                                             '-r', f'__ns:={ns}']) as controller, \
+            RosTestNode('probe') as ros:
+        from rcl_interfaces.srv import GetParameters
+        client = ros.node.create_client(GetParameters, f'{ns}/controller/get_parameters')
+        assert client.wait_for_service(timeout_sec=20.0), controller.output()
+        res = tune(f'params_file:={shipped_path()}', 'plant:=model', 'poles_grid:=2',
+                   f'apply_to:={ns}/controller', f'report:={tmp_path / "r"}')
+        assert res.returncode == 0, res.stderr + controller.output()
+        assert f'applied 3 tuned parameters to {ns}/controller atomically' in res.stdout
+        future = client.call_async(GetParameters.Request(names=['poles']))
+        assert ros.spin_until(future.done, 10.0)
+        chosen = json.loads((tmp_path / 'r' / 'summary.json').read_text())['chosen']
+        assert list(future.result().values[0].double_array_value) == chosen['poles']
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('make,params,code,message', [
+    (lambda d: write(d / 'bad.yaml', dict(shipped(), poles=[1.2, 0.5])), [], 1,
+     "fails the controller's validation: poles must each lie in (0, 1)"),
+    (lambda d: write(d / 'typo.yaml', dict(shipped(), pols=[0.5, 0.5])), [], 1,
+     "['pols'] are not controller parameters"),
+    (lambda d: str(d / 'none.yaml'), [], 1, 'cannot read controller parameters'),
+    (lambda d: shipped_path(), ['trajectory:=zigzag'], 2,
+     "unknown trajectory 'zigzag': choose from steps, random_steps"),
+    (lambda d: shipped_path(), ['poles_grid:=0'], 2, 'poles_grid must be at least 1'),
+    (lambda d: shipped_path(), ['plant:=rig'], 2, "plant must be one of paper_rig, "
+     "flexinol_ht, model, not 'rig'"),
+    (lambda d: shipped_path(), ['max_overshoot:=-1.0'], 2, 'max_overshoot must be'),
+    (lambda d: write(d / 'runaway.yaml', runaway()), ['poles_grid:=2'], 1,
+     'all 4 candidates were skipped'),
+    (lambda d: shipped_path(), ['plant:=paper_rig', 'poles_grid:=2', 'max_overshoot:=0.001'],
+     1, 'no candidate meets the constraints'),
+    (lambda d: shipped_path(), ['poles_grid:=2', 'apply_to:=/no/such_controller'], 1,
+     'no parameter service /no/such_controller/set_parameters_atomically'),
+])
+def test_bad_input_is_refused_with_the_reason_and_writes_nothing(
+        tmp_path, make, params, code, message):
+    out = tmp_path / 'tuned.yaml'
+    res = tune(f'params_file:={make(tmp_path)}', f'output:={out}', *params)
+    assert res.returncode == code, res.stdout + res.stderr
+    assert message in res.stderr and 'Traceback' not in res.stderr, res.stderr
+    assert not out.exists()
+
+
+@pytest.mark.ros
+def test_an_existing_output_is_refused_unless_overwrite(tmp_path):
+    out = tmp_path / 'tuned.yaml'
+    out.write_text('# mine\n')
+    res = tune(f'params_file:={shipped_path()}', f'output:={out}', 'poles_grid:=2')
+    assert res.returncode == 1 and 'exists (set overwrite:=true to replace it)' in res.stderr
+    assert out.read_text() == '# mine\n'
+    res = tune(f'params_file:={shipped_path()}', f'output:={out}', 'poles_grid:=2',
+               'overwrite:=true')
+    assert res.returncode == 0, res.stderr
+    assert np.asarray(load_params_file(str(out))['poles']).shape == (2,)
