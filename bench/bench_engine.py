@@ -6,8 +6,14 @@ simulated time, 1801 samples at 20 Hz) run by the engine: the controller's
 core around the simulated wire (``paper_rig``, ``flexinol_ht``) or around
 the controller file's own model (``plant:=model``), with the shipped
 gain-scheduled (``config/sim_tvp.yaml``) and linear (``sim_linear.yaml``)
-files.  The process is pinned to one CPU; each row is the median and best
-of ``--repeats`` runs.  Real-time factor = simulated seconds / wall seconds.
+files.  The hysteresis kind has no shipped file: its model is identified
+here (``sma_control.ident.hysteresis_fit``) on a 4047-sample open-loop PRS
+of the simulated ``paper_rig`` wire, and run with its feedforward on.  The
+process is pinned to one CPU; each row is the median and best of
+``--repeats`` runs.  Real-time factor = simulated seconds / wall seconds.
+Samples per CPU second (``time.process_time``) is the figure of one core
+whatever else the machine runs; samples per wall second is what a run
+took here, and drops below it when other processes share the core.
 
     python bench/bench_engine.py [--repeats 7] [--cpu 0]
 """
@@ -16,36 +22,49 @@ import os
 import statistics
 import sys
 import time
-from typing import List, Optional
+from typing import List, Optional, Tuple
 
 import benchlib  # noqa: I100 - sets the DDS domain first
 
+from sma_control.ident.hysteresis_fit import fit_hysteresis
 from sma_control.trajectories import paper_trajectories
+from sma_hw.plant.characterize import prs_current, run_open_loop, SAMPLE_TIME
+from sma_hw.plant.presets import preset
 from sma_loop.demo import controller_parameters, model_file
 from sma_loop.engine import LoopController, model_simulator, ModelPlant, run_loop, WirePlant
 
 CASES = (('paper_rig', 'tvp'), ('flexinol_ht', 'tvp'), ('paper_rig', 'linear'),
-         ('model', 'tvp'), ('model', 'hysteresis'))
+         ('model', 'tvp'), ('paper_rig', 'hysteresis'), ('model', 'hysteresis'))
 
 
-def measure(plant_name: str, kind: str, repeats: int) -> Optional[List[float]]:
-    """Return samples/s of ``repeats`` runs, or None if the model kind has no file yet."""
-    try:
-        path = model_file(kind, 'paper_rig', {f'{kind}_file': ''})
-    except Exception:  # noqa: B902 - no installed file of this kind: report, do not fail
-        return None
-    loop = LoopController.from_parameters(controller_parameters(path))
+def hysteresis_parameters() -> dict:
+    """Identify a hysteresis model of the simulated paper_rig wire; return its parameters."""
+    current = prs_current()
+    force = run_open_loop(preset('paper_rig'), current)
+    fit = fit_hysteresis(force, current, SAMPLE_TIME)
+    print(f'hysteresis model of paper_rig: {len(fit.model.thresholds) - 1} intervals, '
+          f'tau {fit.model.tau:.3g} s, R_T^2 {fit.rt2:.4f} on its data')
+    return dict(fit.model.to_parameters(), feedforward=True)
+
+
+def measure(plant_name: str, kind: str, repeats: int, files: dict) -> List[Tuple[float, float]]:
+    """Return (samples per wall s, per CPU s) of ``repeats`` runs of ``kind`` on ``plant_name``."""
+    if kind not in files:
+        files[kind] = (hysteresis_parameters() if kind == 'hysteresis' else
+                       controller_parameters(model_file(kind, 'paper_rig',
+                                                        {f'{kind}_file': ''})))
+    loop = LoopController.from_parameters(files[kind])
     steps = paper_trajectories()['steps']
     rates = []
     for _ in range(repeats):
         plant = (ModelPlant(model_simulator(loop.config)) if plant_name == 'model'
                  else WirePlant(plant_name, 0))
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = run_loop(loop, plant, steps.waveform, steps.duration)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         if not result.completed:
             raise RuntimeError(f'{plant_name}/{kind}: {result.failure}')
-        rates.append(result.samples / wall)
+        rates.append((result.samples / wall, result.samples / cpu))
     return rates
 
 
@@ -59,16 +78,16 @@ def main(argv: Optional[List[str]] = None) -> int:
     benchlib.print_machine()
     print(f'pinned to CPU {args.cpu}; load average {os.getloadavg()[0]:.2f} at the start')
     rows = []
+    files: dict = {}
     for plant_name, kind in CASES:
-        rates = measure(plant_name, kind, args.repeats)
-        if rates is None:
-            rows.append([plant_name, kind, '-', '-', '-', 'no installed file of this kind'])
-            continue
-        median = statistics.median(rates)
-        rows.append([plant_name, kind, median, max(rates), median * 0.05, ''])
+        rates = measure(plant_name, kind, args.repeats, files)
+        wall = statistics.median(r[0] for r in rates)
+        cpu = statistics.median(r[1] for r in rates)
+        rows.append([plant_name, kind, cpu, max(r[1] for r in rates), wall, wall * 0.05])
     print(f'\nengine, paper steps (1801 samples at 20 Hz), {args.repeats} runs per row')
-    print(benchlib.table(['plant', 'controller file', 'samples/s (median)', 'samples/s (best)',
-                          'real-time factor (median)', 'note'], rows))
+    print(benchlib.table(['plant', 'controller file', 'samples per CPU s (median)',
+                          'samples per CPU s (best)', 'samples per wall s (median)',
+                          'real-time factor (wall, median)'], rows))
     return 0
 
 

@@ -108,6 +108,8 @@ def lockstep(kind: str, rate: float, seconds: float) -> Dict[str, float]:
     return {'samples_per_s': samples / wall, 'rtf': (s1 - s0) * 1e-9 / wall,
             'sim_cpu': 100.0 * (c1[0] - c0[0]) / wall,
             'loop_cpu': 100.0 * (c1[1] - c0[1]) / wall,
+            'plant_us': 1e6 * (c1[0] - c0[0]) / samples,
+            'loop_us': 1e6 * (c1[1] - c0[1]) / samples,
             'cpu_us': 1e6 * (c1[0] - c0[0] + c1[1] - c0[1]) / samples,
             'timeouts': diag.get('lockstep_timeouts', '?')}
 
@@ -143,13 +145,17 @@ def main(argv: Optional[List[str]] = None) -> int:
             r = lockstep(kind, args.rate, args.seconds)
             results[kind].append(r)
             rows.append([kind, pair, f'{args.rate:g}', r['samples_per_s'], r['rtf'],
-                         r['sim_cpu'], r['loop_cpu'], r['cpu_us'], r['timeouts']])
+                         r['sim_cpu'], r['loop_cpu'], r['plant_us'], r['loop_us'],
+                         r['timeouts']])
             print(f'  lockstep {kind} pair {pair}: {r["samples_per_s"]:.0f} samples/s',
                   flush=True)
-    print(f'\nlockstep, paper_rig preset, {args.seconds:g} s of wall time per run')
+    print(f'\nlockstep, paper_rig preset, {args.seconds:g} s of wall time per run (controller: '
+          'sim_plant + controller; echo: sim_plant + echo node; bare: lockstep_plant_node + '
+          'echo node, neither on /clock)')
     print(benchlib.table(['loop', 'round', 'sample rate Hz', 'samples/s',
                           'real-time factor', 'plant CPU %', 'loop node CPU %',
-                          'CPU us per sample (both)', 'lockstep timeouts'], rows))
+                          'plant CPU us/sample', 'loop node CPU us/sample',
+                          'lockstep timeouts'], rows))
     rates = {kind: [r['samples_per_s'] for r in results[kind]] for kind in KINDS}
     ratio = benchlib.median_ratio(rates['controller'], rates['echo'])
     if ratio is not None:

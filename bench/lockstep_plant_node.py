@@ -19,10 +19,16 @@ from rclpy.node import Node
 from std_msgs.msg import Float64
 
 from sma_control.rosutil import topics
+from sma_control.rosutil.params import ParameterSet, ParamSpec
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 
 TIMEOUT = 1.0   # s of wall time without a command before advancing anyway
+
+PURPOSE = ('The floor of a lockstep plant: publish a force sample, wait for the command, '
+           'publish the next (no physics, no /clock, no diagnostics).')
+SPECS = (ParamSpec('sample_rate', 20.0, 'simulated sample rate of the stamps',
+                   constraints='> 0', unit='Hz'),)
 
 
 class LockstepPlantNode(Node):
@@ -30,7 +36,10 @@ class LockstepPlantNode(Node):
 
     def __init__(self) -> None:
         super().__init__('lockstep_plant')
-        rate = self.declare_parameter('sample_rate', 20.0).value
+        values = {}
+        ParameterSet(self, SPECS, lambda v: None if v['sample_rate'] > 0.0
+                     else 'sample_rate must be > 0 Hz', values.update)
+        rate = values['sample_rate']
         self._period_ns = int(round(1e9 / rate))
         self._sample_ns = -self._period_ns
         self._msg = WrenchStamped()

@@ -26,9 +26,11 @@ from sma_control.core.parameters import load_params_file
 from sma_control.ident.param_file import (leading_comments, output_problem, params_text,
                                           write_atomic)
 from sma_control.nodes import controller_node
+from sma_control.rosutil import cli
 from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
-from sma_control.rosutil.runner import ConfigurationError
+from sma_control.rosutil.errors import ConfigurationError
+from sma_control.rosutil.runner import init_ros
 from sma_control.trajectories import paper_trajectories
 from sma_loop import tune_report
 from sma_loop.progress import ProgressBar
@@ -63,12 +65,12 @@ SPECS = [
               "plots ('' = none)"),
     ParamSpec('apply_to', '', "controller node to push the chosen poles and options to, "
               "e.g. 'controller' or '/left_wire/controller' ('' = none)"),
-    ParamSpec('max_overshoot', 0.0, '%: largest step overshoot a candidate may have '
-              '(0 = no constraint)', constraints='>= 0'),
-    ParamSpec('max_settling_time', 0.0, 's: every step must settle within this '
-              '(0 = no constraint)', constraints='>= 0'),
-    ParamSpec('deadbands', [], 'N: error_deadband values to try (empty = keep the file\'s)',
-              element_type=float),
+    ParamSpec('max_overshoot', 0.0, 'largest step overshoot a candidate may have '
+              '(0 = no constraint)', constraints='>= 0', unit='%'),
+    ParamSpec('max_settling_time', 0.0, 'every step must settle within this '
+              '(0 = no constraint)', constraints='>= 0', unit='s'),
+    ParamSpec('deadbands', [], 'error_deadband values to try (empty = keep the file\'s)',
+              element_type=float, unit='N'),
     ParamSpec('try_feedforward', False, 'try feedforward both off and on (false = keep the '
               'file\'s)'),
     ParamSpec('seed', 0, 'noise seed of the simulated wire (presets only)',
@@ -269,19 +271,20 @@ class TuneNode(Node):
 
 def run(args: Optional[List[str]] = None) -> int:
     """Parse ROS arguments, run once, return the exit status."""
-    rclpy.init(args=sys.argv if args is None else args)
+    argv = sys.argv if args is None else args
     node = None
     try:
+        init_ros(argv)
         node = TuneNode()
         return node.run()
     except ConfigurationError as exc:
-        print(f'tune: error: {exc}', file=sys.stderr)
+        cli.print_error(str(exc), 'tune')
         return 2
     except (TuneError, ApplyError) as exc:
-        print(f'tune: error: {exc}', file=sys.stderr)
+        cli.print_error(str(exc), 'tune')
         return 1
     except KeyboardInterrupt:
-        print('tune: interrupted: nothing written', file=sys.stderr)
+        cli.print_error('interrupted: nothing written', 'tune')
         return 130
     finally:
         if node is not None:
@@ -291,5 +294,6 @@ def run(args: Optional[List[str]] = None) -> int:
 
 
 def main() -> None:
-    """Console entry point."""
+    """Console entry point: ``--help``, or one tuning."""
+    cli.exit_on_help(__name__)
     sys.exit(run())

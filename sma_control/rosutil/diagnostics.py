@@ -4,8 +4,10 @@ A minimal diagnostic updater: diagnostic_updater is not on the package index.
 The node sets a level, a message and key-value details whenever its state
 changes; the publisher sends them on ``/diagnostics`` at ``period`` and at
 once on every change of level, so a fault is never hidden for a period.
+A node whose details change every sample gives a ``values`` function
+instead: it is called only when a status is sent, not at every update.
 """
-from typing import Dict, Optional
+from typing import Callable, Dict, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -23,8 +25,10 @@ _LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
 class DiagnosticsPublisher:
     """Publish one DiagnosticStatus for a node on /diagnostics."""
 
-    def __init__(self, node: Node, hardware_id: str = '', period: float = 1.0) -> None:
+    def __init__(self, node: Node, hardware_id: str = '', period: float = 1.0,
+                 values: Optional[Callable[[], Dict[str, object]]] = None) -> None:
         self._node = node
+        self._values = values
         self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
         self._name = f'{node.get_namespace().rstrip("/")}/{node.get_name()}'.lstrip('/')
         self._hardware_id = hardware_id
@@ -50,6 +54,8 @@ class DiagnosticsPublisher:
 
     def publish(self) -> None:
         """Send the current status now."""
+        if self._values is not None:
+            self.values.update({k: str(v) for k, v in self._values().items()})
         status = DiagnosticStatus()
         status.level = self.level
         status.name = self._name

@@ -101,7 +101,10 @@ class RigNode(LifecycleNode):
         self._failed = ''                        # why the node gave up / configure failed
         self._ignored = 0                        # commands received while not active
         self._last_log: Dict[str, float] = {}
-        self.diagnostics = DiagnosticsPublisher(self, hardware_id=name)
+        # the details are read when a status is sent (1 Hz, or a change of level),
+        # not at every sample: building them cost more than the physics
+        self.diagnostics = DiagnosticsPublisher(self, hardware_id=name,
+                                                values=self._status_values)
         self._force_pub = self.create_publisher(WrenchStamped, topics.FORCE, SENSOR_QOS)
         self._force_msg = WrenchStamped()
         self._current_pub = self.create_publisher(Float64, topics.CURRENT, SENSOR_QOS)
@@ -395,7 +398,7 @@ class RigNode(LifecycleNode):
             self.get_logger().warning(text)
 
     def _set_status(self, level: bytes, message: str) -> None:
-        self.diagnostics.set(level, message, self._status_values())
+        self.diagnostics.set(level, message)
 
     def _status_values(self) -> Dict[str, object]:
         values: Dict[str, object] = {

@@ -18,13 +18,16 @@ Two time bases:
   sample k+1.  If none arrives within ``lockstep_timeout`` of wall time it
   advances anyway with the current it holds.  The run starts once ``force``
   has a subscriber and ``current_command`` a publisher, so the first sample
-  is not lost to discovery.
+  is not lost to discovery.  With ``use_sim_time`` the node sets its own
+  clock to the simulated time it makes, instead of taking back its own
+  ``/clock`` over DDS (a message and a callback per sample saved).
 """
 from dataclasses import fields
 import time
 from typing import Dict, List, Optional
 
 from builtin_interfaces.msg import Time as TimeMsg
+from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from sma_control.rosutil import topics
@@ -88,6 +91,7 @@ class SimPlantNode(RigNode):
         self._lockstep_samples = 0
         self._run_start: Optional[tuple] = None  # (wall s, sim ns) at the lockstep start
         self._plant: Optional[ParameterSet] = None
+        self._own_clock = False
         super().__init__('sim_plant', sim_specs(), autostart=True, more_parameters=True,
                          **node_kwargs)
         self._lockstep = bool(self.params.values['lockstep'])
@@ -99,7 +103,23 @@ class SimPlantNode(RigNode):
         self._plant = ParameterSet(self, plant_specs(base), self._validate_plant,
                                    lambda values: None)
         self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, SENSOR_QOS)
+        self._own_clock = self._lockstep and self._drive_own_clock()
         self.finish_startup()
+
+    def _drive_own_clock(self) -> bool:
+        """
+        In lockstep on simulated time, stop taking our own ``/clock`` back over DDS.
+
+        The node makes simulated time, so it sets its clock directly at each
+        sample (``_publish_sample``); return True if it does.
+        """
+        if not self.get_parameter('use_sim_time').value:
+            return False
+        clock_topic = self.resolve_topic_name(topics.CLOCK)
+        for sub in list(self.subscriptions):
+            if sub.topic_name == clock_topic and sub.msg_type is ClockMsg:
+                self.destroy_subscription(sub)
+        return True
 
     # --- parameters -------------------------------------------------------------------
     def _overrides(self, values: Values) -> Dict[str, object]:
@@ -186,6 +206,8 @@ class SimPlantNode(RigNode):
 
     def _publish_sample(self) -> None:
         stamp = TimeMsg(sec=self._sim_ns // 1_000_000_000, nanosec=self._sim_ns % 1_000_000_000)
+        if self._own_clock:
+            self.get_clock().set_ros_time_override(Time(nanoseconds=self._sim_ns))
         self._clock_pub.publish(ClockMsg(clock=stamp))
         self._lockstep_samples += 1
         self.sample_once(self.control_time(), stamp)
