@@ -7,7 +7,8 @@ cProfile and the other as its installed executable.  Prints the samples/s
 reached (lower than unprofiled: cProfile costs about a microsecond per
 Python call), the profiled process's CPU per sample, and the functions
 with the most own time, grouped as rclpy/DDS, the node's own code and the
-physics.
+physics (cProfile times are wall time: the rcl wait is shown apart, it is
+mostly the idle wait for the other process).
 
     python bench/profile_lockstep.py --node sim_plant [--seconds 10]
     python bench/profile_lockstep.py --node controller
@@ -30,7 +31,9 @@ from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.rosutil.qos import SENSOR_QOS
 
 
-def _group(filename: str) -> str:
+def _group(filename: str, name: str) -> str:
+    if name.endswith('rclpy_pybind11.wait>'):
+        return 'rcl wait (blocked, mostly idle until the peer answers)'
     if '/rclpy/' in filename or filename.startswith('~') or '<built-in' in filename:
         return 'rclpy + DDS (C calls, message conversion)'
     if '/sma_hw/plant/' in filename:
@@ -101,8 +104,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     stats = pstats.Stats(profile, stream=io.StringIO())
     total = sum(v[2] for v in stats.stats.values())
     groups = {}
-    for (filename, _, _), v in stats.stats.items():
-        groups[_group(filename)] = groups.get(_group(filename), 0.0) + v[2]
+    for (filename, _, name), v in stats.stats.items():
+        group = _group(filename, name)
+        groups[group] = groups.get(group, 0.0) + v[2]
     print('\nown time by group (share of the profiled time)')
     print(benchlib.table(['group', 'us per sample', 'share %'],
                          [[g, 1e6 * t / samples, 100.0 * t / total]

@@ -231,11 +231,11 @@ class TuneNode(Node):
     @staticmethod
     def _no_winner(ranked: List, total: int) -> str:
         if not ranked:
-            return f'all {total} candidates were skipped (see above): nothing written'
+            return f'all {total} candidates were skipped (see above): no parameter file written'
         best = ranked[0]
         return (f'no candidate meets the constraints (the lowest IAE, '
                 f'{best.candidate.label()}, misses {"; ".join(best.violations)}): relax '
-                f'max_overshoot or max_settling_time; nothing written')
+                f'max_overshoot or max_settling_time; no parameter file written')
 
     def _comments(self, setup: SweepSetup, best, start, result, skipped: int) -> List[str]:
         v = self.params.values
