@@ -4,9 +4,10 @@ The closed loop in one process: the controller's core around a plant, sample by 
 Why: over DDS every sample is a round trip between two nodes (about a
 millisecond here), while the control core takes microseconds and the
 simulated wire some tens of them; in one process a sweep of a hundred
-candidate controllers takes seconds.  Pure python (no rclpy): the same
-core the ``controller`` node runs (either kind, ``controller_kinds``), the simulated wire and the
-safety rules ``sim_plant`` runs (``sma_hw``), the reference of
+candidate controllers takes seconds.  Pure python (no rclpy): the
+controller's core exactly as the ``controller`` node runs it (its
+``InputSupervisor`` around the law of either kind), the simulated wire and
+the safety rules ``sim_plant`` runs (``sma_hw``), the reference of
 ``sma_control.trajectories``.
 
 Timing is the nodes' in a lockstep run (``sma_loop.lockstep``):
@@ -20,9 +21,12 @@ Timing is the nodes' in a lockstep run (``sma_loop.lockstep``):
   trajectory time starts at its first tick, and the value of a tick at t_j
   reaches the controller for sample j+1 (the controller has answered sample
   j by the time the reference node takes the clock of t_j);
-* before the first reference the controller commands 0 A (and a model
-  with memory follows that 0 A, as in the node), and the reference is
-  clamped to ``reference_limits`` as the node clamps it.
+* every force sample, and every reference when it arrives, passes through
+  the node's own ``InputSupervisor``: before the first reference 0 A (a
+  model with memory follows that 0 A), the reference clamped to
+  ``reference_limits``, a non-finite computation answered with 0 A.  The
+  supervisor's force watchdog is not ticked: samples come every period, so
+  it could never time out.
 
 A run stops early, with the reason, when the plant faults (an overload, a
 non-finite or runaway force: a candidate that diverges) or the control law
@@ -31,14 +35,15 @@ cannot compute; that is a result, not an exception.
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 import math
-from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
-from sma_control.core.controller_kinds import (AnyConfig, Controller,
-                                               make_controller as make_any_controller)
+from sma_control.core.controller_kinds import AnyConfig
 from sma_control.core.hysteresis import HysteresisModel, HysteresisState
 from sma_control.core.model import ModelConfig
-from sma_control.core.parameters import (config_from_parameters, NODE_DEFAULTS,
-                                         validate_model_parameters)
+from sma_control.core.parameters import (config_from_parameters,
+                                         supervisor_config_from_parameters,
+                                         validate_parameters)
+from sma_control.core.supervisor import COMMAND, InputSupervisor, SupervisorConfig
 from sma_control.report import Trace
 from sma_control.trajectories import Waveform
 from sma_hw.backends import SimulatedRig
@@ -224,23 +229,23 @@ class ModelPlant(Plant):
 
 @dataclass(frozen=True)
 class LoopController:
-    """The controller side of a run: the core's configuration and the node's reference limits."""
+    """The controller side of a run: the law's configuration and the node's input limits."""
 
     config: AnyConfig
-    reference_limits: Tuple[float, float] = tuple(NODE_DEFAULTS['reference_limits'])
+    supervisor: SupervisorConfig = SupervisorConfig()
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> 'LoopController':
-        """Build from controller parameters (dotted names); ValueError says why not."""
-        reason = validate_model_parameters(values)
+        """Build from controller parameters (dotted names); ValueError gives the node's reason."""
+        reason = validate_parameters(values)
         if reason:
             raise ValueError(reason)
-        config = config_from_parameters(values)
-        limits = values.get('reference_limits', NODE_DEFAULTS['reference_limits'])
-        if len(limits) != 2 or not float(limits[0]) < float(limits[1]):
-            raise ValueError(f'reference_limits must be [min, max] N with min < max, '
-                             f'got {list(limits)}')
-        return cls(config, (float(limits[0]), float(limits[1])))
+        return cls(config_from_parameters(values), supervisor_config_from_parameters(values))
+
+    @property
+    def reference_limits(self) -> Tuple[float, float]:
+        """Return the node's reference_limits [N]."""
+        return self.supervisor.reference_limits
 
 
 @dataclass
@@ -259,26 +264,17 @@ class LoopResult:
         return not self.failure
 
 
-ControllerFactory = Callable[[AnyConfig], Controller]
-
-
 def run_loop(controller: LoopController, plant: Plant, waveform: Waveform, duration: float,
-             sample_rate: float = SAMPLE_RATE, reference_rate: float = REFERENCE_RATE,
-             make_controller: ControllerFactory = make_any_controller) -> LoopResult:
-    """
-    Run ``duration`` seconds of simulated time: samples up to the first stamped at or after it.
-
-    ``make_controller`` builds the core from the configuration: the node's
-    factory (by ``model.kind``) by default.
-    """
+             sample_rate: float = SAMPLE_RATE,
+             reference_rate: float = REFERENCE_RATE) -> LoopResult:
+    """Run ``duration`` s of simulated time: samples up to the first stamped at or after it."""
     if not (sample_rate > 0.0 and reference_rate > 0.0 and duration >= 0.0):
         raise ValueError(f'rates must be > 0 Hz and duration >= 0 s, got {sample_rate}, '
                          f'{reference_rate}, {duration}')
     period_ns = int(round(1e9 / sample_rate))            # as sim_plant counts
     tick_ns = int(float(1.0 / reference_rate) * 1e9)     # as rclpy's timer counts
-    pi = make_controller(controller.config)
-    step = pi.step
-    lo, hi = controller.reference_limits
+    supervisor = InputSupervisor(controller.config, controller.supervisor)
+    answer, take_reference = supervisor.force_sample, supervisor.reference
     value = waveform.value
     plant.start()
     sample, apply = plant.sample, plant.apply
@@ -286,46 +282,43 @@ def run_loop(controller: LoopController, plant: Plant, waveform: Waveform, durat
     refs: List[float] = []
     forces: List[float] = []
     currents: List[float] = []
-    reference: Optional[float] = None      # what the controller holds
     published: Optional[float] = None      # the reference node's last tick, seen next sample
     next_tick = tick_ns
     start_ns: Optional[int] = None
     failure = ''
-    faults = 0
+    current = 0.0
     k = 0
     while True:
         ns = k * period_ns
         t = ns * 1e-9
-        reference = published
+        if published is not None:                      # delivered before this sample
+            take_reference(published)
+            published = None
         force = sample(t)
         if plant.fault:
             failure = plant.fault
             break
-        if reference is None:
-            command = 0.0
-            pi.idle()
-        else:
-            result = step(force, reference)
-            command = result.command
-            if getattr(result, 'fault', None):
-                faults += 1
-        current = apply(command, t)
         sec, nanosec = divmod(ns, 1_000_000_000)
         stamp = sec + nanosec * 1e-9                   # as the nodes read a stamp
-        if reference is not None:
-            times.append(stamp)
-            refs.append(reference)
-            forces.append(force)
-            currents.append(current)
+        row = answer(force, stamp)
+        if row is not None:                            # else no command: the current holds
+            current = apply(row[COMMAND], t)
+            if row[1] == row[1]:                       # a reference: the trace's rows
+                times.append(stamp)
+                refs.append(row[1])
+                forces.append(force)
+                currents.append(current)
+        if supervisor.notes:
+            supervisor.drain_notes()
         if ns >= next_tick:                            # the reference node's timer
             if start_ns is None:
                 start_ns = ns
-            r = value((ns - start_ns) * 1e-9)
-            published = lo if r < lo else hi if r > hi else r
+            published = value((ns - start_ns) * 1e-9)
             next_tick += tick_ns
             if next_tick < ns:
                 next_tick += (1 + (ns - next_tick - 1) // tick_ns) * tick_ns
         k += 1
         if stamp >= duration:
             break
+    faults = supervisor.counts['faults']
     return LoopResult(Trace(times, refs, forces, currents), k, failure, faults)

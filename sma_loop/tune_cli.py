@@ -22,14 +22,14 @@ import rclpy
 from rclpy.node import Node
 import yaml
 
-from sma_control.core.parameters import load_params_file
-from sma_control.ident.param_file import (leading_comments, output_problem, params_text,
-                                          write_atomic)
+from sma_control.core.parameters import load_params_file, validate_parameters
+from sma_control.ident.param_file import leading_comments, params_text
 from sma_control.nodes import controller_node
+from sma_control.output_files import check_outputs, NewFiles, OutputError
 from sma_control.rosutil import cli
 from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.errors import ConfigurationError
+from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.runner import init_ros
 from sma_control.trajectories import paper_trajectories
 from sma_loop import tune_report
@@ -119,7 +119,7 @@ def read_start_file(path: str) -> Dict[str, Any]:
     unknown = sorted(set(values) - set(declared) - {'use_sim_time'})
     if unknown:
         raise TuneError(f'params_file {path}: {unknown} are not controller parameters')
-    reason = controller_node.validate(dict(declared, **values))
+    reason = validate_parameters(dict(declared, **values))
     if reason:
         raise TuneError(f'params_file {path} fails the controller\'s validation: {reason}')
     return values
@@ -140,18 +140,9 @@ class TuneNode(Node):
         self.params = ParameterSet(self, SPECS, _validate, lambda _v: None)
 
     def _check_outputs(self) -> None:
+        """Every output path, before any work: usable, free, apart from each other."""
         v = self.params.values
-        problem = v['output'] and output_problem(v['output'], v['overwrite'])
-        if problem:
-            raise TuneError(problem)
-        folder = v['report']
-        if folder:
-            if os.path.exists(folder) and not os.path.isdir(folder):
-                raise TuneError(f'report {folder} exists and is not a folder')
-            clash = [f for f in tune_report.FILES if os.path.exists(os.path.join(folder, f))]
-            if clash and not v['overwrite']:
-                raise TuneError(f'report folder {folder} already has {clash} (set '
-                                f'overwrite:=true to replace them)')
+        check_outputs(v['output'], v['report'], tune_report.FILES, v['overwrite'])
 
     def run(self) -> int:
         """Tune, print, write, apply; raise TuneError with the reason on failure."""
@@ -197,22 +188,27 @@ class TuneNode(Node):
             print('\n'.join(tune_report.comparison(best, start_outcome)))
             traces['tuned'] = (start_trace if best.candidate == start
                                else run_candidate(setup, best.candidate)[1])
+        write_output = bool(v['output']) and best is not None
+        with NewFiles(v['overwrite'], prefix='.tune_') as files:
+            if v['report']:     # first: it creates the folder, which may hold the output
+                title = (f'tune: {os.path.basename(v["params_file"])}, plant {setup.plant}, '
+                         f'{trajectory.title or trajectory.name}')
+                data = tune_report.summary(settings, ranked, start_outcome, best, failed)
+                tune_report.write_report(files.folder(v['report'], tune_report.FILES), table,
+                                         outcomes, data, pole_grid(int(v['poles_grid'])),
+                                         best, start, traces or {'start file': start_trace},
+                                         title, trajectory.warmup)
+            if write_output:
+                params = dict(start_values, **best.candidate.parameters())
+                files.text(v['output'], params_text(params, self._comments(
+                    setup, best, start_outcome, result, len(failed))))
+            files.commit()     # every file, or (a name taken meanwhile) none
         if v['report']:
-            title = (f'tune: {os.path.basename(v["params_file"])}, plant {setup.plant}, '
-                     f'{trajectory.title or trajectory.name}')
-            data = tune_report.summary(settings, ranked, start_outcome, best, failed)
-            tune_report.write_report(v['report'], table, outcomes, data,
-                                     pole_grid(int(v['poles_grid'])), best, start,
-                                     traces or {'start file': start_trace}, title,
-                                     trajectory.warmup)
             print(f'wrote report {v["report"]}/ ({", ".join(tune_report.FILES)})')
         if best is None:
             raise TuneError(self._no_winner(ranked, len(outcomes)))
         chosen = best.candidate.parameters()
-        if v['output']:
-            params = dict(start_values, **chosen)
-            write_atomic(v['output'], params_text(params, self._comments(
-                setup, best, start_outcome, result, len(failed))))
+        if write_output:
             print(f'wrote {v["output"]}')
         if pusher is not None:
             print(pusher.push(chosen, 'tuned'))
@@ -280,7 +276,7 @@ def run(args: Optional[List[str]] = None) -> int:
     except ConfigurationError as exc:
         cli.print_error(str(exc), 'tune')
         return 2
-    except (TuneError, ApplyError) as exc:
+    except (TuneError, ApplyError, OutputError) as exc:
         cli.print_error(str(exc), 'tune')
         return 1
     except KeyboardInterrupt:

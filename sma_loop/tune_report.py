@@ -4,13 +4,13 @@ What ``tune`` prints and writes: the ranked table, the comparison, the report fo
 Pure python and matplotlib (Agg).  The report folder holds ``FILES``:
 the ranked table (Markdown), every candidate with its scores or the reason
 it was skipped (CSV), a summary (JSON), the IAE over the pole grid and the
-best run's trace against the start file's (PNG).
+best run's trace against the start file's (PNG).  ``tune`` stages them
+with ``sma_control.output_files.NewFiles``: all are placed, or none.
 """
 import csv
 import json
 import math
 import os
-import tempfile
 from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
@@ -209,21 +209,12 @@ def write_report(folder: str, table: str, outcomes: Sequence[Outcome],
                  data: Dict[str, Any], grid: Sequence[float], best: Optional[Outcome],
                  start: Candidate, traces: Dict[str, Trace], title: str,
                  warmup: float) -> None:
-    """Write ``FILES`` into ``folder`` through a temporary folder (no half-written report)."""
-    os.makedirs(folder, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix='.tune_', dir=folder)
-    try:
-        with open(os.path.join(tmp, TABLE), 'w') as f:
-            f.write(table + '\n')
-        write_candidates_csv(os.path.join(tmp, CANDIDATES), outcomes)
-        with open(os.path.join(tmp, SUMMARY), 'w') as f:
-            json.dump(data, f, indent=2, allow_nan=False)
-            f.write('\n')
-        plot_grid(os.path.join(tmp, GRID_PLOT), grid, outcomes, best, start, title)
-        plot_runs(traces, title, os.path.join(tmp, TRACE_PLOT), warmup)
-        for name in FILES:
-            os.replace(os.path.join(tmp, name), os.path.join(folder, name))
-    finally:
-        for name in os.listdir(tmp):
-            os.remove(os.path.join(tmp, name))
-        os.rmdir(tmp)
+    """Write ``FILES`` into ``folder`` (a staging folder of ``output_files.NewFiles``)."""
+    with open(os.path.join(folder, TABLE), 'w') as f:
+        f.write(table + '\n')
+    write_candidates_csv(os.path.join(folder, CANDIDATES), outcomes)
+    with open(os.path.join(folder, SUMMARY), 'w') as f:
+        json.dump(data, f, indent=2, allow_nan=False)
+        f.write('\n')
+    plot_grid(os.path.join(folder, GRID_PLOT), grid, outcomes, best, start, title)
+    plot_runs(traces, title, os.path.join(folder, TRACE_PLOT), warmup)

@@ -142,7 +142,7 @@ def test_a_diverging_model_stops_the_run_with_its_reason():
 
 @pytest.mark.parametrize('change,reason', [
     ({'poles': [1.2, 0.5]}, 'poles must each lie in (0, 1)'),
-    ({'reference_limits': [5.0, 2.0]}, 'reference_limits must be [min, max]'),
+    ({'reference_limits': [5.0, 2.0]}, 'reference_limits must be two finite numbers [min, max]'),
 ])
 def test_an_invalid_controller_is_refused_with_the_reason(change, reason):
     with pytest.raises(ValueError, match=re.escape(reason)):
