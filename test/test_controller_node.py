@@ -23,6 +23,7 @@ from std_srvs.srv import SetBool
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.core.controller import GainScheduledPI
 from sma_control.core.parameters import config_from_parameters, load_params_file
+from sma_control.core.supervisor import gain_range
 from sma_control.nodes.controller_node import STATE_FIELDS
 from sma_control.rosutil.qos import DIAGNOSTICS_QOS, SENSOR_QOS
 
@@ -363,6 +364,15 @@ def test_refused_atomic_set_changes_nothing_and_a_valid_set_is_bumpless(rig):
     assert result.successful
     new_values = dict(load_params_file(share_config('paper_tvp.yaml')),
                       poles=[0.7, 0.75], **{'model.a1': [-0.96, -2e-4]})
+    # the accepted change is logged at INFO with the gains before and after
+    (limits,) = loop.get('reference_limits')
+    before = gain_range(config_from_parameters(load_params_file(share_config(
+        'paper_tvp.yaml'))), tuple(limits))
+    after = gain_range(config_from_parameters(new_values), tuple(limits))
+    line = (f'[INFO] [controller]: model changed (model.a1, poles): {before} -> {after} '
+            f'(model units, over reference_limits {limits[0]:g} .. {limits[1]:g} N)')
+    assert loop.ros.spin_until(lambda: line.split('] [')[1] in _log(rig), 5.0), _log(rig)
+    assert before.startswith('kp ') and after != before
     core.reconfigure(config_from_parameters(new_values))
     state = loop.force(4.4)
     expect = core.step(4.4, 6.0)
@@ -371,6 +381,10 @@ def test_refused_atomic_set_changes_nothing_and_a_valid_set_is_bumpless(rig):
     (result,) = loop.set(atomic=True, poles=[0.8, 0.8], model__a1=[-0.9665, -3e-4])
     assert result.successful
     core.reconfigure(config_from_parameters(load_params_file(share_config('paper_tvp.yaml'))))
+
+
+def _log(rig) -> str:
+    return rig[2].output()
 
 
 def test_deadband_and_feedforward_options_match_the_core(rig):

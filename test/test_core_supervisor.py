@@ -7,6 +7,7 @@ here each rule is exercised directly, sample by sample and tick by tick.
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from sma_control.core.controller import GainScheduledPI
@@ -280,3 +281,16 @@ def test_a_hysteresis_law_follows_the_samples_answered_with_0_A_and_a_timeout_ga
     values = sup.status().values
     assert values['model kind'] == 'hysteresis'
     assert float(values['thermal state']) == pytest.approx(twin.state.theta, rel=1e-5)
+
+
+def test_gain_range_over_the_reference_limits_of_the_papers_model():
+    from sma_control.core.gains import pole_placement_gains
+    from sma_control.core.parameters import DEFAULTS
+    from sma_control.core.supervisor import gain_range
+    config = config_from_parameters(DEFAULTS)
+    model = config.model
+    ends = model.a1_of_y(model.force_to_y(np.array([0.0, 12.0])))
+    kp, ki = pole_placement_gains(ends, model.b1, config.poles)
+    assert gain_range(config, (0.0, 12.0)) == \
+        f'kp {min(kp):.4g} .. {max(kp):.4g}, kI {ki:.4g}'
+    assert gain_range(config, (0.0, 12.0)).startswith('kp 1991 .. 2047, kI 243.9')

@@ -239,6 +239,42 @@ def test_overload_saturation_tare_and_driver_failure():
         assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 0, 3.0)
 
 
+def test_the_log_says_how_to_start_and_each_transition_and_shutdown_ends_the_process(
+        tmp_path):
+    """A first hour on the rig: what the log says, no noise, short diagnostics, exit."""
+    from sma_control.rosutil.diagnostics import MESSAGE_LIMIT
+    with RigEmulator('paper_rig') as emu:
+        # a /dev/serial/by-id style name: long, and part of the rig's identity
+        port = tmp_path / ('usb-Arduino_LLC_Arduino_Leonardo_HIDFG-if00-port0-serial-'
+                           '75833353035351F0D0E1')
+        port.symlink_to(emu.port)
+        with NodeProcess('hardware', params=rig_params(emu, **{'serial.port': str(port)})) \
+                as hw, RosTestNode() as ros:
+            rig = RigClient(ros, 'hardware')
+            assert rig.wait_connected(), hw.output()
+            assert ('unconfigured, no current: waiting for configure and activate (ros2 '
+                    'lifecycle set /hardware configure, then ros2 lifecycle set /hardware '
+                    'activate)') in hw.output()
+            rig.command_until(0.0, lambda: False, 2.5)        # a controller at rest, 50 x 0 A
+            assert 'ignored' not in hw.output()
+            rig.command(0.1)
+            assert ros.spin_until(lambda: 'current_command 0.1 A ignored: not active, 0 A '
+                                  '(ros2 lifecycle set /hardware activate)' in hw.output(), 5)
+            for label, text in (('configure', f'configured: sma-emulator on {port}'),
+                                ('activate', 'active: sampling at 20 Hz'),
+                                ('deactivate', 'deactivated: 0 A, sampling stopped'),
+                                ('cleanup', 'cleaned up: rig released, unconfigured'),
+                                ('shutdown', 'shut down (from unconfigured): 0 A, rig '
+                                             'released; the process exits')):
+                assert rig.transition(label), hw.output()
+                assert ros.spin_until(lambda: text in hw.output(), 5.0), hw.output()
+            assert hw.proc.wait(10) == 0, hw.output()
+    messages = {msg for _, msg, _ in rig.diagnostics}
+    assert 'inactive: 0 A (configured; activate to drive current)' in messages
+    assert all(len(m) <= MESSAGE_LIMIT for m in messages), max(messages, key=len)
+    assert any(str(port) in v['rig'] for _, _, v in rig.diagnostics)
+
+
 def test_configure_failure_is_reported_and_can_be_fixed():
     with RigEmulator('paper_rig') as emu, \
             NodeProcess('hardware', params=rig_params(emu, **{
@@ -248,8 +284,9 @@ def test_configure_failure_is_reported_and_can_be_fixed():
         assert not rig.transition('configure')
         assert rig.state() == 'unconfigured'
         assert ros.spin_until(lambda: any(
-            lvl == 2 and 'configure failed: cannot open serial port' in msg
-            for lvl, msg, _ in rig.diagnostics), 3.0)
+            lvl == 2 and msg.startswith('configure failed')
+            and v['failure'].startswith("cannot open serial port '/dev/nonexistent-rig'")
+            for lvl, msg, v in rig.diagnostics), 3.0)
         assert rig.set_param('serial.port', emu.port).successful
         assert rig.transition('configure'), hw.output()
         assert rig.state() == 'inactive'

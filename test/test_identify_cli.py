@@ -112,6 +112,8 @@ def test_apply_to_running_controller(bag, tmp_path):
                        'input:=current')
         assert res.returncode == 0, res.stderr + ctrl.output()
         assert 'applied 7 model parameters to controller atomically' in res.stdout
+        assert ros.spin_until(lambda: '[controller]: model changed (model.b1, model.a1' in
+                              ctrl.output(), 5.0), ctrl.output()
         future = client.call_async(GetParameters.Request(names=list(MODEL_KEYS)))
         assert ros.spin_until(future.done, 10.0)
         got = future.result().values

@@ -32,7 +32,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from sma_control.core.controller_kinds import AnyConfig, Controller, make_controller, reconfigure
-from sma_control.core.gains import kp_warning as tvp_kp_warning
+from sma_control.core.gains import kp_warning as tvp_kp_warning, pole_placement_gains
 from sma_control.core.hysteresis_control import kp_warning as hysteresis_kp_warning
 from sma_control.core.operating_range import validate_reference_limits
 
@@ -117,6 +117,24 @@ def kp_warning_over(config: AnyConfig, reference_limits: Tuple[float, float]) ->
     model = config.model
     forces = np.linspace(reference_limits[0], reference_limits[1], KP_CHECK_POINTS)
     return tvp_kp_warning(model.a1_of_y(model.force_to_y(forces)), model.b1, config.poles)
+
+
+def gain_range(config: AnyConfig, reference_limits: Tuple[float, float]) -> str:
+    """
+    Describe the gains the law places over ``reference_limits`` (model units).
+
+    For the log of an accepted model change: ``kp 1992 .. 2046, kI 243.9``.
+    The hysteresis kind's gains follow the Preisach branch slope at every
+    sample, so it is described by its poles and thermal pole instead.
+    """
+    if config.kind != 'tvp':
+        return (f'{config.kind} model: thermal pole {config.model.alpha:.4g}, poles '
+                f'{list(config.poles)} (gains follow the branch slope)')
+    model = config.model
+    forces = np.linspace(reference_limits[0], reference_limits[1], KP_CHECK_POINTS)
+    kp, ki = pole_placement_gains(model.a1_of_y(model.force_to_y(forces)), model.b1,
+                                  config.poles)
+    return f'kp {float(np.min(kp)):.4g} .. {float(np.max(kp)):.4g}, kI {float(ki):.4g}'
 
 
 class InputSupervisor:

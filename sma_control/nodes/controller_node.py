@@ -32,9 +32,9 @@ from sma_control.core.model import INPUTS
 from sma_control.core.parameters import (config_from_parameters, DEFAULTS, NODE_DEFAULTS,
                                          supervisor_config_from_parameters,
                                          validate_parameters)
-from sma_control.core.supervisor import (COMMAND, ERROR as STATUS_ERROR, InputSupervisor,
-                                         OK as STATUS_OK, STATE_FIELDS, Status,
-                                         WARN as STATUS_WARN)
+from sma_control.core.supervisor import (COMMAND, ERROR as STATUS_ERROR, gain_range,
+                                         InputSupervisor, OK as STATUS_OK, STATE_FIELDS,
+                                         Status, WARN as STATUS_WARN)
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
@@ -148,6 +148,7 @@ class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__('controller')
         self._supervisor: Optional[InputSupervisor] = None
+        self._applied: Optional[Values] = None   # the parameters in use (for change logs)
         self._watchdog = None
         self._watchdog_period = 0.0
         self._logged: Dict[str, float] = {}   # throttle key -> monotonic time of its last line
@@ -188,7 +189,22 @@ class ControllerNode(Node):
                 self.destroy_timer(self._watchdog)
             self._watchdog = self.create_timer(period, self._on_watchdog)
             self._watchdog_period = period
+        if self._applied is not None:
+            self._log_model_change(self._applied, values)
+        self._applied = dict(values)
         self._flush()
+
+    def _log_model_change(self, old: Values, new: Values) -> None:
+        """Log an accepted change of the model or poles with the gains before and after."""
+        changed = [n for n in new if (n.startswith('model.') or n == 'poles')
+                   and old.get(n) != new[n]]
+        if not changed:
+            return
+        lo, hi = new['reference_limits']
+        before = gain_range(config_from_parameters(old), tuple(old['reference_limits']))
+        after = gain_range(config_from_parameters(new), (lo, hi))
+        self.get_logger().info(f'model changed ({", ".join(changed)}): {before} -> {after} '
+                               f'(model units, over reference_limits {lo:g} .. {hi:g} N)')
 
     # -- topics, service, watchdog ------------------------------------------
     def _on_force(self, msg: WrenchStamped) -> None:

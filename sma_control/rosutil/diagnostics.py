@@ -21,6 +21,10 @@ STALE = DiagnosticStatus.STALE
 
 _LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
 
+#: ``ros2 topic echo`` cuts a string after this many characters by default: a status
+#: message stays within it, and long texts (a rig's identity, an error) go into values
+MESSAGE_LIMIT = 128
+
 
 class DiagnosticsPublisher:
     """Publish one DiagnosticStatus for a node on /diagnostics."""

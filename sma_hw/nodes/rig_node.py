@@ -47,6 +47,10 @@ FAILURE = TransitionCallbackReturn.FAILURE
 
 #: driver errors are reported as WARN for this long after the last one [s]
 ERROR_HOLD = 2.0
+#: a non-zero command while not active is warned about at most this often [s]
+INACTIVE_WARN_PERIOD = 5.0
+#: the status while configured and not active (the rig itself is in the value 'rig')
+INACTIVE = 'inactive: 0 A (configured; activate to drive current)'
 
 
 def common_specs(autostart: bool) -> List[ParamSpec]:
@@ -99,6 +103,8 @@ class RigNode(LifecycleNode):
         self._last_error = ''
         self._last_error_time = -math.inf
         self._failed = ''                        # why the node gave up / configure failed
+        self._failed_status = ''                 # the same, short, for /diagnostics
+        self.exit_requested = False              # finalized: the runner ends the process
         self._ignored = 0                        # commands received while not active
         self._last_log: Dict[str, float] = {}
         # the details are read when a status is sent (1 Hz, or a change of level),
@@ -141,9 +147,14 @@ class RigNode(LifecycleNode):
         service.callback = guarded
 
     def finish_startup(self) -> None:
-        """Autostart if asked; subclasses call this last in their ``__init__``."""
+        """Autostart if asked, else say how to start; subclasses call this last."""
         if self.params.values['autostart']:
             self._autostart()
+            return
+        name = self.get_fully_qualified_name()
+        self.get_logger().info(f'unconfigured, no current: waiting for configure and '
+                               f'activate (ros2 lifecycle set {name} configure, then '
+                               f'ros2 lifecycle set {name} activate)')
 
     # --- hooks for subclasses ---------------------------------------------------------
     def make_backend(self, values: Values) -> RigBackend:
@@ -222,15 +233,19 @@ class RigNode(LifecycleNode):
         except (DriverError, ValueError, OSError) as exc:
             self._failed = str(exc)
             self.get_logger().error(f'configure failed: {exc}')
-            self._set_status(diag.ERROR, f'configure failed: {exc}')
+            self._set_status(diag.ERROR, 'configure failed: unconfigured, no current '
+                                         '(reason in failure)')
             return FAILURE
         self.backend = backend
         self.supervisor = SafetySupervisor(self._safety_config(values))
         self.applied = 0.0
-        self._failed = ''
+        self._failed = self._failed_status = ''
         self._failures = 0
-        self.get_logger().info(f'configured: {self.identity}')
-        self._set_status(diag.OK, f'inactive: 0 A ({self.identity})')
+        hint = '' if self.params.values['autostart'] else (
+            f'; inactive, 0 A until activated (ros2 lifecycle set '
+            f'{self.get_fully_qualified_name()} activate)')
+        self.get_logger().info(f'configured: {self.identity}{hint}')
+        self._set_status(diag.OK, INACTIVE)
         return SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -238,7 +253,7 @@ class RigNode(LifecycleNode):
         self.zero_output('activate')
         self.supervisor.disarm_watchdog()
         self._failures = 0
-        self._failed = ''
+        self._failed = self._failed_status = ''
         self.active = True
         self.start_sampling()
         self.get_logger().info(f'active: sampling at {self.params.values["sample_rate"]:g} Hz, '
@@ -249,6 +264,8 @@ class RigNode(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Write 0 A first, then stop sampling."""
         self._stop('deactivate')
+        self.get_logger().info(f'deactivated: 0 A, sampling stopped (ros2 lifecycle set '
+                               f'{self.get_fully_qualified_name()} activate to resume)')
         self.refresh_status()
         return SUCCESS
 
@@ -256,6 +273,7 @@ class RigNode(LifecycleNode):
         """Write 0 A first, then release the backend."""
         self._stop('cleanup')
         self._close_backend()
+        self.get_logger().info('cleaned up: rig released, unconfigured, no current')
         self._set_status(diag.OK, 'unconfigured: no current')
         return SUCCESS
 
@@ -279,14 +297,17 @@ class RigNode(LifecycleNode):
         self._stop('shutdown')
         self._close_backend()
         self._set_status(diag.STALE, 'shut down: no current')
+        self.get_logger().info(f'shut down (from {state.label}): 0 A, rig released; the '
+                               f'process exits')
+        self.exit_requested = True     # finalized: nothing can restart it
         return SUCCESS
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Handle a failed transition: write 0 A, release the backend, go unconfigured."""
         self._stop('error')
         self._close_backend()
-        self._set_status(diag.ERROR, f'error during a transition; unconfigured, 0 A '
-                                     f'{self._failed}'.strip())
+        self._set_status(diag.ERROR, 'error during a transition: unconfigured, 0 A'
+                     + (' (reason in failure)' if self._failed else ''))
         return SUCCESS
 
     def _stop(self, why: str) -> None:
@@ -329,8 +350,12 @@ class RigNode(LifecycleNode):
 
     def _on_command(self, msg: Float64) -> None:
         if not self.active:
-            self._ignored += 1
-            self._log_throttled('inactive', 'current_command ignored: node not active (0 A)')
+            self._ignored += 1            # counted; only a current asked for is worth a word
+            if msg.data != 0.0:
+                self._log_throttled(
+                    'inactive', f'current_command {msg.data:g} A ignored: not active, 0 A '
+                    f'(ros2 lifecycle set {self.get_fully_qualified_name()} activate)',
+                    period=INACTIVE_WARN_PERIOD)
             return
         now = self.control_time()
         decision = self.supervisor.command(msg.data, now)
@@ -385,6 +410,8 @@ class RigNode(LifecycleNode):
         if self._failures >= self.params.values['max_driver_errors'] and self.active:
             self._failed = (f'driver failed {self._failures} times in a row '
                             f'(last: {exc}); 0 A and deactivated, activate again to retry')
+            self._failed_status = (f'driver failed {self._failures} times in a row: 0 A, '
+                                   f'deactivated (activate to retry; see failure)')
             self.get_logger().error(self._failed)
             self.trigger_deactivate()
 
@@ -408,6 +435,7 @@ class RigNode(LifecycleNode):
             'max_current_A': self.params.values['max_current'],
             'driver_errors': self._driver_errors,
             'last_driver_error': self._last_error,
+            'failure': self._failed,
             'commands_ignored_inactive': self._ignored,
         }
         if self.last_sample is not None:
@@ -437,17 +465,18 @@ class RigNode(LifecycleNode):
         """Recompute level and message from the node's state and publish on change."""
         sup = self.supervisor
         if self._failed:
-            level, message = diag.ERROR, self._failed
+            level, message = diag.ERROR, (self._failed_status
+                                          or 'failed: unconfigured, 0 A (see failure)')
         elif sup is not None and sup.fault:
             level, message = diag.ERROR, f'{sup.fault}; 0 A until ~/reset_fault'
         elif not self.active:
-            level, message = diag.OK, f'inactive: 0 A ({self.identity})'
+            level, message = diag.OK, INACTIVE
         elif sup.watchdog_tripped:
             level, message = diag.WARN, (f'watchdog: no current_command for '
                                          f'{sup.config.command_timeout:g} s, 0 A')
         elif time.monotonic() - self._last_error_time < ERROR_HOLD:
-            level, message = diag.WARN, (f'driver errors ({self._driver_errors} so far), '
-                                         f'last: {self._last_error}')
+            level, message = diag.WARN, (f'driver errors: {self._driver_errors} so far '
+                                         f'(the last in last_driver_error)')
         else:
             level, message = diag.OK, (f'active: sampling at '
                                        f'{self.params.values["sample_rate"]:g} Hz')
