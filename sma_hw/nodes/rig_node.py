@@ -306,8 +306,8 @@ class RigNode(LifecycleNode):
         """Handle a failed transition: write 0 A, release the backend, go unconfigured."""
         self._stop('error')
         self._close_backend()
-        self._set_status(diag.ERROR, 'error during a transition: unconfigured, 0 A'
-                     + (' (reason in failure)' if self._failed else ''))
+        reason = ' (reason in failure)' if self._failed else ''
+        self._set_status(diag.ERROR, f'error during a transition: unconfigured, 0 A{reason}')
         return SUCCESS
 
     def _stop(self, why: str) -> None:
