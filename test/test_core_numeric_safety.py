@@ -5,17 +5,19 @@ A parameter set whose arithmetic could overflow over the operating range is
 refused with its reason, and a sample that does not compute all the same
 gives 0 A, the reason and a reset (issue 10, docs/safety.md).
 
-``ParameterService`` applies sets the way the node's parameter services do:
-the whole candidate set through ``validate_parameters``, applied whole or not
-at all, the law reconfigured bumplessly.
+``CoreController`` (controller_fuzz.py) applies sets the way the node's
+parameter services do: the whole candidate set through
+``validate_parameters``, applied whole or not at all, the law reconfigured
+bumplessly.
 """
 import dataclasses
 import math
 import os
-from typing import Dict, Optional
+from typing import Dict
 
 import pytest
 
+from controller_fuzz import CoreController
 from sma_control.core.controller import GainScheduledPI
 from sma_control.core.operating_range import (a1_term_sum, operating_forces,
                                               validate_operating_range)
@@ -38,24 +40,6 @@ def sim_tvp(**changes) -> Dict[str, object]:
     return values
 
 
-class ParameterService:
-    """The node's rule for a parameter set: validated as a whole, applied whole or not at all."""
-
-    def __init__(self, values: Dict[str, object]) -> None:
-        assert validate_parameters(values) is None
-        self.values = dict(values)
-        self.law = GainScheduledPI(config_from_parameters(values))
-
-    def set(self, changes: Dict[str, object]) -> Optional[str]:
-        """Return the refusal's reason, or None once the set is applied."""
-        candidate = dict(self.values, **changes)
-        reason = validate_parameters(candidate)
-        if reason is None:
-            self.values = candidate
-            self.law.reconfigure(config_from_parameters(candidate))
-        return reason
-
-
 def assert_safe(step, limits) -> None:
     """Check that a command is a number inside current_limits, or 0 A with a reason."""
     assert math.isfinite(step.command)
@@ -69,7 +53,7 @@ def assert_safe(step, limits) -> None:
 def test_the_issue_10_sequence_is_refused_where_it_would_overflow():
     # Before the fix all three sets were accepted and from the second sample
     # after the third every command was NaN (force 3 N, 3 N, 4 N, 4.5 N; 5 N wanted).
-    service = ParameterService(sim_tvp())
+    service = CoreController(sim_tvp())
     for force in (3.0, 3.5):
         service.law.step(force, 5.0)
     reasons = [service.set(changes) for changes in NAN_SEQUENCE]
@@ -82,7 +66,7 @@ def test_the_issue_10_sequence_is_refused_where_it_would_overflow():
     assert 'model.force_scale must be within [1e-06, 10000] N' in reasons[1]
     assert 'model.a1 coefficients must each be at most 1e+06' in reasons[2]
     # the same changes at once (set_parameters_atomically): refused as a whole
-    service = ParameterService(sim_tvp())
+    service = CoreController(sim_tvp())
     merged = {k: v for changes in NAN_SEQUENCE for k, v in changes.items()}
     assert service.set(merged)
     assert service.values == sim_tvp()
@@ -183,8 +167,8 @@ def test_a_fault_changes_nothing_it_does_not_report():
 def test_a_reconfigure_whose_held_feedforward_does_not_compute_holds_none():
     # The last reference (900 N) lies far outside the new range, where the new
     # a1 (bounded over 0 .. 18 N, y < 1) overflows: chi^400 at chi = 6.7.
-    service = ParameterService(sim_tvp(feedforward=True, reference_limits=[0.0, 1000.0],
-                                       model__a1=[-0.9]))
+    service = CoreController(sim_tvp(feedforward=True, reference_limits=[0.0, 1000.0],
+                                     model__a1=[-0.9]))
     service.law.step(3.0, 900.0)
     narrow = {'reference_limits': [0.0, 12.0], 'model.force_scale': 20.0,
               'model.a1': [-0.9] + [0.0] * 399 + [1e5]}

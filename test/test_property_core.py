@@ -7,15 +7,20 @@ deadlines: nothing here is timed), so the safety promises hold for any
 configuration a user or ``identify`` can produce, not only for the shipped ones.
 """
 import math
+import os
 
 import numpy as np
 import pytest
 from hypothesis import assume, given, HealthCheck, settings, strategies as st
 
+from controller_fuzz import (any_float, CoreController, plausible_sets, sample_runs,
+                             set_sequences)
 from sma_control.core.controller import ControllerConfig, GainScheduledPI, validate_config
 from sma_control.core.gains import pole_placement_gains
 from sma_control.core.model import ModelConfig
-from sma_control.core.parameters import config_from_parameters, DEFAULTS
+from sma_control.core.operating_range import operating_forces
+from sma_control.core.parameters import (config_from_parameters, DEFAULTS, load_params_file,
+                                         NODE_DEFAULTS, validate_parameters)
 from sma_control.ident.data import check_series, DataError
 from sma_control.ident.sriv import sriv, Structure
 
@@ -56,6 +61,9 @@ def configs(draw):
 
 
 samples = st.lists(st.tuples(finite, finite), min_size=1, max_size=40)
+#: the controller's parameters as config/sim_tvp.yaml gives them
+SIM_TVP = load_params_file(os.path.join(os.path.dirname(os.path.abspath(__file__)), '..',
+                                        'config', 'sim_tvp.yaml'))
 
 
 # --- model --------------------------------------------------------------------------------
@@ -158,6 +166,53 @@ def test_a_non_finite_input_raises_and_changes_nothing(config, seq, bad, in_forc
     for force, reference in seq:
         twin.step(force, reference)
     assert pi.step(4.0, 6.0).command == twin.step(4.0, 6.0).command   # state untouched
+
+
+# --- the whole controller: any parameter sets, any inputs (issue 10) ----------------------------
+FUZZ = settings(max_examples=150, deadline=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+batches = st.lists(sample_runs, min_size=1, max_size=4)
+
+
+@FUZZ
+@given(sets=set_sequences(), samples=batches, start=st.sampled_from(['defaults', 'sim']))
+def test_any_parameter_sets_in_sequence_and_any_inputs_never_give_a_non_finite_command(
+        sets, samples, start):
+    """Sets of 1-4 parameters over the whole float range, applied one after another."""
+    controller = CoreController({} if start == 'defaults' else SIM_TVP)
+    for changes, batch in zip(sets, samples):
+        reason = controller.set(changes)
+        assert reason is None or (isinstance(reason, str) and reason)
+        for force, reference in batch:
+            controller.check_command(controller.sample(force, reference))
+            controller.check_state()
+
+
+@FUZZ
+@given(values=plausible_sets(), fractions=st.lists(st.floats(0.0, 1.0), min_size=1, max_size=30),
+       references=st.lists(any_float, min_size=1, max_size=30))
+def test_an_accepted_set_computes_every_sample_of_its_operating_range(values, fractions,
+                                                                      references):
+    """What validation promises: no fault anywhere in the widened reference range."""
+    assume(validate_parameters(values) is None)
+    controller = CoreController(values)
+    f_lo, f_hi = operating_forces(values['reference_limits'])
+    lo, hi = values['current_limits']
+    for fraction, reference in zip(fractions, references * len(fractions)):
+        command = controller.sample(f_lo + fraction * (f_hi - f_lo), reference)
+        # 0 A only until the first finite reference
+        assert command is None or lo <= command <= hi or \
+            (command == 0.0 and controller.supervisor.status().values['reference [N]'] == 'none')
+    assert controller.supervisor.counts['faults'] == 0, controller.supervisor.status().message
+    controller.check_state()
+
+
+@SETTINGS
+@given(st.dictionaries(st.sampled_from(sorted(set(DEFAULTS) | set(NODE_DEFAULTS))), junk,
+                       min_size=1, max_size=4))
+def test_validate_parameters_answers_any_values_with_a_reason_or_none(values):
+    reason = validate_parameters(values)
+    assert reason is None or (isinstance(reason, str) and reason)
 
 
 # --- SRIV input checks ------------------------------------------------------------------------

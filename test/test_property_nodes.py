@@ -10,7 +10,10 @@ empty and NaN-filled arrays, and sends them atomically or one by one
 through the nodes' parameter services, with force samples, references and
 commands flowing in between.  After every set: the node is alive, a refused
 set changed nothing, and every command (controller) or applied current
-(sim_plant) is a number inside [0, max_current].
+(sim_plant) is a number inside [0, max_current].  For the controller also
+sequences of such sets with values of the right types over the whole float
+range, near each default and extreme (controller_fuzz.py: what issue 10's
+NaN needed), with extreme references and force samples in between.
 """
 import math
 from typing import Dict, List
@@ -24,6 +27,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
 
+from controller_fuzz import inputs, NAMES as FUZZ_NAMES, set_sequences
 from sma_control.ident.param_file import params_text
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.nodes.controller_node import SPECS as CONTROLLER_SPECS
@@ -161,6 +165,34 @@ def test_random_parameter_sets_never_break_the_controller(controller, params, at
     assert proc.alive(), proc.output()
     limits = client.get(['current_limits'])['current_limits']
     assert 0.0 <= limits[0] < limits[1] <= MAX_CURRENT
+    bad = [c for c in commands if not (math.isfinite(c) and 0.0 <= c <= MAX_CURRENT)]
+    assert not bad, bad
+
+
+def test_the_fuzzed_names_are_the_declared_ones():
+    assert sorted(FUZZ_NAMES) == sorted(CONTROLLER_NAMES)   # every name, of both kinds
+
+
+@FUZZ
+@given(sets=set_sequences(max_sets=3), atomic=st.lists(st.booleans(), min_size=3, max_size=3),
+       samples=st.lists(st.lists(st.tuples(inputs, inputs), min_size=1, max_size=3),
+                        min_size=3, max_size=3))
+def test_parameter_sets_in_sequence_over_the_whole_float_range_never_give_a_nan_command(
+        controller, sets, atomic, samples):
+    ros, proc, client, force, reference, commands = controller
+    for params, whole, batch in zip(sets, atomic, samples):
+        check_set(client, CONTROLLER_NAMES, params, whole)
+        for f, ref in batch:
+            reference.publish(Float64(data=ref))
+            ros.spin_for(0.005)
+            for _ in range(2):                  # twice: equal samples make inf - inf
+                msg = WrenchStamped()
+                msg.header.stamp = ros.node.get_clock().now().to_msg()
+                msg.wrench.force.z = f
+                force.publish(msg)
+                ros.spin_for(0.005)
+    ros.spin_for(0.05)
+    assert proc.alive(), proc.output()
     bad = [c for c in commands if not (math.isfinite(c) and 0.0 <= c <= MAX_CURRENT)]
     assert not bad, bad
 
