@@ -1,4 +1,4 @@
-"""Test-side access to a running rig node (hardware or sim_plant) over real DDS."""
+"""Test-side access to running nodes over real DDS: a rig node, and any node's parameters."""
 import time
 from typing import Dict, List, Optional, Tuple
 
@@ -8,7 +8,7 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import SetParametersResult
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -120,3 +120,43 @@ class RigClient:
         start = len(self.diagnostics)
         return self.ros.spin_until(
             lambda: any(predicate(*d) for d in self.diagnostics[start:]), timeout)
+
+
+class ParamClient:
+    """Parameter services of one node (any node: controller, sim_plant, hardware)."""
+
+    def __init__(self, ros: RosTestNode, node: str) -> None:
+        self.ros = ros
+        n = ros.node
+        self._set = n.create_client(SetParameters, f'/{node}/set_parameters')
+        self._atomic = n.create_client(SetParametersAtomically,
+                                       f'/{node}/set_parameters_atomically')
+        self._get = n.create_client(GetParameters, f'/{node}/get_parameters')
+
+    def _call(self, client, request):
+        assert client.wait_for_service(timeout_sec=10.0), client.srv_name
+        future = client.call_async(request)
+        assert self.ros.spin_until(future.done, 10.0), client.srv_name
+        return future.result()
+
+    def get(self, names: List[str]) -> Dict[str, object]:
+        """Return the current values of declared ``names``."""
+        reply = self._call(self._get, GetParameters.Request(names=names))
+        return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+                for n, v in zip(names, reply.values)}
+
+    def set(self, params: Dict[str, object], atomic: bool) -> List[bool]:
+        """Send ``params``; return per-parameter success (one entry when atomic)."""
+        msgs = []
+        for name, value in params.items():
+            try:
+                msgs.append(Parameter(name, value=value).to_parameter_msg())
+            except (TypeError, ValueError):
+                continue            # not even expressible as a ROS parameter
+        if not msgs:
+            return []
+        if atomic:
+            return [self._call(self._atomic, SetParametersAtomically.Request(
+                parameters=msgs)).result.successful]
+        return [r.successful for r in self._call(self._set, SetParameters.Request(
+            parameters=msgs)).results]

@@ -224,7 +224,7 @@ def test_a_law_that_returns_a_non_finite_command_still_gives_zero_amperes():
     # no law of the package does (their own guard answers first); a future one might
     class NanLaw(GainScheduledPI):
         def step(self, force, reference):
-            return dataclasses.replace(super().step(force, reference), command=math.nan)
+            return super().step(force, reference)._replace(command=math.nan)
 
     sup = supervisor()
     sup._law = NanLaw(LAW)

@@ -21,13 +21,11 @@ from typing import Dict, List
 import pytest
 from geometry_msgs.msg import WrenchStamped
 from hypothesis import given, HealthCheck, settings, strategies as st
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
 
 from controller_fuzz import inputs, NAMES as FUZZ_NAMES, set_sequences
+from rig_support import ParamClient
 from sma_control.ident.param_file import params_text
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.nodes.controller_node import SPECS as CONTROLLER_SPECS
@@ -48,46 +46,6 @@ numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                     st.sampled_from([0.0, -0.0, 1e308, -1e308, 5e-324, 0.4, 0.41, 1e3]))
 values = st.one_of(numbers, st.integers(-10 ** 6, 10 ** 6), st.booleans(), st.text(max_size=8),
                    st.lists(numbers, max_size=4), st.lists(st.integers(-5, 5), max_size=3))
-
-
-class ParamClient:
-    """Parameter services of one node."""
-
-    def __init__(self, ros: RosTestNode, node: str) -> None:
-        self.ros = ros
-        n = ros.node
-        self._set = n.create_client(SetParameters, f'/{node}/set_parameters')
-        self._atomic = n.create_client(SetParametersAtomically,
-                                       f'/{node}/set_parameters_atomically')
-        self._get = n.create_client(GetParameters, f'/{node}/get_parameters')
-
-    def _call(self, client, request):
-        assert client.wait_for_service(timeout_sec=10.0), client.srv_name
-        future = client.call_async(request)
-        assert self.ros.spin_until(future.done, 10.0), client.srv_name
-        return future.result()
-
-    def get(self, names: List[str]) -> Dict[str, object]:
-        """Return the current values of declared ``names``."""
-        reply = self._call(self._get, GetParameters.Request(names=names))
-        return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
-                for n, v in zip(names, reply.values)}
-
-    def set(self, params: Dict[str, object], atomic: bool) -> List[bool]:
-        """Send ``params``; return per-parameter success (one entry when atomic)."""
-        msgs = []
-        for name, value in params.items():
-            try:
-                msgs.append(Parameter(name, value=value).to_parameter_msg())
-            except (TypeError, ValueError):
-                continue            # not even expressible as a ROS parameter
-        if not msgs:
-            return []
-        if atomic:
-            return [self._call(self._atomic, SetParametersAtomically.Request(
-                parameters=msgs)).result.successful]
-        return [r.successful for r in self._call(self._set, SetParameters.Request(
-            parameters=msgs)).results]
 
 
 def _copy(v):
