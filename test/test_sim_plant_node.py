@@ -26,17 +26,23 @@ def law(force: float) -> float:
 
 
 def lockstep_run(seed: int, samples: int) -> Tuple[List[Tuple[float, float]], List[float],
-                                                   float, dict]:
-    """Close a loop with ``law`` on a lockstep sim_plant; return trace, currents, wall s."""
+                                                   List[float], float, dict]:
+    """
+    Close a loop with ``law`` on a lockstep sim_plant.
+
+    Return the (stamp, force) trace, the commands sent, the currents
+    received, the wall time [s] and the last diagnostics values.
+    """
     params = {'lockstep': True, 'seed': seed, 'lockstep_timeout': 5.0}
     with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
         rig = RigClient(ros, 'sim_plant')
-        trace = []
+        trace, commands = [], []
 
         def on_force(msg: WrenchStamped) -> None:
             trace.append((stamp_s(msg), msg.wrench.force.z))
             if len(trace) < samples:
-                rig.command(law(msg.wrench.force.z))
+                commands.append(law(msg.wrench.force.z))
+                rig.command(commands[-1])
 
         ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
         assert ros.spin_until(lambda: trace, 20.0), sim.output()
@@ -45,25 +51,44 @@ def lockstep_run(seed: int, samples: int) -> Tuple[List[Tuple[float, float]], Li
         wall = time.monotonic() - start
         ros.spin_for(0.2)
         assert rig.diagnostics, sim.output()
-        return trace, list(rig.currents), wall, rig.diagnostics[-1][2]
+        return trace, commands, list(rig.currents), wall, rig.diagnostics[-1][2]
+
+
+def answered(currents: List[float], commands: List[float]) -> List[float]:
+    """
+    Return the currents that answered ``commands``, one each.
+
+    The node also publishes the 0 A it applies at activation, while this
+    test's ``current`` subscription may not be matched yet (volatile QoS):
+    that message arrives in some runs and not in others.  Nothing else is
+    published in a lockstep run, so the answers are the last
+    ``len(commands)`` currents and at most that one 0 A precedes them.
+    """
+    extra = len(currents) - len(commands)
+    assert extra in (0, 1), f'{len(currents)} currents for {len(commands)} commands'
+    assert currents[:extra] == [0.0] * extra, currents[:extra]
+    return currents[extra:]
 
 
 def test_lockstep_is_deterministic_for_a_seed_and_faster_than_real_time():
     samples = 300
-    first, currents, wall, values = lockstep_run(seed=7, samples=samples)
-    again, currents_again, _, _ = lockstep_run(seed=7, samples=samples)
-    other, _, _, _ = lockstep_run(seed=8, samples=samples)
+    first, commands, currents, wall, values = lockstep_run(seed=7, samples=samples)
+    again, commands_again, currents_again, _, _ = lockstep_run(seed=7, samples=samples)
+    other, _, _, _, _ = lockstep_run(seed=8, samples=samples)
     assert len(first) == samples and first == again[:samples]
-    assert currents[:samples - 1] == currents_again[:samples - 1]
+    assert len(commands) == samples - 1 and commands == commands_again
+    # every command applied as sent (the law stays within max_current), in both runs
+    assert answered(currents, commands) == commands
+    assert answered(currents_again, commands_again) == commands
     assert [f for _, f in first] != [f for _, f in other[:samples]]    # the seed matters
     # sample k is stamped k / sample_rate: no sample lost at the start, none skipped
     assert [t for t, _ in first] == pytest.approx([k / 20.0 for k in range(samples)])
     assert values['lockstep_timeouts'] == '0'
     simulated = first[-1][0] - first[1][0]
     assert simulated > wall, f'{simulated:.2f} s simulated in {wall:.2f} s of wall time'
-    # the loop did something physical: heating above the preload
+    # the loop did something physical: heating above the preload, and the law saturated
     assert max(f for _, f in first) > 5.0
-    assert max(currents) <= 0.4
+    assert max(commands) == 0.4
 
 
 def test_lockstep_handshake_waits_and_watchdog_runs_on_simulated_time():
