@@ -58,17 +58,26 @@ def _wrench_template(frame: str = 'load_cell') -> bytes:
 
 def write_bag(path: str, storage: str) -> None:
     """One hour at 1 kHz of a TVP wire driven by a multi-level PRS, u = I^2."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
     t0 = time.perf_counter()
     current = prs_levels(SAMPLES, [0.0, 0.1, 0.2, 0.3, 0.35, 0.4], 1000, 5000, seed=1)
     wire = TvpModel(b1=5e-4, a1=(-0.9990, -5e-4))    # 1 kHz: time constants of seconds
     y = wire.simulate((current / 0.4) ** 2)
     force = 2.9 + 8.9 * y + np.random.default_rng(2).normal(0.0, 0.01, SAMPLES)
-    stamps = 1_700_000_000 * 10 ** 9 + (np.arange(SAMPLES, dtype=np.int64) * 1_000_000)
+    write_series_bag(path, storage, force, current, RATE)
+    print(f'wrote {path}: 3 x {SAMPLES} messages in {time.perf_counter() - t0:.1f} s')
+
+
+def write_series_bag(path: str, storage: str, force: np.ndarray, current: np.ndarray,
+                     rate: float) -> None:
+    """Write force, current and current_command samples as excite logs them, fast."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    samples = len(force)
+    period_ns = int(round(1e9 / rate))
+    stamps = 1_700_000_000 * 10 ** 9 + (np.arange(samples, dtype=np.int64) * period_ns)
     # serialise by patching a template: the CDR layout of these messages is fixed
     tmpl = _wrench_template()
     n = len(tmpl)
-    forces = np.frombuffer(tmpl * 1, np.uint8).reshape(1, n).repeat(SAMPLES, 0)
+    forces = np.frombuffer(tmpl * 1, np.uint8).reshape(1, n).repeat(samples, 0)
     view = forces.view(np.dtype({'names': ['sec', 'nsec', 'fz'],
                                  'formats': ['<i4', '<u4', '<f8'],
                                  'offsets': [4, 8, 4 + ((12 + 10 + 7) & ~7) + 16],
@@ -76,7 +85,7 @@ def write_bag(path: str, storage: str) -> None:
     view['sec'] = stamps // 10 ** 9
     view['nsec'] = stamps % 10 ** 9
     view['fz'] = force
-    floats = np.zeros(SAMPLES, np.dtype({'names': ['h', 'v'], 'formats': ['<u4', '<f8'],
+    floats = np.zeros(samples, np.dtype({'names': ['h', 'v'], 'formats': ['<u4', '<f8'],
                                          'offsets': [0, 4], 'itemsize': 12}))
     floats['h'] = 0x100
     floats['v'] = current
@@ -88,12 +97,11 @@ def write_bag(path: str, storage: str) -> None:
         cf = w.add_connection('/force', FORCE_TYPE, typestore=ts)
         cc = w.add_connection('/current', FLOAT_TYPE, typestore=ts)
         cm = w.add_connection('/current_command', FLOAT_TYPE, typestore=ts)
-        for k in range(SAMPLES):
+        for k in range(samples):
             s = int(stamps[k])
             w.write(cf, s, wbytes[k * n:(k + 1) * n])
-            w.write(cm, s + 100_000, fbytes[k * 12:(k + 1) * 12])
-            w.write(cc, s + 200_000, fbytes[k * 12:(k + 1) * 12])
-    print(f'wrote {path}: 3 x {SAMPLES} messages in {time.perf_counter() - t0:.1f} s')
+            w.write(cm, s + period_ns // 10, fbytes[k * 12:(k + 1) * 12])
+            w.write(cc, s + period_ns // 5, fbytes[k * 12:(k + 1) * 12])
 
 
 def bench_pipeline(bag: str) -> None:

@@ -66,6 +66,20 @@ def write_project_bag(path: Path, storage: str = 'mcap', n: int = 300,
     return path
 
 
+def write_signal_bag(path: Path, force, current, period_ns: int = PERIOD_NS) -> Path:
+    """Write given force [N] and current [A] samples as excite does (current 1 ms after)."""
+    ts = typestore()
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        cf = w.add_connection('/force', FORCE_TYPE, typestore=ts)
+        cc = w.add_connection('/current', FLOAT_TYPE, typestore=ts)
+        for k, (f, c) in enumerate(zip(force, current)):
+            t = T0_NS + period_ns * k
+            w.write(cf, t, ts.serialize_cdr(_wrench(t, f), FORCE_TYPE))
+            w.write(cc, t + 1_000_000, ts.serialize_cdr(ts.types[FLOAT_TYPE](data=float(c)),
+                                                        FLOAT_TYPE))
+    return path
+
+
 def write_mcap_independent(path: Path, n: int = 300) -> Path:
     """Write a bare .mcap with mcap-ros2-support's writer (not rosbags)."""
     from mcap_ros2.writer import Writer as McapRos2Writer

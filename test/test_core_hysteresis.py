@@ -158,6 +158,27 @@ def test_memory_save_and_restore():
     assert saved == before                      # queries leave the state alone
 
 
+def test_moves_back_below_the_tolerance_are_no_reversal_and_the_lag_is_bounded():
+    m = random_model(10, seed=3)
+    s, _ = _path(m, [0.2, 0.6])
+    points, force = list(s.points), m.force(s)
+    for wiggle in (0.6 - 5e-6, 0.6, 0.6 - 9e-6, 0.6 - 1e-16):    # rounding and noise
+        assert m.move_to(s, wiggle) == force
+    assert s.points == points
+    for k in range(1, 200):                  # a slow drift back is followed within 1e-5
+        m.move_to(s, 0.6 - 2e-6 * k)
+        assert s.x - (0.6 - 2e-6 * k) < 1e-5
+    assert len(s.points) == len(points) + 1 and s.points[-1] == pytest.approx(0.6)
+    # simulate follows the same rule as step
+    cur = np.full(400, 0.3)
+    cur[::2] += 1e-9                         # wiggles far below the tolerance
+    a, b = m.initial_state(), m.initial_state()
+    sim = m.simulate(cur, a)
+    stepped = [m.force(b)] + [m.step(b, c) for c in cur[:-1]]
+    assert np.max(np.abs(sim - stepped)) < 1e-9
+    assert a.points == b.points and len(a.points) == 1
+
+
 def test_stored_extrema_stay_bounded_under_endless_nested_wiggles():
     m = random_model(10, seed=7)
     s = m.initial_state()
@@ -219,9 +240,10 @@ def test_slope_is_the_derivative_of_the_branch(seed):
     s = m.initial_state()
     m.simulate(currents(300, seed=seed), s)
     for direction in (+1, -1):
-        eps = 1e-6 * direction
+        eps = 1e-4 * direction                  # above the reversal tolerance (1e-5)
         numeric = (m.branch_force(s, s.x + eps) - m.force(s)) / eps
-        assert m.slope(s, direction) == pytest.approx(numeric, rel=1e-3, abs=1e-6)
+        curvature = 2.0 * max(m.weights) / 0.125 ** 2
+        assert m.slope(s, direction) == pytest.approx(numeric, abs=curvature * 1e-4 + 1e-9)
     assert m.slope(s) == m.slope(s, 1 if s.rising else -1)
     # turning back: only the reversible part is left at the reversal
     s2, _ = _path(m, [0.7, 0.71])

@@ -93,6 +93,17 @@ def test_grid_size_chosen_by_the_data_and_decimation_said():
     assert fit.rt2 > 0.995
 
 
+def test_a_record_that_starts_hot_is_said():
+    m = true_model(seed=2)
+    cur = experiment(3000, seed=9)
+    force = m.simulate(cur)
+    fit = fit_hysteresis(force[200:], cur[200:], PERIOD, HysteresisOptions(intervals=8))
+    assert force[200] > np.percentile(force, 1) + 0.05 * np.ptp(force)    # heated there
+    assert any('was not at rest at the start' in n for n in fit.notes)
+    assert not any('not at rest' in n for n in fit_hysteresis(
+        force, cur, PERIOD, HysteresisOptions(intervals=8)).notes)
+
+
 def test_refit_on_the_whole_record_keeps_the_validated_design():
     m = true_model(seed=6, tau=2.5)
     cur = experiment(4047, seed=8)

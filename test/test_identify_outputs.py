@@ -13,8 +13,11 @@ import subprocess
 import pytest
 
 from bag_factory import write_project_bag
-from sma_control.ident.report import FILES
+from sma_control.ident.report import report_names
 from sma_control.rosutil.node_process import executable_path, RosTestNode
+
+#: the report of the default model (tvp): the TVP pipeline's files, no hysteresis plots
+FILES = tuple(report_names(tvp=True, hysteresis=False))
 
 pytestmark = pytest.mark.ros
 MISSING_BAG = '/nonexistent/bag'

@@ -47,6 +47,8 @@ KIND = 'hysteresis'
 V_MAX = 2.0
 #: most turning points the memory keeps; beyond, the smallest nested loop is forgotten
 MAX_POINTS = 64
+#: a move back by less than this share of the grid is no reversal (module docstring)
+REVERSAL_TOLERANCE = 1e-5
 #: most grid intervals (cells grow as n^2)
 MAX_INTERVALS = 100
 #: largest |weight|, |force_offset| [N] a model may have: anything above is not a wire
@@ -255,6 +257,10 @@ class HysteresisModel:
             raise ModelError(f'invalid hysteresis model: {reason}')
 
     @cached_property
+    def _tolerance(self) -> float:
+        return reversal_tolerance(self.thresholds)
+
+    @cached_property
     def _t(self) -> _Tables:
         self._checked()
         q = list(self.thresholds)
@@ -394,12 +400,14 @@ class HysteresisModel:
         return self.force(state)
 
     def _advance(self, state: HysteresisState, x: float) -> None:
-        """Move the operator input to x: reversal, wiping-out, output."""
+        """Move the operator input to x: reversal (past the tolerance), wiping-out, output."""
         pts, vals = state.points, state.values
         if x == state.x:
             return
         rising = len(pts) % 2 == 1
-        if (x > state.x) != rising:        # reversal: the last input is a turning point
+        if (x > state.x) != rising:        # back: a reversal, or too small to be one
+            if abs(x - state.x) < self._tolerance:
+                return
             pts.append(state.x)
             vals.append(state.h)
             rising = not rising
@@ -446,7 +454,8 @@ class HysteresisModel:
         theta = first_order(self.power_array(current[:-1]), self.alpha, state.theta)
         x = np.clip(theta, self.thresholds[0], self.thresholds[-1])
         h = np.empty(n - 1)
-        for piece in walk(x, state, self._point_value):
+        pieces, x = walk(x, state, self._point_value, self._tolerance)
+        for piece in pieces:
             seg = x[piece.start:piece.stop]
             if piece.rising:
                 h[piece.start:piece.stop] = piece.base + self.everett_array(seg, piece.ref)
@@ -598,30 +607,26 @@ class HysteresisModel:
             return state.x
         rising = force > now
         q = self.thresholds
-        end = q[-1] if rising else q[0]
-        trial = state.copy()
+        pts, vals = state.points, state.values
+        # The branch from here, piece by piece: between stored extrema it is one
+        # Everett term; at a stored extremum the output is the one stored there
+        # (wiping-out), so the pieces' ends cost nothing.
+        if state.rising == rising:
+            lo, ref, base, j = state.x, pts[-1], vals[-1], len(pts) - 2
+        else:                               # turning back here: a new branch from x
+            lo, ref, base, j = state.x, state.x, state.h, len(pts) - 1
         while True:
-            pts, vals = trial.points, trial.values
-            if trial.rising != rising:
-                if trial.x == pts[-1]:       # no move since that extremum: resume before it
-                    if len(pts) == 1:
-                        return end
-                    pts.pop()
-                    vals.pop()
-                    continue
-                ref, base, stop = trial.x, trial.h, pts[-1]    # turning back here
-            else:
-                ref, base = pts[-1], vals[-1]
-                stop = pts[-2] if len(pts) >= 3 else end
-                if trial.x == stop:
-                    return end
-            f_stop = self._piece_force(base, ref, rising, stop)
+            if j >= 0:
+                stop, f_stop = pts[j], self.force_offset + vals[j] + self.reversible(pts[j])
+            else:                           # rising past every stored maximum
+                stop = q[-1]
+                f_stop = self._piece_force(base, ref, rising, stop)
             if (f_stop >= force) if rising else (f_stop <= force):
-                lo, hi = (trial.x, stop) if rising else (stop, trial.x)
-                return self._solve_piece(base, ref, rising, lo, hi, force)
-            if stop == end:
-                return end
-            self._advance(trial, stop)
+                a, b = (lo, stop) if rising else (stop, lo)
+                return self._solve_piece(base, ref, rising, a, b, force)
+            if j <= 0:
+                return q[-1] if rising else q[0]
+            lo, ref, base, j = stop, pts[j - 1], vals[j - 1], j - 2
 
     def _piece_force(self, base: float, ref: float, rising: bool, x: float) -> float:
         e = self.everett(x, ref) if rising else -self.everett(ref, x)
@@ -755,60 +760,71 @@ class Piece:
     base: Any
 
 
-def walk(x: np.ndarray, memory, point_value) -> List[Piece]:
+def reversal_tolerance(thresholds: Sequence[float]) -> float:
+    """Return the smallest move back that counts as a reversal on this grid."""
+    return REVERSAL_TOLERANCE * (thresholds[-1] - thresholds[0])
+
+
+def walk(x: np.ndarray, memory, point_value,
+         tolerance: float) -> Tuple[List[Piece], np.ndarray]:
     """
     Split the operator inputs ``x`` into pieces on one branch each, updating ``memory``.
 
     ``memory`` has ``points``, ``values``, ``x`` and ``h`` as a
     HysteresisState; its values may be numbers (the force) or vectors (the
     relay fractions identification regresses on): ``point_value(base,
-    rising, ref, xi)`` evaluates one.  The rules are ``_advance``'s exactly
-    (reversal, wiping-out, the MAX_POINTS bound), so ``simulate`` equals a
-    loop of ``step``.
+    rising, ref, xi)`` evaluates one.  Returns the pieces and the input the
+    operator registers at each sample (a move back by less than
+    ``tolerance`` is none: the input stays at its extreme).  The rules are
+    ``_advance``'s exactly (reversal, wiping-out, the MAX_POINTS bound), so
+    ``simulate`` equals a loop of ``step``.  Each run between reversals is
+    found with running extremes over growing windows: vectorised, with
+    Python work per reversal, not per sample.
     """
     n = len(x)
     pieces: List[Piece] = []
-    if n == 0:
-        return pieces
-    prev = np.empty(n)
-    prev[0] = memory.x
-    prev[1:] = x[:-1]
-    d = np.sign(x - prev)
-    moves = np.flatnonzero(d)
-    signs = d[moves]
-    first = 1.0 if len(memory.points) % 2 == 1 else -1.0
-    turns = moves[np.concatenate([[len(signs) > 0 and signs[0] != first],
-                                  signs[1:] != signs[:-1]])] if len(moves) else moves
-    bounds = [0] + [int(k) for k in turns if k > 0] + [n]
-    turn_set = set(int(k) for k in turns)
+    registered = np.empty(n)
     pts, vals = memory.points, memory.values
-    for start, stop in zip(bounds[:-1], bounds[1:]):
-        if start == stop:
-            continue
-        if start in turn_set:
+    k = 0
+    while k < n:
+        rising = len(pts) % 2 == 1
+        accumulate = np.maximum.accumulate if rising else np.minimum.accumulate
+        width = 256
+        while True:
+            seg = x[k:k + width]
+            before = accumulate(np.concatenate([[memory.x], seg]))[:-1]
+            back = (seg <= before - tolerance) if rising else (seg >= before + tolerance)
+            turn = np.flatnonzero(back)
+            if len(turn) or k + width >= n:
+                break
+            width *= 4
+        end = k + (int(turn[0]) if len(turn) else len(seg))
+        if end > k:
+            run = (np.maximum if rising else np.minimum)(before[:end - k], seg[:end - k])
+            registered[k:end] = run
+            start = k
+            while len(pts) >= 3:
+                limit = pts[-2]
+                if rising:
+                    j = k + int(np.searchsorted(run, limit, side='left'))
+                else:
+                    j = k + int(np.searchsorted(-run, -limit, side='left'))
+                if j >= end:
+                    break
+                if j > start:
+                    pieces.append(Piece(start, j, rising, pts[-1], vals[-1]))
+                del pts[-2:], vals[-2:]
+                start = j
+            pieces.append(Piece(start, end, rising, pts[-1], vals[-1]))
+            memory.x = float(run[-1])
+            memory.h = point_value(vals[-1], rising, pts[-1], memory.x)
+        if end < n:                          # x[end] turns back: memory.x is an extremum
             pts.append(memory.x)
             vals.append(memory.h)
             if len(pts) > MAX_POINTS:
                 _forget_smallest_loop(pts, vals)
-        rising = len(pts) % 2 == 1
-        seg = x[start:stop]
-        k = start
-        while len(pts) >= 3:
-            limit = pts[-2]
-            if rising:
-                j = start + int(np.searchsorted(seg, limit, side='left'))
-            else:
-                j = start + int(np.searchsorted(-seg, -limit, side='left'))
-            if j >= stop:
-                break
-            if j > k:
-                pieces.append(Piece(k, j, rising, pts[-1], vals[-1]))
-            del pts[-2:], vals[-2:]
-            k = j
-        pieces.append(Piece(k, stop, rising, pts[-1], vals[-1]))
-        memory.x = float(x[stop - 1])
-        memory.h = point_value(vals[-1], rising, pts[-1], memory.x)
-    return pieces
+        k = end
+    return pieces, registered
 
 
 def first_order(u: np.ndarray, alpha: float, y0: float) -> np.ndarray:
@@ -821,13 +837,14 @@ def first_order(u: np.ndarray, alpha: float, y0: float) -> np.ndarray:
     u = np.asarray(u, float)
     n = len(u)
     out = np.empty(n)
-    chunk = max(1, int(30.0 / -math.log(alpha)))
+    chunk = min(max(1, int(30.0 / -math.log(alpha))), max(n, 1))
+    powers = np.exp(np.arange(1, chunk + 1) * math.log(alpha))
+    gain = (1.0 - alpha) / powers
     y = float(y0)
     for s in range(0, n, chunk):
-        seg = u[s:s + chunk]
-        powers = alpha ** np.arange(1, len(seg) + 1)
-        out[s:s + len(seg)] = powers * (y + np.cumsum(seg * ((1.0 - alpha) / powers)))
-        y = float(out[s + len(seg) - 1])
+        m = min(chunk, n - s)
+        out[s:s + m] = powers[:m] * (y + np.cumsum(u[s:s + m] * gain[:m]))
+        y = float(out[s + m - 1])
     return out
 
 

@@ -33,7 +33,8 @@ from scipy.optimize import minimize_scalar, nnls
 
 from sma_control.core.hysteresis import (HysteresisModel, MAX_INTERVALS,
                                          cell_count, first_order, heating_power,
-                                         ramp_fractions, relay_fractions, walk)
+                                         ramp_fractions, relay_fractions, reversal_tolerance,
+                                         walk)
 from sma_control.ident.data import DataError
 from sma_control.ident.sriv import rt2
 
@@ -47,8 +48,10 @@ GRID_TOLERANCE = 0.002
 GRID_FIT_SHARE = 0.75
 SCAN_POINTS = 9
 #: after the grid is chosen, tau is refined within a factor REFINE_SPAN of the scan's
-REFINE_SPAN = 1.5
-REFINE_POINTS = 5
+REFINE_SPAN = 1.3
+REFINE_POINTS = 3
+#: a first force sample more than this share of the force range above the rest force is noted
+REST_TOLERANCE = 0.05
 CHUNK = 20_000
 RIDGE = 1e-9
 
@@ -256,6 +259,7 @@ def regressor_chunks(q: np.ndarray, x: np.ndarray, chunk: int = CHUNK,
     ``trail`` leave that many free columns before and after the regressors.
     """
     mem = _VectorMemory(q, float(x[0]))
+    tolerance = reversal_tolerance(q)
     cells = cell_count(len(q) - 1)
     width = lead + cells + len(q) - 1 + trail
     for start in range(0, len(x), chunk):
@@ -267,7 +271,8 @@ def regressor_chunks(q: np.ndarray, x: np.ndarray, chunk: int = CHUNK,
             rows[0] = mem.h
             offset = 1
         body = seg[offset:]
-        for piece in walk(body, mem, mem.point_value):
+        pieces, body = walk(body, mem, mem.point_value, tolerance)
+        for piece in pieces:
             part = body[piece.start:piece.stop]
             k0, k1 = offset + piece.start, offset + piece.stop
             if piece.rising:
@@ -276,7 +281,8 @@ def regressor_chunks(q: np.ndarray, x: np.ndarray, chunk: int = CHUNK,
             else:
                 rows[k0:k1] = relay_fractions(q, piece.ref, part)
                 np.subtract(piece.base, rows[k0:k1], out=rows[k0:k1])
-        out[:, lead + cells:width - trail] = ramp_fractions(q, seg)
+        registered = np.concatenate([seg[:offset], body])
+        out[:, lead + cells:width - trail] = ramp_fractions(q, registered)
         yield out
 
 
@@ -319,7 +325,7 @@ def _search_tau(problem: Problem, intervals: int, lo: float, hi: float, points: 
     b = float(grid[min(best + 1, points - 1)])
     if b > a:
         res = minimize_scalar(error, bounds=(a, b), method='bounded',
-                              options={'xatol': 0.02})
+                              options={'xatol': 0.03})
         candidates = [res.x, float(grid[best])]
     else:
         candidates = [float(grid[best])]
@@ -346,6 +352,12 @@ def fit_hysteresis(force: np.ndarray, current: np.ndarray, period: float,
     if problem.decimation > 1:
         notes.append(f'hysteresis fit on every {problem.decimation}th of {n} samples '
                      f'({len(problem.index)} samples; thermal state at the full rate)')
+    rest = float(np.percentile(problem.force, 1.0))
+    span = float(np.ptp(problem.force))
+    if problem.force[0] - rest > REST_TOLERANCE * span:
+        notes.append(f'the first force sample ({problem.force[0]:.4g} N) is well above the '
+                     f'rest force ({rest:.4g} N): the wire was not at rest at the start, which '
+                     f'the hysteresis model assumes (its first seconds are misfit)')
     tau_scan: List[Tuple[float, float]] = []
     grid_scan: List[Tuple[int, float]] = []
     if start is not None:

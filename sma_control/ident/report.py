@@ -1,9 +1,13 @@
 """
-Machine-readable summary and the paper's plots (Figs. 3 and 4, a1 against chi).
+Machine-readable summary and the plots of identify's report.
+
+The paper's plots (Figs. 3 and 4, a1 against chi), the hysteresis model's
+(simulated force, the operator's loops) and the validation figure.
 
 Plots of an hour at 1 kHz would draw millions of points for nothing, so the
 time plots draw at most ``MAX_PLOT_POINTS`` evenly strided samples and say so
-in their title.
+in their title.  Which files a report has depends on the kinds fitted
+(``report_files``); ``FILES`` lists every name a report can have.
 """
 import json
 import math
@@ -12,15 +16,36 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from sma_control.core.hysteresis import first_order
+from sma_control.ident.hysteresis_fit import HysteresisFit
+from sma_control.ident.model_kinds import Comparison
 from sma_control.ident.pipeline import Identification, InputFit
 from sma_control.ident.sriv import SrivResult
 from sma_control.ident.structure_search import row_summary
 
 MAX_PLOT_POINTS = 20000
 SUMMARY = 'summary.json'
-PLOTS = ('data.png', 'fit.png', 'a1_chi.png')
 SDP_CSV = 'sdp_a1.csv'
-FILES = (SUMMARY, SDP_CSV) + PLOTS
+DATA_PLOT = 'data.png'
+TVP_PLOTS = ('fit.png', 'a1_chi.png')
+HYSTERESIS_PLOTS = ('hysteresis_fit.png', 'hysteresis_loops.png')
+VALIDATION_PLOT = 'validation.png'
+FILES = (SUMMARY, SDP_CSV, DATA_PLOT) + TVP_PLOTS + HYSTERESIS_PLOTS + (VALIDATION_PLOT,)
+
+
+def report_names(tvp: bool, hysteresis: bool) -> List[str]:
+    """Return the files of a report with the TVP pipeline's and/or the hysteresis fit's parts."""
+    names = [SUMMARY, DATA_PLOT]
+    if tvp:
+        names += [SDP_CSV, *TVP_PLOTS]
+    if hysteresis:
+        names += list(HYSTERESIS_PLOTS)
+    return names + [VALIDATION_PLOT]
+
+
+def report_files(comp: Comparison) -> List[str]:
+    """Return the files a report of ``comp`` consists of."""
+    return report_names(comp.ident is not None, comp.hysteresis is not None)
 
 
 def _f(v) -> Optional[float]:
@@ -62,19 +87,46 @@ def fit_summary(fit: InputFit) -> dict:
     }
 
 
-def summary(ident: Identification, provenance: Dict[str, object], written: str) -> dict:
-    """Return the whole summary, ready for JSON."""
+def hysteresis_summary(fit: HysteresisFit) -> dict:
+    """Everything about the hysteresis fit."""
+    m = fit.model
     return {
+        'tau_s': m.tau, 'intervals': m.intervals, 'cells': len(m.weights),
+        'nonzero_weights': int(sum(w > 0.0 for w in m.weights)),
+        'nonzero_reversible_weights': int(sum(w > 0.0 for w in m.reversible_weights)),
+        'force_offset': m.force_offset, 'current_scale': m.current_scale,
+        'thresholds': list(m.thresholds), 'rt2_simulation': _f(fit.rt2),
+        'decimation': fit.decimation,
+        'tau_scan': [{'tau_s': t, 'rt2': _f(r)} for t, r in fit.tau_scan],
+        'grid_scan': [{'intervals': n, 'rt2_held_out': _f(r)} for n, r in fit.grid_scan],
+        'notes': list(fit.notes),
+    }
+
+
+def summary(comp: Comparison, provenance: Dict[str, object], samples: int,
+            period: float, notes: List[str]) -> dict:
+    """Return the whole summary, ready for JSON."""
+    val = comp.validation
+    out = {
         'tool': 'sma_control identify',
         **provenance,
-        'samples': ident.samples,
-        'period_s': ident.period,
-        'rate_hz': 1.0 / ident.period,
-        'notes': list(ident.notes),
-        'chosen_input': ident.chosen,
-        'written_model': written,
-        'inputs': {name: fit_summary(fit) for name, fit in ident.fits.items()},
+        'samples': samples,
+        'period_s': period,
+        'rate_hz': 1.0 / period,
+        'notes': list(notes),
+        'written_model': comp.chosen,
+        'validation': {
+            'rt2': _f(comp.written.validation_rt2), 'bag': val.bag, 'samples': val.samples,
+            'held_out': val.held_out, 'first_sample': val.start, 'kind': comp.chosen},
+        'models': {k: {'rt2_fit': _f(r.fit_rt2), 'rt2_validation': _f(r.validation_rt2)}
+                   for k, r in comp.results.items()},
     }
+    if comp.ident is not None:
+        out['chosen_input'] = comp.ident.chosen
+        out['inputs'] = {name: fit_summary(fit) for name, fit in comp.ident.fits.items()}
+    if comp.hysteresis is not None:
+        out['hysteresis'] = hysteresis_summary(comp.hysteresis)
+    return out
 
 
 def write_json(path: str, data: dict) -> None:
@@ -95,27 +147,46 @@ def _stride(n: int) -> int:
     return max(1, int(math.ceil(n / MAX_PLOT_POINTS)))
 
 
-def plot_all(folder: str, ident: Identification, t: np.ndarray, force: np.ndarray,
-             current: np.ndarray) -> List[str]:
-    """Write the three PNGs into ``folder``; return their paths."""
+def _every(n: int) -> str:
+    k = _stride(n)
+    return f' (every {k}th sample)' if k > 1 else ''
+
+
+def plot_all(folder: str, comp: Comparison, t: np.ndarray, force: np.ndarray,
+             current: np.ndarray, period: float) -> List[str]:
+    """Write the PNGs of ``report_files`` into ``folder``; return their paths."""
     import matplotlib
     matplotlib.use('Agg')
+
+    paths = [_plot_data(folder, t, force, current, period)]
+    if comp.ident is not None:
+        paths += _plot_tvp(folder, comp.ident, t, force)
+    if comp.hysteresis is not None:
+        paths += _plot_hysteresis(folder, comp.hysteresis, t, force, current)
+    paths.append(_plot_validation(folder, comp, t, period))
+    return paths
+
+
+def _plot_data(folder: str, t, force, current, period: float) -> str:
     import matplotlib.pyplot as plt
-
-    fit = ident.fit
     k = _stride(len(t))
-    sub = f' (every {k}th sample)' if k > 1 else ''
-    paths = []
-
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(9, 5.5))
     ax1.plot(t[::k], current[::k], lw=0.8)
     ax1.set_ylabel('current [A]')
-    ax1.set_title(f'Identification data, {len(t)} samples at {1 / ident.period:.4g} Hz{sub}')
+    ax1.set_title(f'Identification data, {len(t)} samples at {1 / period:.4g} Hz'
+                  f'{_every(len(t))}')
     ax2.plot(t[::k], force[::k], lw=0.8, color='C1')
     ax2.set_ylabel('force [N]')
     ax2.set_xlabel('time [s]')
-    paths.append(_save(fig, folder, 'data.png'))
+    return _save(fig, folder, DATA_PLOT)
 
+
+def _plot_tvp(folder: str, ident: Identification, t, force) -> List[str]:
+    import matplotlib.pyplot as plt
+    fit = ident.fit
+    k = _stride(len(t))
+    sub = _every(len(t))
+    paths = []
     sc = fit.scaling
     fig, ax = plt.subplots(figsize=(9, 4.5))
     ax.plot(t[::k], force[::k], lw=1.0, color='k', label='measured')
@@ -150,6 +221,67 @@ def plot_all(folder: str, ident: Identification, t: np.ndarray, force: np.ndarra
     ax.legend(loc='best', fontsize=8)
     paths.append(_save(fig, folder, 'a1_chi.png'))
     return paths
+
+
+def _plot_hysteresis(folder: str, fit: HysteresisFit, t, force, current) -> List[str]:
+    import matplotlib.pyplot as plt
+    m = fit.model
+    k = _stride(len(t))
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.plot(t[::k], force[::k], lw=1.0, color='k', label='measured')
+    ax.plot(t[::k], fit.simulated[::k], lw=0.9, color='C2',
+            label=f'hysteresis model, R_T^2 = {fit.rt2:.4f} (simulation from rest)')
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('force [N]')
+    ax.set_title(f'Measured and simulated force: Preisach on {m.intervals} intervals, '
+                 f'tau = {m.tau:.3g} s{_every(len(t))}')
+    ax.legend(loc='best', fontsize=8)
+    paths = [_save(fig, folder, HYSTERESIS_PLOTS[0])]
+
+    theta = np.empty(len(current))
+    theta[0] = 0.0
+    theta[1:] = first_order(m.power_array(current[:-1]), m.alpha, 0.0)
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    ax.plot(theta[::k], force[::k], '.', ms=1.5, color='0.6', label='measured')
+    ax.plot(theta[::k], fit.simulated[::k], lw=0.7, color='C2', label='model on the data')
+    state = m.initial_state()
+    q = np.asarray(m.thresholds)
+    sweep = np.concatenate([np.linspace(q[0], q[-1], 200), np.linspace(q[-1], q[0], 200)])
+    ax.plot(sweep, [m.move_to(state, x) for x in sweep], lw=1.6, color='C3',
+            label='major loop (cold -> full -> cold)')
+    ax.set_xlabel(f'thermal state theta (normalised heating power; 1 = '
+                  f'{m.current_scale:.3g} A held)')
+    ax.set_ylabel('force [N]')
+    ax.set_title('Hysteresis operator: force against thermal state')
+    ax.legend(loc='best', fontsize=8)
+    paths.append(_save(fig, folder, HYSTERESIS_PLOTS[1]))
+    return paths
+
+
+def _plot_validation(folder: str, comp: Comparison, t, period: float) -> str:
+    import matplotlib.pyplot as plt
+    val = comp.validation
+    tv = t[val.start:] if val.held_out else np.arange(val.samples) * period
+    k = _stride(len(tv))
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.plot(tv[::k], val.force[::k], lw=1.0, color='k', label='measured')
+    colors = {'tvp': 'C3', 'linear': 'C0', 'hysteresis': 'C2'}
+    for kind, res in comp.results.items():
+        written = ' (written)' if kind == comp.chosen else ''
+        ax.plot(tv[::k], res.validation_force[::k], lw=0.9, color=colors[kind],
+                label=f'{kind}{written}: R_T^2 = {rt2_text(res.validation_rt2)}')
+    where = (f'the last {val.samples} samples, held out of the fit' if val.held_out
+             else f'{os.path.basename(val.bag)}, {val.samples} samples')
+    ax.set_title(f'Validation, simulated from the first sample: {where}{_every(len(tv))}')
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('force [N]')
+    ax.legend(loc='best', fontsize=8)
+    return _save(fig, folder, VALIDATION_PLOT)
+
+
+def rt2_text(value: float) -> str:
+    """Format an R_T^2, or say that the simulation diverged."""
+    return f'{value:.4f}' if math.isfinite(value) else 'undefined (the simulation diverges)'
 
 
 def _save(fig, folder: str, name: str) -> str:

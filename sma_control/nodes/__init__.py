@@ -1,1 +1,13 @@
-"""ROS 2 nodes and command-line tools of sma_control (thin layers over the cores)."""
+"""
+ROS 2 nodes and command-line tools of sma_control (thin layers over the cores).
+
+Their least-squares and filter problems are small (identify's are a few
+hundred columns wide): OpenBLAS's thread pool only contends with itself on
+them (identify's hysteresis fit ran 3-6 times slower with two threads on a
+shared two-core machine), so unless the environment says otherwise the
+executables run BLAS on one thread.  This package is imported before any
+node module, so before numpy.
+"""
+import os
+
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')

@@ -111,14 +111,14 @@ def prs_current(n: int = PRS_SAMPLES, seed: int = 1, max_current: float = 0.4,
 
 
 def run_open_loop(params: WireParams, currents: Sequence[float], seed: int = 0,
-                  warmup_s: float = 10.0) -> np.ndarray:
+                  warmup_s: float = 10.0, period: float = SAMPLE_TIME) -> np.ndarray:
     """Measured force [N] at each sample; current[k] acts between samples k and k+1."""
     wire = SmaWire(params, seed=seed)
     settle(wire, 0.0, warmup_s)
     forces = np.empty(len(currents))
     for k, current in enumerate(currents):
         forces[k] = wire.measure()
-        wire.step(current, SAMPLE_TIME)
+        wire.step(current, period)
     return forces
 
 

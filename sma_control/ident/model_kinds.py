@@ -1,0 +1,217 @@
+"""
+The model kinds ``identify`` writes: fitted, validated on data they were not fitted on, compared.
+
+Every kind is judged the same way: the model as it would be written is
+simulated from the first sample of the validation data (the measured force
+never enters the simulation after that) and scored by R_T^2.  The validation
+data are a second recording (``validation_bag``) or, without one, the last
+``HELD_OUT`` of the bag: the models are then fitted on the first part,
+simulated over the whole bag and scored on the held-out part, and the model
+written is fitted again on the whole bag (the hysteresis model keeping the
+grid size the held-out check validated).  ``auto`` writes the kind with the
+best validation R_T^2.
+
+Starting states: the TVP and linear models start from the first measured
+force; the hysteresis model from rest at 0 A (cold), as ``excite`` and the
+rig nodes leave a wire before a recording (its thermal state cannot be
+measured).
+"""
+import math
+from dataclasses import dataclass, field, replace
+from typing import Dict, List, Optional, Sequence, Union
+
+import numpy as np
+
+from sma_control.core.hysteresis import HysteresisModel
+from sma_control.ident.data import DataError, Scaling, check_series
+from sma_control.ident.hysteresis_fit import HysteresisFit, HysteresisOptions, fit_hysteresis
+from sma_control.ident.param_file import model_parameters
+from sma_control.ident.pipeline import Identification, InputFit, Options, identify
+from sma_control.ident.sdp import TvpModel
+from sma_control.ident.sriv import rt2
+
+KINDS = ('tvp', 'linear', 'hysteresis')
+MODELS = KINDS + ('auto',)
+#: share of the bag held out for validation when no validation bag is given
+HELD_OUT = 0.25
+#: fewest samples a validation recording may have
+MIN_VALIDATION_SAMPLES = 10
+
+Value = Union[float, str, List[float]]
+
+
+@dataclass(frozen=True)
+class WrittenModel:
+    """A model as the parameter file holds it: its kind and its ``model.*`` entries."""
+
+    kind: str
+    parameters: Dict[str, Value]
+    hysteresis: Optional[HysteresisModel] = None
+    tvp: Optional[TvpModel] = None
+    scaling: Optional[Scaling] = None
+
+    def simulate(self, force: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """Return the force [N] this model simulates from the first sample (module docstring)."""
+        if self.hysteresis is not None:
+            return self.hysteresis.simulate(current)
+        y, u = self.scaling.to_model(force, current)
+        return self.scaling.force_from_model(self.tvp.simulate(u, y0=float(y[0])))
+
+
+def tvp_model(fit: InputFit, kind: str) -> WrittenModel:
+    """Return the TVP model (kind 'tvp') or the first-order linear one ('linear') of a fit."""
+    if kind == 'linear':
+        model = TvpModel(float(fit.linear.model.b[0]), (float(fit.linear.model.a[1]),))
+    else:
+        model = fit.tvp
+    params = model_parameters(model.b1, model.a1, fit.scaling)
+    return WrittenModel(kind, params, tvp=model, scaling=fit.scaling)
+
+
+def hysteresis_model(fit: HysteresisFit) -> WrittenModel:
+    """Return the written form of a hysteresis fit."""
+    return WrittenModel('hysteresis', fit.model.to_parameters(), hysteresis=fit.model)
+
+
+@dataclass(frozen=True)
+class ValidationData:
+    """What the models are scored on: a second recording, or the held-out end of the bag."""
+
+    force: np.ndarray          # N, the samples scored
+    current: np.ndarray        # A
+    held_out: bool
+    bag: Optional[str] = None  # the validation bag, None when held out
+    start: int = 0             # held out: index in the bag of the first sample scored
+
+    @property
+    def samples(self) -> int:
+        """Return the number of samples scored."""
+        return len(self.force)
+
+
+@dataclass
+class KindResult:
+    """One kind: the model written if chosen, and how well it predicted the validation data."""
+
+    kind: str
+    model: WrittenModel
+    fit_rt2: float                 # simulation R_T^2 of ``model`` on the whole bag
+    validation_rt2: float
+    validation_force: np.ndarray   # the validated model's simulation of the scored samples
+
+
+@dataclass
+class Comparison:
+    """Everything identify prints and writes."""
+
+    results: Dict[str, KindResult]
+    chosen: str
+    validation: ValidationData
+    ident: Optional[Identification]          # TVP and linear details (whole bag)
+    hysteresis: Optional[HysteresisFit]      # hysteresis details (whole bag)
+    notes: List[str] = field(default_factory=list)
+
+    @property
+    def written(self) -> KindResult:
+        """Return the result of the kind written."""
+        return self.results[self.chosen]
+
+
+def held_out_split(samples: int) -> int:
+    """Return the index of the first held-out sample."""
+    return samples - int(math.ceil(HELD_OUT * samples))
+
+
+def _rank(value: float) -> float:
+    return value if math.isfinite(value) else -math.inf
+
+
+def compare(force: np.ndarray, current: np.ndarray, period: float, requested: str,
+            options: Options = Options(), hysteresis: HysteresisOptions = HysteresisOptions(),
+            validation_bag: Optional[Sequence] = None) -> Comparison:
+    """
+    Fit the requested kind (or all, ``auto``), validate each, and choose the one to write.
+
+    ``validation_bag``: (force, current, path) of a second recording, or None
+    to hold out the end of this one.  Raises DataError on unusable data.
+    """
+    if requested not in MODELS:
+        raise DataError(f'model must be one of {list(MODELS)}, got {requested!r}')
+    kinds = KINDS if requested == 'auto' else (requested,)
+    force = np.asarray(force, float)
+    current = np.asarray(current, float)
+    check_series(force, current, options.min_samples())
+    notes: List[str] = []
+    if validation_bag is not None:
+        v_force, v_current, v_path = validation_bag
+        validation = ValidationData(np.asarray(v_force, float), np.asarray(v_current, float),
+                                    held_out=False, bag=str(v_path))
+        try:
+            check_series(validation.force, validation.current, MIN_VALIDATION_SAMPLES)
+        except DataError as exc:
+            raise DataError(f'validation_bag {v_path}: {exc}') from None
+        whole = _fit(force, current, period, kinds, options, hysteresis, None)
+        validated = whole
+    else:
+        split = held_out_split(len(force))
+        validation = ValidationData(force[split:], current[split:], held_out=True,
+                                    start=split)
+        light = replace(options, structure_min=(1, 1, 1), structure_max=(1, 1, 1))
+        try:
+            validated = _fit(force[:split], current[:split], period, kinds, light, hysteresis,
+                             None)
+        except DataError as exc:
+            raise DataError(f'the first {split} samples (the rest held out for validation) '
+                            f'cannot be fitted: {exc}; give a validation_bag or more data') \
+                from None
+        whole = _fit(force, current, period, kinds, options, hysteresis, validated)
+    results = {}
+    for kind in kinds:
+        checked = validated.models[kind]
+        if validation.held_out:
+            sim = checked.simulate(force, current)[validation.start:]
+        else:
+            sim = checked.simulate(validation.force, validation.current)
+        written = whole.models[kind]
+        simulated = (whole.hysteresis.simulated if kind == 'hysteresis'
+                     else written.simulate(force, current))
+        results[kind] = KindResult(kind, written, fit_rt2=_finite_rt2(force, simulated),
+                                   validation_rt2=_finite_rt2(validation.force, sim),
+                                   validation_force=sim)
+    chosen = requested if requested != 'auto' else max(
+        kinds, key=lambda k: _rank(results[k].validation_rt2))
+    if whole.ident is not None and validated.ident is not None and \
+            whole.ident.chosen != validated.ident.chosen and chosen in ('tvp', 'linear'):
+        notes.append(f'input: the whole bag chose u = {whole.ident.chosen}, the validated fit '
+                     f'u = {validated.ident.chosen}')
+    return Comparison(results=results, chosen=chosen, validation=validation, ident=whole.ident,
+                      hysteresis=whole.hysteresis, notes=notes)
+
+
+def _finite_rt2(measured: np.ndarray, simulated: np.ndarray) -> float:
+    if len(measured) < 2 or not np.all(np.isfinite(simulated)):
+        return math.nan      # a diverging simulation has no R_T^2
+    return rt2(measured, simulated)
+
+
+@dataclass
+class _Fits:
+    models: Dict[str, WrittenModel]
+    ident: Optional[Identification]
+    hysteresis: Optional[HysteresisFit]
+
+
+def _fit(force: np.ndarray, current: np.ndarray, period: float, kinds: Sequence[str],
+         options: Options, hoptions: HysteresisOptions, start: Optional[_Fits]) -> _Fits:
+    models: Dict[str, WrittenModel] = {}
+    ident = hyst = None
+    if 'tvp' in kinds or 'linear' in kinds:
+        ident = identify(force, current, period, options)
+        for kind in ('tvp', 'linear'):
+            if kind in kinds:
+                models[kind] = tvp_model(ident.fit, kind)
+    if 'hysteresis' in kinds:
+        prior = start.hysteresis.model if start is not None and start.hysteresis else None
+        hyst = fit_hysteresis(force, current, period, hoptions, start=prior)
+        models['hysteresis'] = hysteresis_model(hyst)
+    return _Fits(models, ident, hyst)
