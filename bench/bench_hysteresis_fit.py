@@ -16,8 +16,9 @@ The hysteresis model: validation R_T^2 beside tvp and linear on both presets, an
    plant seed 1: another sequence and other noise) validates:
    ``identify model:=auto validation_bag:=<second>`` prints the validation
    R_T^2 of the hysteresis, tvp and linear models (summary.json ``models``).
-2. Speed of the installed ``identify`` (wall time and the child's peak RSS
-   from ``wait4``): ``model:=hysteresis`` on the 4047-sample flexinol_ht bag
+2. Speed of the installed ``identify`` (wall time, and the child's CPU time
+   and peak RSS from ``wait4``: on a shared machine the CPU time is the robust
+   figure): ``model:=hysteresis`` on the 4047-sample flexinol_ht bag
    (output file only, then with the report and its plots), best of
    ``--repeats``; then a 1-hour 1 kHz bag of ``flexinol_ht`` (the same kind
    of experiment, simulated in process at 1 kHz and written once, then kept)
@@ -108,8 +109,8 @@ def record(folder: str, name: str, seed: int) -> str:
     return bag
 
 
-def run_identify(params: List[str]) -> Tuple[float, float, str, int]:
-    """Run the installed identify; return (wall s, peak RSS MiB, stdout, exit code)."""
+def run_identify(params: List[str]) -> Tuple[float, float, str, int, float]:
+    """Run the installed identify; return (wall s, peak RSS MiB, stdout, exit code, CPU s)."""
     cmd = [executable_path('identify'), '--ros-args']
     for p in params:
         cmd += ['-p', p]
@@ -118,7 +119,8 @@ def run_identify(params: List[str]) -> Tuple[float, float, str, int]:
     out = proc.stdout.read()
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - start
-    return wall, usage.ru_maxrss / 1024.0, out, os.waitstatus_to_exitcode(status)
+    return (wall, usage.ru_maxrss / 1024.0, out, os.waitstatus_to_exitcode(status),
+            usage.ru_utime + usage.ru_stime)
 
 
 def validation_table(folder: str) -> str:
@@ -128,9 +130,9 @@ def validation_table(folder: str) -> str:
     for name in DESIGNS:
         first, second = record(folder, name, 0), record(folder, name, 1)
         report = os.path.join(folder, f'{name}_report')
-        wall, _, out, code = run_identify([f'bag:={first}', f'validation_bag:={second}',
-                                           'model:=auto', f'report:={report}',
-                                           f'output:={report}.yaml'])
+        wall, _, out, code, _ = run_identify([f'bag:={first}', f'validation_bag:={second}',
+                                              'model:=auto', f'report:={report}',
+                                              f'output:={report}.yaml'])
         if code != 0:
             raise RuntimeError(out)
         print(out)
@@ -163,26 +165,29 @@ def hour_bag(path: str) -> None:
 
 def speed_table(folder: str, repeats: int, hour: str) -> str:
     """Time identify; return a Markdown table."""
-    rows = ['| bag | command | wall s | peak RSS MiB | exit |', '|---|---|---|---|---|']
+    rows = ['| bag | command | wall s | CPU s | peak RSS MiB | exit |',
+            '|---|---|---|---|---|---|']
     small = os.path.join(folder, 'flexinol_ht_seed0')
+    if not os.path.exists(small):
+        small = record(folder, 'flexinol_ht', 0)
     out = os.path.join(folder, 'speed')
     for label, extra in (('output file', []), ('output file + report', [f'report:={out}_r'])):
         runs = [run_identify([f'bag:={small}', 'model:=hysteresis', f'output:={out}.yaml',
                               'overwrite:=true'] + extra) for _ in range(repeats)]
         best = min(runs, key=lambda r: r[0])
         rows.append(f'| 4047 samples, 20 Hz | model:=hysteresis, {label} (best of {repeats}) '
-                    f'| {best[0]:.2f} | {best[1]:.0f} | {best[3]} |')
+                    f'| {best[0]:.2f} | {best[4]:.2f} | {best[1]:.0f} | {best[3]} |')
     if hour:
         if not os.path.exists(hour):
             hour_bag(hour)
         for model in ('hysteresis', 'auto'):
-            wall, rss, text, code = run_identify([f'bag:={hour}', f'model:={model}',
-                                                  f'output:={out}_1h.yaml',
-                                                  f'report:={out}_1h_{model}',
-                                                  'overwrite:=true'])
+            wall, rss, text, code, cpu = run_identify([f'bag:={hour}', f'model:={model}',
+                                                       f'output:={out}_1h.yaml',
+                                                       f'report:={out}_1h_{model}',
+                                                       'overwrite:=true'])
             print(text)
             rows.append(f'| 3.6 M samples, 1 kHz | model:={model}, output file + report | '
-                        f'{wall:.1f} | {rss:.0f} | {code} |')
+                        f'{wall:.1f} | {cpu:.1f} | {rss:.0f} | {code} |')
     return '\n'.join(rows)
 
 
@@ -191,6 +196,7 @@ def main() -> int:
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--skip-1h', action='store_true')
     parser.add_argument('--core-only', action='store_true')
+    parser.add_argument('--speed-only', action='store_true', help='skip the validation table')
     parser.add_argument('--bag-1h', default=os.path.join(tempfile.gettempdir(),
                                                          'sma_bench_1h_1khz_flexinol'))
     args = parser.parse_args()
@@ -203,7 +209,7 @@ def main() -> int:
     if args.core_only:
         return 0
     folder = tempfile.mkdtemp(prefix='sma_bench_hyst_')
-    table = validation_table(folder)
+    table = '(skipped)' if args.speed_only else validation_table(folder)
     speed = speed_table(folder, args.repeats, '' if args.skip_1h else args.bag_1h)
     with open('/proc/loadavg') as f:
         print(f'load average at the end: {f.read().split()[:3]}')
