@@ -60,3 +60,19 @@ def test_every_relative_link_resolves():
             elif frag and dest.endswith('.md') and frag not in anchors(dest):
                 broken.append(f'{where}: no heading with anchor #{frag}')
     assert not broken, 'broken links:\n' + '\n'.join(broken)
+
+
+def test_every_docs_page_the_code_cites_exists():
+    # a docstring or message naming docs/<page>.md must name a page the project has
+    cited = re.compile(r'docs/([A-Za-z0-9_.-]+\.md)')
+    missing = []
+    for top in ('sma_control', 'sma_hw', 'sma_loop', 'test', 'bench', 'tools', 'launch'):
+        for folder, _, files in os.walk(os.path.join(ROOT, top)):
+            for name in files:
+                if not name.endswith(('.py', '.sh')):
+                    continue
+                path = os.path.join(folder, name)
+                for page in cited.findall(open(path, errors='replace').read()):
+                    if not os.path.exists(os.path.join(ROOT, 'docs', page)):
+                        missing.append(f'{os.path.relpath(path, ROOT)}: docs/{page}')
+    assert not missing, 'citations of docs pages that do not exist:\n' + '\n'.join(missing)
