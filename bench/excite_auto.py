@@ -68,7 +68,7 @@ def describe(preset: str, seed: int, rec: ExciteRecord, wall: float) -> List[obj
 
 
 def validation(bag: str, validation_bag: str, folder: str) -> Dict[str, object]:
-    """identify model:=auto on ``bag``, validated on ``validation_bag``: its summary.json."""
+    """Run identify model:=auto on ``bag``, validated on ``validation_bag``; its summary."""
     report = os.path.join(folder, 'report')
     args = [executable_path('identify'), '--ros-args', '-p', f'bag:={bag}', '-p', 'model:=auto',
             '-p', f'validation_bag:={validation_bag}', '-p', f'report:={report}',
@@ -96,7 +96,7 @@ def aligned_parts(bag: str):
 
 
 def parts_rows(preset: str, fit_bag: str, validation_bag: str) -> List[List[object]]:
-    """Validation R_T^2 of every kind, fitted and validated on whole bags or main parts."""
+    """Return each kind's validation R_T^2, fitted and validated on whole bags or main parts."""
     from sma_control.ident.model_kinds import compare
 
     fit, val = aligned_parts(fit_bag), aligned_parts(validation_bag)
