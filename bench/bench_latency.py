@@ -35,7 +35,7 @@ from typing import Dict, List, Optional
 
 import benchlib  # noqa: I100 - sets the DDS domain first
 from geometry_msgs.msg import WrenchStamped
-from sma_control.rosutil.node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import cpu_seconds, NodeProcess, RosTestNode
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, Float64MultiArray
 
@@ -116,14 +116,14 @@ def source_main(rate: float, seconds: float, node_pid: int, out: str) -> int:
         reference.publish(Float64(data=REFERENCE))
         _sleep_until(time.monotonic_ns() + int(PAUSE * 1e9))
         stamps: List[int] = []
-        cpu0 = benchlib.cpu_seconds(node_pid)
-        own0 = benchlib.cpu_seconds(os.getpid())
+        cpu0 = cpu_seconds(node_pid)
+        own0 = cpu_seconds(os.getpid())
         t0 = time.monotonic()
         late = _stream(force, rate, max(1, int(round(rate * seconds))), len(warm), stamps)
         t1 = time.monotonic()
         result = {'warmup': len(warm), 'stamps': stamps, 'late': late,
-                  'node_cpu': benchlib.cpu_seconds(node_pid) - cpu0,
-                  'source_cpu': benchlib.cpu_seconds(os.getpid()) - own0,
+                  'node_cpu': cpu_seconds(node_pid) - cpu0,
+                  'source_cpu': cpu_seconds(os.getpid()) - own0,
                   'wall': t1 - t0, 'measure_start': stamps[0]}
         ros.spin_for(0.2)           # let reliable retransmissions finish before leaving
     with open(out, 'w') as f:

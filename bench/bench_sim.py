@@ -27,7 +27,7 @@ import time
 from typing import Dict, List, Optional
 
 import benchlib  # noqa: I100 - sets the DDS domain first
-from sma_control.rosutil.node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import cpu_seconds, NodeProcess, RosTestNode
 from std_msgs.msg import Float64
 
 from sma_control.rosutil.qos import SENSOR_QOS
@@ -93,12 +93,12 @@ def lockstep(kind: str, rate: float, seconds: float) -> Dict[str, float]:
                 raise RuntimeError(f'lockstep did not start:\n{sim.output()}\n{loop.output()}')
             ros.spin_for(1.0)                  # warm-up
             s0 = stamps[-1]
-            c0 = (benchlib.cpu_seconds(sim.proc.pid), benchlib.cpu_seconds(loop.proc.pid))
+            c0 = (cpu_seconds(sim.proc.pid), cpu_seconds(loop.proc.pid))
             t0 = time.monotonic()
             ros.spin_for(seconds)
             wall = time.monotonic() - t0
             s1 = stamps[-1]
-            c1 = (benchlib.cpu_seconds(sim.proc.pid), benchlib.cpu_seconds(loop.proc.pid))
+            c1 = (cpu_seconds(sim.proc.pid), cpu_seconds(loop.proc.pid))
             if kind != 'bare':
                 ros.spin_until(lambda: 'lockstep_timeouts' in diag, 3.0)
             if not (sim.alive() and loop.alive()):

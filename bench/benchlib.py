@@ -1,9 +1,10 @@
 """
-What every benchmark script shares: the machine, process counters, tables.
+What every benchmark script shares: the machine line, percentiles, tables.
 
 Benchmarks start the *installed* executables through
 ``sma_control.rosutil.node_process`` (the same ament-index lookup as
-``ros2 run``, shared with the tests), so the figures are those of what a
+``ros2 run``, shared with the tests, beside the process counters
+``cpu_seconds`` and ``rss_bytes``), so the figures are those of what a
 user runs.  Nothing here is timed by a test: scripts print.
 """
 import datetime
@@ -19,9 +20,6 @@ BENCH = os.path.join(REPO, 'bench')
 # Same isolation as the tests: loopback discovery, a domain of our own unless given.
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
-
-_TICK = os.sysconf('SC_CLK_TCK')
-_PAGE = os.sysconf('SC_PAGE_SIZE')
 
 
 def machine() -> Dict[str, str]:
@@ -55,21 +53,6 @@ def print_machine() -> None:
     m = machine()
     print(f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
           f"rclpy {m['rclpy']}, {m['rmw']}, {m['date']}")
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of process ``pid`` so far [s] (from /proc/<pid>/stat)."""
-    with open(f'/proc/{pid}/stat') as f:
-        text = f.read()
-    # the command name may hold spaces: fields start after the closing parenthesis
-    fields = text[text.rindex(')') + 2:].split()
-    return (int(fields[11]) + int(fields[12])) / _TICK
-
-
-def rss_bytes(pid: int) -> int:
-    """Resident set size of process ``pid`` [bytes] (from /proc/<pid>/statm)."""
-    with open(f'/proc/{pid}/statm') as f:
-        return int(f.read().split()[1]) * _PAGE
 
 
 def percentiles(values_ns: Sequence[int]) -> Dict[str, float]:

@@ -27,7 +27,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64
 
-from sma_control.rosutil.node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.node_process import cpu_seconds, NodeProcess, RosTestNode
 from sma_control.rosutil.qos import SENSOR_QOS
 
 
@@ -86,14 +86,14 @@ def main(argv: Optional[List[str]] = None) -> int:
                 executor.spin_once(timeout_sec=0.01)
                 ros.executor.spin_once(timeout_sec=0.0)
             s0 = _samples(node)
-            c0 = benchlib.cpu_seconds(os.getpid())
+            c0 = cpu_seconds(os.getpid())
             t0 = time.monotonic()
             profile.enable()
             while time.monotonic() - t0 < args.seconds:
                 executor.spin_once(timeout_sec=0.01)
             profile.disable()
             wall = time.monotonic() - t0
-            cpu = benchlib.cpu_seconds(os.getpid()) - c0
+            cpu = cpu_seconds(os.getpid()) - c0
             samples = max(1, _samples(node) - s0)
         executor.shutdown()
         node.destroy_node()

@@ -6,7 +6,9 @@ Start installed executables the way ``ros2 run sma_control <exe>`` does.
 subprocess, so tests and benchmarks exercise exactly what a user runs.
 ``RosTestNode`` is the caller's own rclpy node (in a private context) with
 helpers to wait for messages.  Shared by ``test/`` and ``bench/``, which is
-why it is installed with the package rather than kept beside the tests.
+why it is installed with the package rather than kept beside the tests;
+so are the counters of what a process used (``cpu_seconds``,
+``cpu_wait_seconds``, ``rss_bytes``, read from ``/proc``).
 """
 import os
 import signal
@@ -21,6 +23,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+_TICK = os.sysconf('SC_CLK_TCK')
+_PAGE = os.sysconf('SC_PAGE_SIZE')
+
 
 def executable_path(name: str, package: str = 'sma_control') -> str:
     """Return ``<prefix>/lib/<package>/<name>`` as ``ros2 run`` resolves it."""
@@ -28,6 +33,40 @@ def executable_path(name: str, package: str = 'sma_control') -> str:
     if not os.access(path, os.X_OK):
         raise FileNotFoundError(f'{path} is not an installed executable (colcon build?)')
     return path
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` so far, all its threads [s]."""
+    with open(f'/proc/{pid}/stat') as f:
+        text = f.read()
+    # the command name may hold spaces: fields start after the closing parenthesis
+    fields = text[text.rindex(')') + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / _TICK
+
+
+def cpu_wait_seconds(pid: int) -> float:
+    """
+    Time the threads of ``pid`` were runnable but waited for a CPU so far [s].
+
+    The scheduler's run-queue delay (``/proc/<pid>/task/*/schedstat``, its
+    second field): near 0 on a machine with CPUs to spare, and what a node
+    loses to other jobs on a loaded one.  Threads that ended are not counted.
+    """
+    total = 0
+    task_dir = f'/proc/{pid}/task'
+    for tid in os.listdir(task_dir):
+        try:
+            with open(f'{task_dir}/{tid}/schedstat') as f:
+                total += int(f.read().split()[1])
+        except (OSError, IndexError, ValueError):
+            continue                 # the thread ended meanwhile
+    return total * 1e-9
+
+
+def rss_bytes(pid: int) -> int:
+    """Resident set size of process ``pid`` [bytes]."""
+    with open(f'/proc/{pid}/statm') as f:
+        return int(f.read().split()[1]) * _PAGE
 
 
 class NodeProcess:
