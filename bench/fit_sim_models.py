@@ -31,9 +31,9 @@ from typing import List, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
+from sma_control.core.units import GRAM_FORCE
 from sma_hw.plant.characterize import (fit_first_order, prs_current, r2_simulation, settle,
                                        run_open_loop, SAMPLE_TIME)
-from sma_hw.plant.params import GRAM_FORCE
 from sma_hw.plant.presets import preset
 from sma_hw.plant.wire import SmaWire
 

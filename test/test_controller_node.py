@@ -24,6 +24,7 @@ from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.core.controller import GainScheduledPI
 from sma_control.core.parameters import config_from_parameters, load_params_file
 from sma_control.core.supervisor import gain_range
+from sma_control.core.units import GRAM_FORCE
 from sma_control.nodes.controller_node import STATE_FIELDS
 from sma_control.rosutil.qos import DIAGNOSTICS_QOS, SENSOR_QOS
 
@@ -254,7 +255,7 @@ def test_enable_service_zero_current_and_bumpless_return(rig):
     # back from 0 A by the integral increment only: no proportional kick
     assert state['command'] == pytest.approx(expect.command, abs=1e-12)
     assert state['command'] == pytest.approx(
-        1e-3 * math.sqrt(expect.ki * 2.0 / 9.80665e-3), rel=1e-9)
+        1e-3 * math.sqrt(expect.ki * 2.0 / GRAM_FORCE), rel=1e-9)
 
 
 @pytest.mark.parametrize('change, words', [

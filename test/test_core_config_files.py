@@ -8,6 +8,7 @@ from sma_control.core.controller import validate_config
 from sma_control.core.gains import pole_placement_gains
 from sma_control.core.parameters import (DEFAULTS, NODE_DEFAULTS, config_from_parameters,
                                          load_params_file)
+from sma_control.core.units import GRAM_FORCE
 
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config')
 FORCES = np.linspace(2.9, 11.8, 90)   # preload .. about 1200 gf
@@ -30,7 +31,7 @@ def test_paper_tvp_is_the_papers_model_and_interpretation():
     m = config.model
     assert (m.b1, m.a1, m.input) == (1.64e-4, (-0.9665, -3e-4), 'current_squared')
     assert m.force_offset == pytest.approx(2.893, abs=1e-3)   # 295 gf preload removed
-    assert m.y_to_force(1.0) - m.y_to_force(0.0) == pytest.approx(9.80665e-3)
+    assert m.y_to_force(1.0) - m.y_to_force(0.0) == pytest.approx(GRAM_FORCE)
     # its steady state covers the rig's range inside 0..0.4 A
     assert 0.3 < m.steady_state_current(11.8) < 0.4
 
@@ -39,8 +40,8 @@ def test_paper_linear_is_normalised_as_eqs_1_2():
     config = config_from_parameters(load_params_file(os.path.join(CONFIG, 'paper_linear.yaml')))
     m = config.model
     assert (m.b1, m.a1, m.input) == (0.0284, (-0.9656,), 'current')
-    assert m.force_to_y(1200 * 9.80665e-3) == pytest.approx(1.0)
-    assert m.force_to_y(295 * 9.80665e-3) == pytest.approx(0.0)
+    assert m.force_to_y(1200 * GRAM_FORCE) == pytest.approx(1.0)
+    assert m.force_to_y(295 * GRAM_FORCE) == pytest.approx(0.0)
     assert m.current_to_u(0.4) == pytest.approx(1.0)
 
 

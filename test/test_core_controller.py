@@ -9,12 +9,9 @@ from hypothesis import given, settings, strategies as st
 from sma_control.core.controller import (ControllerConfig, GainScheduledPI,
                                          validate_config)
 from sma_control.core.model import ModelConfig
+from sma_control.core.units import GRAM_FORCE
 
-GF = 9.80665e-3
-TVP = ModelConfig(b1=1.64e-4, a1=(-0.9665, -3e-4), force_offset=295 * GF, force_scale=GF,
-                  current_scale=1e-3, input='current_squared')
-LINEAR = ModelConfig(b1=0.0284, a1=(-0.9656,), force_offset=295 * GF,
-                     force_scale=905 * GF, current_scale=0.4)
+from paper_models import LINEAR, TVP
 
 
 class FrozenPlant:
@@ -29,8 +26,7 @@ class FrozenPlant:
         return self.model.y_to_force(self.y)
 
     def step(self, current: float) -> None:
-        self.y = -self.model.a1_of_y(self.y) * self.y + self.model.b1 * \
-            self.model.current_to_u(current)
+        self.y = self.model.next_output(self.y, self.model.current_to_u(current))
 
 
 def run(pi, plant, references):
@@ -45,7 +41,7 @@ def run(pi, plant, references):
 @pytest.mark.parametrize('model', [LINEAR, TVP], ids=['linear', 'tvp'])
 def test_step_settles_with_zero_steady_state_error(model):
     pi = GainScheduledPI(ControllerConfig(model))
-    plant = FrozenPlant(model, 295 * GF)
+    plant = FrozenPlant(model, 295 * GRAM_FORCE)
     steps = run(pi, plant, [6.0] * 300)
     assert abs(plant.force - 6.0) < 1e-9
     assert abs(steps[-1].error) < 1e-9
@@ -62,7 +58,7 @@ def test_control_step_reports_error_in_newtons_and_the_scheduled_gains():
     assert s.a1 == pytest.approx(-0.9725)
     assert s.kp == pytest.approx(2027.4, abs=0.05) and s.ki == pytest.approx(243.9, abs=0.05)
     # first step after a reset: integral increment only, in mA^2 -> A
-    assert s.command == pytest.approx(1e-3 * math.sqrt(s.ki * 0.5 / GF))
+    assert s.command == pytest.approx(1e-3 * math.sqrt(s.ki * 0.5 / GRAM_FORCE))
 
 
 def test_saturation_holds_limits_and_recovers_without_windup():
@@ -123,7 +119,7 @@ def test_gains_changing_every_sample_give_no_jump():
 def test_reconfigure_to_equivalent_units_changes_nothing():
     """The same model in other units: switching mid-run leaves the commands identical."""
     kgf_ma = dataclasses.replace(  # y in kgf above preload, u in A^2
-        TVP, force_scale=1000 * GF, a1=(-0.9665, -3e-4 * math.sqrt(1000.0)),
+        TVP, force_scale=1000 * GRAM_FORCE, a1=(-0.9665, -3e-4 * math.sqrt(1000.0)),
         b1=1.64e-4 / 1000 * 1e6, current_scale=1.0)
     refs = [5.0] * 40 + [8.0] * 40 + [4.0] * 40
     plant_a = FrozenPlant(TVP, 3.0)
@@ -218,7 +214,7 @@ def test_feedforward_adds_the_model_steady_state_inside_saturation():
     force = 3.0
     s = pi.step(force, 6.0)
     # after a reset: full feedforward plus the integral increment, in mA^2
-    u = TVP.steady_state_u(TVP.force_to_y(6.0)) + s.ki * (6.0 - force) / GF
+    u = TVP.steady_state_u(TVP.force_to_y(6.0)) + s.ki * (6.0 - force) / GRAM_FORCE
     assert s.command == pytest.approx(1e-3 * math.sqrt(u))
     # a reference above what 0.4 A can hold saturates, it does not exceed
     assert pi.step(force, 40.0).command == 0.4

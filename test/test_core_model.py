@@ -5,14 +5,13 @@ import numpy as np
 import pytest
 
 from sma_control.core.model import ModelConfig, polyval, validate_model
+from sma_control.core.units import GRAM_FORCE
 
-GF = 9.80665e-3
-TVP = ModelConfig(b1=1.64e-4, a1=(-0.9665, -3e-4), force_offset=295 * GF, force_scale=GF,
-                  current_scale=1e-3, input='current_squared')
+from paper_models import TVP
 
 
 def test_force_scaling_round_trip_and_units():
-    assert TVP.force_to_y(295 * GF + 400 * GF) == pytest.approx(400.0)
+    assert TVP.force_to_y(295 * GRAM_FORCE + 400 * GRAM_FORCE) == pytest.approx(400.0)
     assert TVP.y_to_force(TVP.force_to_y(7.3)) == pytest.approx(7.3)
     forces = np.linspace(0.0, 12.0, 7)
     assert np.allclose(TVP.y_to_force(TVP.force_to_y(forces)), forces)

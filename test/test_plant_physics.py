@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from sma_hw.plant.params import GRAM_FORCE
+from sma_control.core.units import GRAM_FORCE
 from sma_hw.plant.presets import preset, PRESETS
 from sma_hw.plant.wire import SmaWire
 

@@ -3,7 +3,8 @@ import math
 
 import pytest
 
-from sma_hw.plant.params import GRAM_FORCE, WireParams
+from sma_control.core.units import GRAM_FORCE
+from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import DEFAULT_PRESET, preset, PRESETS
 
 

@@ -18,15 +18,15 @@ from sma_control.core.hysteresis_control import HysteresisControllerConfig
 from sma_control.core.model import ModelConfig
 from sma_control.core.operating_range import validate_operating_range
 from sma_control.core.supervisor import SupervisorConfig, validate_supervisor_config
+from sma_control.core.units import GRAM_FORCE
 
 #: The paper's TVP model with y in gf above the 295 gf preload and u = I^2 in
 #: mA^2 (see config/paper_tvp.yaml for why this interpretation).
-GF = 9.80665e-3  # N per gram-force
 DEFAULTS: Dict[str, Any] = {
     'model.b1': 1.64e-4,
     'model.a1': [-0.9665, -3.0e-4],
-    'model.force_offset': 295.0 * GF,
-    'model.force_scale': GF,
+    'model.force_offset': 295.0 * GRAM_FORCE,
+    'model.force_scale': GRAM_FORCE,
     'model.current_offset': 0.0,
     'model.current_scale': 1.0e-3,
     'model.input': 'current_squared',

@@ -21,7 +21,8 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
-from sma_hw.plant.params import GRAM_FORCE, WireParams
+from sma_control.core.units import GRAM_FORCE
+from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import preset, PRESETS
 from sma_hw.plant.wire import SmaWire
 

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field, fields
 import math
 from typing import Any, Dict, Optional
 
-GRAM_FORCE = 9.80665e-3  # N per gram-force (standard gravity)
+from sma_control.core.units import GRAM_FORCE
 
 
 def _field(default: float, unit: str, doc: str):
