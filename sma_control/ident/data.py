@@ -12,7 +12,9 @@ from typing import Tuple
 
 import numpy as np
 
-INPUTS = ('current', 'current_squared')
+from sma_control.core.model import INPUT_CURRENT, INPUT_CURRENT_SQUARED, INPUTS
+
+__all__ = ['DataError', 'INPUTS', 'Scaling', 'check_series', 'scaling_for']
 
 
 class DataError(ValueError):
@@ -49,13 +51,13 @@ class Scaling:
     force_scale: float = 1.0
     current_offset: float = 0.0
     current_scale: float = 1.0
-    input: str = 'current'
+    input: str = INPUT_CURRENT
 
     def to_model(self, force: np.ndarray, current: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return (y, u) in model units."""
         y = (np.asarray(force, float) - self.force_offset) / self.force_scale
         v = (np.asarray(current, float) - self.current_offset) / self.current_scale
-        return y, (v * v if self.input == 'current_squared' else v)
+        return y, (v * v if self.input == INPUT_CURRENT_SQUARED else v)
 
     def force_from_model(self, y: np.ndarray) -> np.ndarray:
         """Return newtons from model output units."""
