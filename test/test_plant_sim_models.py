@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from sma_control.core.controller import GainScheduledPI, validate_config
+from sma_control.core.gains import pole_placement_gains
 from sma_control.core.parameters import config_from_parameters, load_params_file
 from sma_hw.plant.presets import preset
 from sma_hw.plant.wire import SmaWire
@@ -45,25 +46,18 @@ def test_model_forms():
 def test_gains_positive_across_the_range(name):
     cfg = config(name)
     model = cfg.model
-    (l1, l2) = cfg.poles
     forces = np.linspace(model.force_offset, 12.0, 50)
-    y = (forces - model.force_offset) / model.force_scale
-    a1 = np.polyval(list(reversed(model.a1)), np.sqrt(np.maximum(y, 0.0)))
-    kp = -(a1 + l1 * l2) / model.b1
-    ki = (1 - l1) * (1 - l2) / model.b1
+    kp, ki = pole_placement_gains(model.a1_of_y(model.force_to_y(forces)), model.b1, cfg.poles)
     assert np.all(kp > 0) and ki > 0
 
 
 def model_steady_force(name: str, current: float) -> float:
     """Run a params file's model at a constant current until steady; return its force [N]."""
     model = config(name).model
-    y = 0.0
-    v = (current - model.current_offset) / model.current_scale
-    u = v * v if model.input == 'current_squared' else v
+    y, u = 0.0, model.current_to_u(current)
     for _ in range(3000):
-        a1 = sum(c * max(y, 0.0) ** (i / 2) for i, c in enumerate(model.a1))
-        y = -a1 * y + model.b1 * u
-    return model.force_offset + model.force_scale * y
+        y = model.next_output(y, u)
+    return model.y_to_force(y)
 
 
 @pytest.mark.parametrize('current', [0.2, 0.3, 0.4])

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Dict, NamedTuple, Optional, Tuple
 
-from sma_control.core.gains import validate_design
+from sma_control.core.gains import pole_placement_gains, validate_design
 from sma_control.core.model import ModelConfig, polyval, validate_model
 from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
 
@@ -120,9 +120,7 @@ class GainScheduledPI:
         self._force_scale = model.force_scale
         self._a1 = model.a1
         self._b1 = model.b1
-        l1, l2 = config.poles
-        self._l1l2 = l1 * l2
-        self._ki = (1.0 - l1) * (1.0 - l2) / model.b1
+        self._poles = config.poles
         self._deadband = config.error_deadband
         self._feedforward = config.feedforward
 
@@ -141,8 +139,7 @@ class GainScheduledPI:
         e = error / scale
         chi = math.sqrt(y) if y > 0.0 else 0.0
         a1 = polyval(self._a1, chi)
-        kp = -(a1 + self._l1l2) / self._b1
-        ki = self._ki
+        kp, ki = pole_placement_gains(a1, self._b1, self._poles)
         extra = ff = 0.0
         if self._feedforward:
             ff = self._model.steady_state_u((reference - self._force_offset) / scale)
