@@ -31,9 +31,12 @@ from typing import List, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
+from sma_control.core.gains import pole_placement_gains
 from sma_control.core.units import GRAM_FORCE
-from sma_hw.plant.characterize import (fit_first_order, prs_current, r2_simulation, settle,
-                                       run_open_loop, SAMPLE_TIME)
+from sma_control.ident.sdp import TvpModel
+from sma_control.ident.sriv import rt2
+from sma_hw.plant.characterize import (fit_first_order, prs_current, run_open_loop, settle,
+                                       SAMPLE_TIME)
 from sma_hw.plant.presets import preset
 from sma_hw.plant.wire import SmaWire
 
@@ -53,16 +56,9 @@ class TvpFit:
 
 
 def simulate_tvp(theta: Sequence[float], y0: float, u: np.ndarray) -> np.ndarray:
-    """Run the TVP model from y0 on the input u (pure python: it is nonlinear)."""
+    """Run the TVP model (c0, c1, b1) from y0 on the input u; a diverged run gives 1e9."""
     c0, c1, b1 = (float(t) for t in theta)
-    out = [float(y0)]
-    y = float(y0)
-    for uk in u[:-1]:
-        y = -(c0 + c1 * max(y, 0.0) ** 0.5) * y + b1 * float(uk)
-        if not np.isfinite(y) or abs(y) > 1e9:
-            y = 1e9
-        out.append(y)
-    return np.array(out)
+    return np.nan_to_num(TvpModel(b1, (c0, c1)).simulate(u, y0=y0), nan=1e9)
 
 
 def fit_tvp(y: np.ndarray, u: np.ndarray) -> TvpFit:
@@ -73,16 +69,10 @@ def fit_tvp(y: np.ndarray, u: np.ndarray) -> TvpFit:
     result = least_squares(lambda th: simulate_tvp(th, y[0], u) - y, theta0,
                            x_scale=np.abs(theta0) + 1e-12)
     c0, c1, b1 = result.x
-    one_step = -(c0 + c1 * chi) * y[:-1] + b1 * u[:-1]
+    one_step = TvpModel(b1, (c0, c1)).one_step(y, u)[1:]
     return TvpFit(float(c0), float(c1), float(b1),
-                  r2_simulation(y, simulate_tvp(result.x, y[0], u)),
-                  r2_simulation(y[1:], one_step))
-
-
-def gains(a1_values: np.ndarray, b1: float):
-    """Return the PI gains kp and kI of docs/control-law.md for a1 values and b1."""
-    l1, l2 = POLES
-    return -(a1_values + l1 * l2) / b1, (1.0 - l1) * (1.0 - l2) / b1
+                  rt2(y, simulate_tvp(result.x, y[0], u)),
+                  rt2(y[1:], one_step))
 
 
 def yaml_float(value: float) -> str:
@@ -146,10 +136,10 @@ def main(argv=None) -> int:
     lin = fit_first_order(y_n, u_n)
     lin_sq = fit_first_order(y_n, u_n ** 2)
     cy, cu = norm(check_force, check_current)
-    sim_check = _simulate_linear(lin.a1, lin.b1, cy, cu)
-    kp_lin, ki_lin = gains(np.array([lin.a1]), lin.b1)
+    sim_check = TvpModel(lin.b1, (lin.a1,)).simulate(cu, y0=cy[0])
+    kp_lin, ki_lin = pole_placement_gains(np.array([lin.a1]), lin.b1, POLES)
     print(f'linear (u = I normalised): a1 = {lin.a1:.5f}, b1 = {lin.b1:.5f}, R_T^2 = {lin.r2:.3f}'
-          f' (fresh data: {r2_simulation(cy, sim_check):.3f}); with u = I^2: R_T^2 = '
+          f' (fresh data: {rt2(cy, sim_check):.3f}); with u = I^2: R_T^2 = '
           f'{lin_sq.r2:.3f}; kp = {kp_lin[0]:.3f}, kI = {ki_lin:.3f}')
 
     # --- TVP, y in gf above the lowest force --------------------------------------------
@@ -160,8 +150,7 @@ def main(argv=None) -> int:
                              ('current_squared', (current / 1e-3) ** 2,
                               (check_current / 1e-3) ** 2)):
         fit = fit_tvp(y_gf, u)
-        fresh = r2_simulation(check_gf, simulate_tvp((fit.c0, fit.c1, fit.b1), check_gf[0],
-                                                     u_check))
+        fresh = rt2(check_gf, simulate_tvp((fit.c0, fit.c1, fit.b1), check_gf[0], u_check))
         candidates[name] = (fit, fresh)
         print(f'TVP u = {name}: c0 = {fit.c0:.6g}, c1 = {fit.c1:.4g}, b1 = {fit.b1:.4g}, '
               f'R_T^2 simulation {fit.r2:.3f} (fresh data {fresh:.3f}), one-step '
@@ -170,7 +159,7 @@ def main(argv=None) -> int:
     tvp, tvp_fresh = candidates[chosen]
     other = 'current' if chosen == 'current_squared' else 'current_squared'
     y_range = np.linspace(0.0, y_gf.max(), 200)
-    kp, ki = gains(tvp.c0 + tvp.c1 * np.sqrt(y_range), tvp.b1)
+    kp, ki = pole_placement_gains(tvp.c0 + tvp.c1 * np.sqrt(y_range), tvp.b1, POLES)
     print(f'chosen TVP input: {chosen}; over y = 0-{y_gf.max():.0f} gf: kp = {kp.min():.5g}'
           f'-{kp.max():.5g}, kI = {ki:.5g}')
     if not (kp.min() > 0 and ki > 0 and kp_lin[0] > 0 and ki_lin > 0):
@@ -188,7 +177,7 @@ def main(argv=None) -> int:
         'u = current (not squared), as the paper\'s linear model.',
         'Fit: least squares, refined on simulation error (output error).',
         f'R_T^2 (simulation, eq. 4) = {lin.r2:.3f} on the fit data, '
-        f'{r2_simulation(cy, sim_check):.3f} on a fresh PRS (seed {args.seed + 100});',
+        f'{rt2(cy, sim_check):.3f} on a fresh PRS (seed {args.seed + 100});',
         f'  with u = I^2 it would be {lin_sq.r2:.3f}.',
         f'Gains at poles {POLES}: kp = {kp_lin[0]:.4g}, kI = {ki_lin:.4g} (normalised units), '
         'both > 0.',
@@ -201,7 +190,7 @@ def main(argv=None) -> int:
         'Gain-scheduled PI model (TVP) of the SIMULATED rig (sim_plant, ' + args.preset + ').',
         'Fitted to the simulator\'s own data: ' + source + '.',
         'Form: the paper\'s eq. (8), y[k+1] = -a1(chi) y[k] + b1 u[k], a1 = c0 + c1 chi,',
-        'chi = sqrt(y), y = (F - F_min) / 9.80665e-3 N (gf above the lowest force),',
+        f'chi = sqrt(y), y = (F - F_min) / {GRAM_FORCE:g} N (gf above the lowest force),',
         f'u = {"(I / 1 mA)^2" if chosen == "current_squared" else "I / 1 mA"} [{unit}].',
         f'Input {chosen} chosen: it fits better (simulation R_T^2 {tvp.r2:.3f} against '
         f'{candidates[other][0].r2:.3f} with {other}).',
@@ -241,9 +230,7 @@ def steady_force_tvp(fit: TvpFit, input_name: str, f_min: float, current: float)
 def report_shipped(fit: TvpFit, input_name: str, f_min: float, check_current: np.ndarray,
                    check_force: np.ndarray) -> None:
     """Print the shipped (identify) files' fresh-data fit, gains and steady forces."""
-    from sma_control.core.gains import pole_placement_gains
     from sma_control.core.parameters import config_from_parameters, load_params_file
-    from sma_control.ident.sdp import TvpModel
 
     forces = np.linspace(f_min, float(check_force.max()), 200)
     models = {}
@@ -252,7 +239,7 @@ def report_shipped(fit: TvpFit, input_name: str, f_min: float, check_current: np
         m = cfg.model
         models[name] = (m, TvpModel(m.b1, tuple(m.a1)))
         y, u = m.force_to_y(check_force), m.current_to_u(check_current)
-        fresh = r2_simulation(y, models[name][1].simulate(u, y0=float(y[0])))
+        fresh = rt2(y, models[name][1].simulate(u, y0=float(y[0])))
         kp, ki = pole_placement_gains(m.a1_of_y(m.force_to_y(forces)), m.b1, cfg.poles)
         print(f'shipped {name}.yaml: R_T^2 (simulation) on the fresh PRS {fresh:.3f}; over '
               f'{forces[0]:.2f}-{forces[-1]:.2f} N kp = {np.min(kp):.4g}-{np.max(kp):.4g}, '
@@ -312,14 +299,6 @@ def step_check(directory) -> None:
                   f'{(after.max() - 8.0) / 4.0 * 100:.1f} %, 2 % settling {settle:.2f} s, '
                   f'last 10 s mean error {np.mean(8.0 - after[-200:]):.3f} N, at a current '
                   f'limit {np.mean((limit <= 0.0) | (limit >= 0.4)) * 100:.0f} % of samples')
-
-
-def _simulate_linear(a1: float, b1: float, y: np.ndarray, u: np.ndarray) -> np.ndarray:
-    out = np.empty_like(y)
-    out[0] = y[0]
-    for k in range(len(y) - 1):
-        out[k + 1] = -a1 * out[k] + b1 * u[k]
-    return out
 
 
 if __name__ == '__main__':

@@ -12,16 +12,17 @@ bench/fit_sim_models.py, so the figures of docs/simulated-wire.md and the fitted
 models come from one code path.
 """
 from dataclasses import dataclass
-import random
 import sys
 import time
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import lfilter
 
 from sma_control.core.units import GRAM_FORCE
+from sma_control.ident.excitation import prs_levels
+from sma_control.ident.sdp import TvpModel
+from sma_control.ident.sriv import rt2
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import preset, PRESETS
 from sma_hw.plant.wire import SmaWire
@@ -96,19 +97,16 @@ def fastest_step(params: WireParams, low: float = 4.0, high: float = 8.0) -> flo
 def prs_current(n: int = PRS_SAMPLES, seed: int = 1, max_current: float = 0.4,
                 levels: int = 9, hold: Tuple[float, float] = (1.0, 6.0)) -> List[float]:
     """
-    Return a pseudo-random multi-level current through the whole range (paper, Fig. 3).
+    Return a pseudo-random multi-level current [A] through the whole range (paper, Fig. 3).
 
-    Each level (one of ``levels`` evenly spaced in [0, max_current]) is held for a
-    random 1-6 s, long enough to reach the wire's steady states, short enough to
-    excite the dynamics.
+    ``excite``'s PRS (``sma_control.ident.excitation``) over ``levels``
+    evenly spaced in [0, max_current], each held for a random ``hold`` s
+    (1-6 s: long enough to reach the wire's steady states, short enough to
+    excite the dynamics), at the 20 Hz of ``SAMPLE_TIME``.
     """
-    rng = random.Random(seed)
     values = [max_current * k / (levels - 1) for k in range(levels)]
-    out: List[float] = []
-    while len(out) < n:
-        length = int(round(rng.uniform(*hold) / SAMPLE_TIME))
-        out.extend([rng.choice(values)] * length)
-    return out[:n]
+    hold_min, hold_max = (int(round(h / SAMPLE_TIME)) for h in hold)
+    return prs_levels(n, values, hold_min, hold_max, seed).tolist()
 
 
 def run_open_loop(params: WireParams, currents: Sequence[float], seed: int = 0,
@@ -121,11 +119,6 @@ def run_open_loop(params: WireParams, currents: Sequence[float], seed: int = 0,
         forces[k] = wire.measure()
         wire.step(current, period)
     return forces
-
-
-def r2_simulation(y: np.ndarray, y_sim: np.ndarray) -> float:
-    """R_T^2 = 1 - var(y - y_sim) / var(y): the paper's eq. (4)."""
-    return float(1.0 - np.var(y - y_sim) / np.var(y))
 
 
 @dataclass(frozen=True)
@@ -142,18 +135,15 @@ def fit_first_order(y: np.ndarray, u: np.ndarray) -> FirstOrderFit:
     phi = np.column_stack([-y[:-1], u[:-1]])
     theta0, *_ = np.linalg.lstsq(phi, y[1:], rcond=None)
 
-    steps = np.arange(len(y))
-
     def simulate(theta: np.ndarray) -> np.ndarray:
-        # forced response from rest plus the free response of x[0] = y[0]
         a1, b1 = theta
-        return lfilter([0.0, b1], [1.0, a1], u) + y[0] * (-a1) ** steps
+        return TvpModel(b1, (a1,)).simulate(u, y0=y[0])
 
     a1_start = float(np.clip(theta0[0], -0.9999, 0.0))
     result = least_squares(lambda th: simulate(th) - y, [a1_start, theta0[1]],
                            bounds=([-0.99999, -np.inf], [0.99999, np.inf]))
     a1, b1 = result.x
-    return FirstOrderFit(float(a1), float(b1), r2_simulation(y, simulate(result.x)))
+    return FirstOrderFit(float(a1), float(b1), rt2(y, simulate(result.x)))
 
 
 PrsFit = Tuple[FirstOrderFit, np.ndarray, np.ndarray]
