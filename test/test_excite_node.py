@@ -358,10 +358,13 @@ def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, sett
     main = main_part(aligned, record)
     assert len(main.t) == 1500
     assert set(np.round(main.current, 6)) <= set(np.round(record.levels, 6))
-    res = subprocess.run([executable_path('identify'), '--ros-args', '-p', f'bag:={out}',
-                          '-p', 'model:=linear'], capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
-    assert f'{stairs + 1500} samples at 20 Hz' in res.stdout, res.stdout
+    for part, samples in (('auto', 1500), ('whole', stairs + 1500)):
+        res = subprocess.run([executable_path('identify'), '--ros-args', '-p', f'bag:={out}',
+                              '-p', 'model:=linear', '-p', f'part:={part}'],
+                             capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0, res.stderr
+        assert f'{samples} samples at 20 Hz' in res.stdout, res.stdout
+        assert ('staircase samples before it are left out' in res.stdout) == (part == 'auto')
 
 
 def test_design_auto_in_timer_mode_against_sim_plant_on_wall_time(tmp_path):

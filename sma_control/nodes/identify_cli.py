@@ -79,6 +79,10 @@ SPECS = [
     ParamSpec('hysteresis_max_samples', 100000, 'hysteresis model: above this many samples '
               'the weights are fitted on every D-th sample (said in the output)',
               value_range=(1000, 1_000_000_000)),
+    ParamSpec('part', 'auto', "samples fitted and validated: 'whole' bag, 'main' (without the "
+              "staircase that excite design:=auto records first) or 'auto' (main when the bag "
+              "has that staircase: it is far from the PRS the models are fitted for and "
+              "costs the tvp and linear fits most of their R_T^2)", constraints='auto | whole | main'),
     ParamSpec('poles', [0.8, 0.8], 'closed-loop poles written to output (each in (0, 1))'),
     ParamSpec('output', '', "controller parameter file to write ('' = none)"),
     ParamSpec('report', '', "folder for summary.json and the plots (the TVP fit adds "
@@ -97,6 +101,10 @@ SPECS = [
 ]
 
 
+#: values of the ``part`` parameter
+PARTS = ('auto', 'whole', 'main')
+
+
 class IdentifyError(RuntimeError):
     """Identification failed for a reason the user must act on."""
 
@@ -112,6 +120,8 @@ def _validate(v: Values) -> Optional[str]:
                 'not fitted on')
     if any(c in v['comment'] for c in '\r\n'):
         return 'comment must be a single line (no line breaks)'
+    if v['part'] not in PARTS:
+        return f"part must be one of {', '.join(PARTS)}, got {v['part']!r}"
     poles = v['poles']
     if len(poles) != 2 or not all(0.0 < p < 1.0 for p in poles):
         return f'poles must be two numbers in (0, 1), got {list(poles)}'
@@ -164,7 +174,24 @@ class IdentifyNode(Node):
             if what == 'bag':
                 raise
             raise IdentifyError(f'{what} {path}: {exc}') from None
-        return bag, aligned
+        return bag, self._part(path, what, aligned)
+
+    def _part(self, path: str, what: str, aligned):
+        """Return the samples ``part`` asks for (the main sequence of an excite design:=auto bag)."""
+        part = self.params.values['part']
+        if part == 'whole':
+            return aligned
+        from sma_control.ident.excite_record import main_part, read_record, RecordError
+        try:
+            record = read_record(path)
+            if record is None or record.staircase_samples == 0:
+                if part == 'main':
+                    raise RecordError('it has no excite staircase record (part:=main is for bags '
+                                      'of excite -p design:=auto; use part:=whole)')
+                return aligned
+            return main_part(aligned, record)
+        except RecordError as exc:
+            raise IdentifyError(f'{what} {path}: {exc}') from None
 
     def run(self) -> int:
         """Identify, validate, print, write, apply; raise IdentifyError with the reason."""
