@@ -82,7 +82,8 @@ SPECS = [
     ParamSpec('part', 'auto', "samples fitted and validated: 'whole' bag, 'main' (without the "
               "staircase that excite design:=auto records first) or 'auto' (main when the bag "
               "has that staircase: it is far from the PRS the models are fitted for and "
-              "costs the tvp and linear fits most of their R_T^2)", constraints='auto | whole | main'),
+              "costs the tvp and linear fits most of their R_T^2)",
+              constraints='auto | whole | main'),
     ParamSpec('poles', [0.8, 0.8], 'closed-loop poles written to output (each in (0, 1))'),
     ParamSpec('output', '', "controller parameter file to write ('' = none)"),
     ParamSpec('report', '', "folder for summary.json and the plots (the TVP fit adds "
@@ -177,7 +178,7 @@ class IdentifyNode(Node):
         return bag, self._part(path, what, aligned)
 
     def _part(self, path: str, what: str, aligned):
-        """Return the samples ``part`` asks for (the main sequence of an excite design:=auto bag)."""
+        """Return the samples ``part`` asks for (an excite design:=auto bag's main sequence)."""
         part = self.params.values['part']
         if part == 'whole':
             return aligned
