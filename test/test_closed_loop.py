@@ -13,13 +13,13 @@ import time
 from typing import List
 
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
 import numpy as np
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile
 from std_msgs.msg import Float64, Float64MultiArray
 import yaml
 
+from ros_services import change_state
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.metrics import step_metrics
 from sma_control.nodes.controller_node import STATE_FIELDS
@@ -47,18 +47,6 @@ class LoopRecord:
     def column(self, name: str) -> np.ndarray:
         """Return one ``~/state`` field over the run."""
         return np.array([row[FIELD[name]] for row in self.state])
-
-
-def change_state(ros: RosTestNode, node_name: str, transition: int) -> bool:
-    """Ask a managed node for a lifecycle transition, as ``ros2 lifecycle set`` would."""
-    client = ros.node.create_client(ChangeState, f'{node_name}/change_state')
-    try:
-        if not client.wait_for_service(timeout_sec=30.0):
-            return False
-        future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
-        return ros.spin_until(future.done, 30.0) and future.result().success
-    finally:
-        ros.node.destroy_client(client)
 
 
 def shipped_model(preset: str) -> dict:
@@ -115,7 +103,7 @@ def run_loop(tmp_path, preset: str, model: dict, offset: float, amplitude: float
                                               for t in topics), 30.0), logs()
             ros.spin_for(0.2)
             for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
-                assert change_state(ros, f'{ns}/sim_plant', transition), logs()
+                assert change_state(ros, f'{ns}/sim_plant', transition, timeout=30.0), logs()
             done = ros.spin_until(lambda: record.last_stamp >= duration, 180.0)
             assert done, f'simulated time stopped at {record.last_stamp} s\n{logs()}'
             assert controller.alive() and reference.alive() and plant.alive(), logs()

@@ -14,12 +14,11 @@ import pytest
 from ament_index_python.packages import get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
-from rclpy.parameter import Parameter, parameter_value_to_python
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import SetBool
 
+from ros_services import call, ParamClient
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.core.controller import GainScheduledPI
 from sma_control.core.parameters import config_from_parameters, load_params_file
@@ -57,10 +56,7 @@ class Loop:
         self.reference_pub = n.create_publisher(Float64, f'{ns}reference', SENSOR_QOS)
         self.clock_pub = n.create_publisher(Clock, '/clock', 10)
         self.enable_client = n.create_client(SetBool, f'{node}/enable')
-        self.set_client = n.create_client(SetParameters, f'{node}/set_parameters')
-        self.atomic_client = n.create_client(SetParametersAtomically,
-                                             f'{node}/set_parameters_atomically')
-        self.get_client = n.create_client(GetParameters, f'{node}/get_parameters')
+        self.params = ParamClient(ros, node)
         self.stamp = 0
         self.labels: Optional[str] = None
 
@@ -102,27 +98,16 @@ class Loop:
         self.reference_pub.publish(Float64(data=value))
         self.ros.spin_for(0.15)   # topics are not ordered against each other
 
-    def call(self, client, request):
-        assert client.wait_for_service(timeout_sec=TIMEOUT)
-        future = client.call_async(request)
-        assert self.ros.spin_until(future.done, TIMEOUT)
-        return future.result()
-
     def enable(self, on: bool) -> SetBool.Response:
-        return self.call(self.enable_client, SetBool.Request(data=on))
+        return call(self.ros, self.enable_client, SetBool.Request(data=on), TIMEOUT)
 
     def set(self, atomic: bool = False, **values):
-        params = [Parameter(k.replace('__', '.'), value=v).to_parameter_msg()
-                  for k, v in values.items()]
-        if atomic:
-            return [self.call(self.atomic_client,
-                              SetParametersAtomically.Request(parameters=params)).result]
-        return self.call(self.set_client, SetParameters.Request(parameters=params)).results
+        """Set parameters (``model__b1`` for ``model.b1``); return the results."""
+        return self.params.set({k.replace('__', '.'): v for k, v in values.items()}, atomic)
 
     def get(self, *names: str) -> list:
-        values = self.call(self.get_client, GetParameters.Request(names=list(names))).values
-        plain = [parameter_value_to_python(v) for v in values]
-        return [v if isinstance(v, (str, bool, int, float)) else list(v) for v in plain]
+        """Return the values of ``names``, in order."""
+        return list(self.params.get(names).values())
 
     def wait_diagnostic(self, level: bytes, words: str, timeout: float = TIMEOUT):
         def found():

@@ -8,6 +8,7 @@ import pytest
 from rcl_interfaces.msg import SetParametersResult
 
 from bag_factory import write_project_bag
+from ros_services import ParamClient
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
 from sma_control.core.parameters import load_params_file
 
@@ -105,22 +106,19 @@ def test_bag_is_required():
 def test_apply_to_running_controller(bag, tmp_path):
     out = tmp_path / 'model.yaml'
     with NodeProcess('controller') as ctrl, RosTestNode('probe') as ros:
-        from rcl_interfaces.srv import GetParameters
-        client = ros.node.create_client(GetParameters, '/controller/get_parameters')
-        assert client.wait_for_service(timeout_sec=20.0), ctrl.output()
+        params = ParamClient(ros, '/controller')
+        assert params.ready(), ctrl.output()
         res = identify(f'bag:={bag}', f'output:={out}', 'apply_to:=controller',
                        'input:=current')
         assert res.returncode == 0, res.stderr + ctrl.output()
         assert 'applied 7 model parameters to controller atomically' in res.stdout
         assert ros.spin_until(lambda: '[controller]: model changed (model.b1, model.a1' in
                               ctrl.output(), 5.0), ctrl.output()
-        future = client.call_async(GetParameters.Request(names=list(MODEL_KEYS)))
-        assert ros.spin_until(future.done, 10.0)
-        got = future.result().values
+        got = params.get(MODEL_KEYS)
     written = load_params_file(str(out))
-    assert got[0].double_value == pytest.approx(written['model.b1'])
-    assert list(got[1].double_array_value) == pytest.approx(written['model.a1'])
-    assert got[6].string_value == written['model.input']
+    assert got['model.b1'] == pytest.approx(written['model.b1'])
+    assert got['model.a1'] == pytest.approx(written['model.a1'])
+    assert got['model.input'] == written['model.input']
 
 
 def test_apply_to_refused_changes_nothing(bag, tmp_path):

@@ -25,7 +25,7 @@ from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
 
 from controller_fuzz import inputs, NAMES as FUZZ_NAMES, set_sequences
-from rig_support import ParamClient
+from ros_services import ParamClient
 from sma_control.ident.param_file import params_text
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.nodes.controller_node import SPECS as CONTROLLER_SPECS
@@ -72,7 +72,7 @@ def check_set(client: ParamClient, names: List[str], params: Dict[str, object],
     """Send a set; whatever it asked for, a refused parameter kept its value."""
     known = [n for n in params if n in names]
     before = client.get(known) if known else {}
-    results = client.set(params, atomic)
+    results = client.try_set(params, atomic)
     after = client.get(known) if known else {}
     if atomic and results == [False]:
         for n in known:

@@ -2,11 +2,11 @@
 from typing import List
 
 import pytest
-from rcl_interfaces.srv import SetParametersAtomically
-from rclpy.parameter import Parameter
+from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
+from ros_services import ParamClient
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.rosutil.qos import SENSOR_QOS
 
@@ -21,8 +21,7 @@ class ReferenceListener:
         self.values: List[float] = []
         ros.node.create_subscription(Float64, 'reference', self._on_ref, SENSOR_QOS)
         self.clock = ros.node.create_publisher(Clock, '/clock', 10)
-        self.params = ros.node.create_client(
-            SetParametersAtomically, '/reference/set_parameters_atomically')
+        self.params = ParamClient(ros, '/reference')
         self.sim_ns = 1_000_000_000
 
     def _on_ref(self, msg: Float64) -> None:
@@ -37,14 +36,9 @@ class ReferenceListener:
         self.clock.publish(msg)
         return self.ros.spin_until(lambda: len(self.values) > before, timeout)
 
-    def set(self, **values) -> SetParametersAtomically.Response:
+    def set(self, **values) -> SetParametersResult:
         """Set parameters atomically through the node's parameter service."""
-        assert self.params.wait_for_service(timeout_sec=10.0)
-        request = SetParametersAtomically.Request(
-            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        future = self.params.call_async(request)
-        assert self.ros.spin_until(future.done, 10.0)
-        return future.result()
+        return self.params.set(values, atomic=True)[0]
 
 
 def test_steps_on_simulated_time_follow_the_clock_and_hold_after_duration():
@@ -86,17 +80,17 @@ def test_run_time_change_is_applied_and_a_bad_one_is_refused():
         assert set(listener.values) == {5.0}
 
         result = listener.set(waveform='step', offset=6.0, amplitude=3.0, period=0.2)
-        assert result.result.successful
+        assert result.successful
         listener.values.clear()
         assert ros.spin_until(lambda: 9.0 in listener.values, 10.0)
         assert listener.values[0] == 6.0        # the change restarted the trajectory
 
         refused = listener.set(rate=-1.0)
-        assert not refused.result.successful
-        assert 'rate must be in (0, 1000] Hz' in refused.result.reason
+        assert not refused.successful
+        assert 'rate must be in (0, 1000] Hz' in refused.reason
         refused = listener.set(waveform='sine', frequency=0.0)
-        assert not refused.result.successful
-        assert 'frequency must be > 0' in refused.result.reason
+        assert not refused.successful
+        assert 'frequency must be > 0' in refused.reason
         listener.values.clear()
         assert ros.spin_until(lambda: len(listener.values) >= 3, 10.0)
         assert set(listener.values) == {9.0}     # nothing changed

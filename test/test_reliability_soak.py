@@ -27,9 +27,9 @@ from typing import Dict, Tuple
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
 from std_msgs.msg import Float64
 
+from ros_services import change_state
 from sma_control.rosutil.node_process import (cpu_seconds, cpu_wait_seconds, NodeProcess,
                                               RosTestNode, rss_bytes)
 from sma_control.rosutil.qos import SENSOR_QOS
@@ -67,13 +67,9 @@ def test_one_khz_for_five_minutes_loses_no_sample_and_no_memory():
             RosTestNode('soak') as ros:
         ros.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
         reference = ros.node.create_publisher(Float64, 'reference', SENSOR_QOS)
-        change = ros.node.create_client(ChangeState, '/sim_plant/change_state')
 
         def transition(tid: int) -> bool:
-            assert change.wait_for_service(timeout_sec=20.0), sim.output()
-            future = change.call_async(ChangeState.Request(transition=Transition(id=tid)))
-            assert ros.spin_until(future.done, 10.0)
-            return future.result().success
+            return change_state(ros, '/sim_plant', tid)
 
         assert ros.spin_until(lambda: reference.get_subscription_count() > 0, 30.0), \
             ctl.output()

@@ -22,9 +22,7 @@ import math
 
 import pytest
 from lifecycle_msgs.msg import Transition
-from rcl_interfaces.srv import SetParametersAtomically
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
@@ -55,8 +53,6 @@ class Attacker:
                      n.create_publisher(Float64, 'current_command', BEST_EFFORT),
                      n.create_publisher(Float64, f'/{node}/current_command', SENSOR_QOS)]
         self.raw = n.create_publisher(Float64, 'current_command', SENSOR_QOS)
-        self.atomic = n.create_client(SetParametersAtomically,
-                                      f'/{node}/set_parameters_atomically')
 
     def flood(self, rounds: int = 3, malformed: bool = False) -> None:
         """Publish every attack value on every publisher, ``rounds`` times."""
@@ -76,9 +72,7 @@ class Attacker:
 
     def set_atomically(self, **values):
         """Set parameters through set_parameters_atomically; return the result."""
-        request = SetParametersAtomically.Request(
-            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        return self.rig.call(self.atomic, request).result
+        return self.rig.params.set(values, atomic=True)[0]
 
 
 def assert_currents_safe(currents):

@@ -31,7 +31,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile
 from std_msgs.msg import Float64
 
 from controller_fuzz import EXTREMES, NAMES, SCALES, TEXTS
-from rig_support import ParamClient, RigClient
+from rig_support import RigClient
+from ros_services import ParamClient
 from sma_control.core.parameters import DEFAULTS, NODE_DEFAULTS
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.rosutil.qos import SENSOR_QOS
@@ -143,7 +144,7 @@ def test_random_references_and_parameter_sets_never_give_a_nan_or_out_of_limit_c
             for _ in range(rng.randint(1, 5)):
                 reference.publish(Float64(data=random_reference(rng)))
                 tally.references += 1
-            results = params.set(random_set(rng), atomic=rng.random() < 0.5)
+            results = params.try_set(random_set(rng), atomic=rng.random() < 0.5)
             tally.sets += 1
             tally.accepted += bool(results) and all(results)
             ros.spin_for(rng.choice([0.0, 0.005, 0.02]))

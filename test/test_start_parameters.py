@@ -11,9 +11,8 @@ import subprocess
 import sys
 
 import pytest
-from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.parameter import Parameter
 
+from ros_services import ParamClient
 from sma_control.rosutil.node_process import executable_path, NodeProcess, RosTestNode
 
 pytestmark = pytest.mark.ros
@@ -76,8 +75,7 @@ def test_params_file_entries_for_other_nodes_are_not_errors(tmp_path):
         '/left_wire/controller:\n  ros__parameters:\n    no_such_thing: 1\n'))
     with NodeProcess('controller', ros_args=['--params-file', path]) as ctrl, \
             RosTestNode('probe') as ros:
-        values = _get(ros, '/controller', ['poles'])
-        assert list(values[0].double_array_value) == [0.7, 0.7], ctrl.output()
+        assert ParamClient(ros, '/controller').get_one('poles') == [0.7, 0.7], ctrl.output()
         assert ctrl.alive()
 
 
@@ -91,14 +89,6 @@ def test_broken_ros_arguments_are_one_error_line(tmp_path):
     assert res.returncode == 2 and "Couldn't parse params file" in res.stderr
 
 
-def _get(ros: RosTestNode, node: str, names):
-    client = ros.node.create_client(GetParameters, f'{node}/get_parameters')
-    assert client.wait_for_service(timeout_sec=20.0)
-    future = client.call_async(GetParameters.Request(names=list(names)))
-    assert ros.spin_until(future.done, 10.0)
-    return future.result().values
-
-
 def test_integers_for_doubles_are_taken_as_doubles():
     with NodeProcess('controller', ros_args=['-p', 'force_timeout:=2', '-p', 'poles:=[0, 1]',
                                              '-p', 'model.a1:=[-1]']) as bad, \
@@ -109,22 +99,14 @@ def test_integers_for_doubles_are_taken_as_doubles():
         # converted, then validated like any double: poles must lie in (0, 1)
         assert bad.proc.returncode == 2
         assert 'poles must each lie in (0, 1)' in bad.output()
-        values = _get(ros, '/ints/reference', ['offset', 'levels'])
-        assert values[0].double_value == 7.0, ref.output()
-        assert list(values[1].double_array_value) == [4.0, 6.0]
+        params = ParamClient(ros, '/ints/reference')
+        values = params.get(['offset', 'levels'])
+        assert values['offset'] == 7.0 and isinstance(values['offset'], float), ref.output()
+        assert values['levels'] == [4.0, 6.0] and isinstance(values['levels'][0], float)
         # at run time rclpy refuses the integer before the node sees it (docs/cli.md)
-        assert _set(ros, '/ints/reference', 'offset', 8).reason == \
+        assert params.set_one('offset', 8).reason == \
             "Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'"
-        assert _set(ros, '/ints/reference', 'offset', 8.0).successful
-
-
-def _set(ros: RosTestNode, node: str, name: str, value):
-    client = ros.node.create_client(SetParameters, f'{node}/set_parameters')
-    assert client.wait_for_service(timeout_sec=20.0)
-    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-    future = client.call_async(request)
-    assert ros.spin_until(future.done, 10.0)
-    return future.result().results[0]
+        assert params.set_one('offset', 8.0).successful
 
 
 def test_the_emulators_printed_parameters_start_hardware(tmp_path):
@@ -138,10 +120,11 @@ def test_the_emulators_printed_parameters_start_hardware(tmp_path):
         args = line.split(':', 1)[1].split()
         assert '-p' in args and 'current_gain:=8190.0' in args
         with NodeProcess('hardware', ros_args=args) as hw, RosTestNode('probe') as ros:
-            values = _get(ros, '/hardware', ['current_gain', 'force_offset', 'serial.port'])
-            assert values[0].double_value == 8190.0, hw.output()
-            assert values[1].double_value == 1000.0
-            assert values[2].string_value.startswith('/dev/')
+            values = ParamClient(ros, '/hardware').get(['current_gain', 'force_offset',
+                                                        'serial.port'])
+            assert values['current_gain'] == 8190.0, hw.output()
+            assert values['force_offset'] == 1000.0
+            assert values['serial.port'].startswith('/dev/')
     finally:
         emu.terminate()
         emu.wait(10)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
+from ros_services import ParamClient
 from sma_control.core.parameters import load_params_file
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
 from sma_loop.demo import controller_parameters, model_file
@@ -134,14 +135,11 @@ def test_tune_writes_a_file_the_controller_loads_and_a_report(tmp_path):
     ns = f'/tune_test_{os.getpid()}'
     with NodeProcess('controller', ros_args=['--params-file', str(out), '-r', f'__ns:={ns}']) \
             as controller, RosTestNode('probe') as ros:
-        from rcl_interfaces.srv import GetParameters
-        client = ros.node.create_client(GetParameters, f'{ns}/controller/get_parameters')
-        assert client.wait_for_service(timeout_sec=20.0), controller.output()
-        future = client.call_async(GetParameters.Request(names=['poles', 'model.b1']))
-        assert ros.spin_until(future.done, 10.0)
-        got = future.result().values
-        assert list(got[0].double_array_value) == written['poles']
-        assert got[1].double_value == start['model.b1']
+        params = ParamClient(ros, f'{ns}/controller')
+        assert params.ready(), controller.output()
+        got = params.get(['poles', 'model.b1'])
+        assert got['poles'] == written['poles']
+        assert got['model.b1'] == start['model.b1']
         assert controller.alive(), controller.output()
 
 
@@ -151,17 +149,14 @@ def test_tune_pushes_the_chosen_poles_to_a_running_controller(tmp_path):
     with NodeProcess('controller', ros_args=['--params-file', shipped_path(),
                                              '-r', f'__ns:={ns}']) as controller, \
             RosTestNode('probe') as ros:
-        from rcl_interfaces.srv import GetParameters
-        client = ros.node.create_client(GetParameters, f'{ns}/controller/get_parameters')
-        assert client.wait_for_service(timeout_sec=20.0), controller.output()
+        params = ParamClient(ros, f'{ns}/controller')
+        assert params.ready(), controller.output()
         res = tune(f'params_file:={shipped_path()}', 'plant:=model', 'poles_grid:=2',
                    f'apply_to:={ns}/controller', f'report:={tmp_path / "r"}')
         assert res.returncode == 0, res.stderr + controller.output()
         assert f'applied 3 tuned parameters to {ns}/controller atomically' in res.stdout
-        future = client.call_async(GetParameters.Request(names=['poles']))
-        assert ros.spin_until(future.done, 10.0)
         chosen = json.loads((tmp_path / 'r' / 'summary.json').read_text())['chosen']
-        assert list(future.result().values[0].double_array_value) == chosen['poles']
+        assert params.get_one('poles') == chosen['poles']
 
 
 @pytest.mark.ros
