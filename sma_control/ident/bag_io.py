@@ -7,6 +7,9 @@ rosbags 0.11 can silently return zero messages from a folder whose
 read is checked against the count the bag declares; on a mismatch the storage
 files are read directly, and if the counts still disagree the bag is refused.
 
+``decode_force`` and ``encode_float64`` are the same layouts one message
+at a time, for ``excite``'s recorder (``bag_writer.py``).
+
 Decoding: rosbags' Python deserializer costs microseconds a message, which
 is minutes for an hour at 1 kHz.  ``WrenchStamped`` with one ``frame_id``
 and ``Float64`` have a fixed little-endian CDR layout, so batches of raw
@@ -89,23 +92,54 @@ def _uniform_header(raws: List[bytes]) -> bool:
     return raws[0][:4] == _CDR_LE and raws[-1][:4] == _CDR_LE
 
 
+def _force_z_offset(raw: bytes) -> Optional[int]:
+    """
+    Return where force.z sits in a little-endian CDR WrenchStamped, or None.
+
+    The layout: the 4-byte CDR header, stamp (sec, nanosec), frame_id (a
+    length and its characters), then six doubles aligned to 8 from the
+    end of the header; None for another layout (big-endian, say).
+    """
+    size = len(raw)
+    if size < 16 or raw[:4] != _CDR_LE:
+        return None
+    slen = struct.unpack_from('<I', raw, 12)[0]
+    fz = 4 + _align8(12 + slen) + 16
+    return fz if fz + 8 + 24 == size else None
+
+
+def decode_force(raw: bytes) -> Tuple[int, float]:
+    """Return (stamp [ns], force.z [N]) of one serialized WrenchStamped."""
+    fz = _force_z_offset(raw)
+    if fz is not None:
+        sec, nsec = struct.unpack_from('<iI', raw, 4)
+        return sec * 1_000_000_000 + nsec, struct.unpack_from('<d', raw, fz)[0]
+    msg = typestore().deserialize_cdr(raw, FORCE_TYPE)
+    return (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+            float(msg.wrench.force.z))
+
+
+def encode_float64(value: float) -> bytes:
+    """Return a std_msgs/Float64 as little-endian CDR, as rclpy serializes it."""
+    return _CDR_LE + struct.pack('<d', float(value))
+
+
 def _decode_wrench(raws: List[bytes]) -> Tuple[np.ndarray, np.ndarray]:
     size = len(raws[0])
-    if size >= 16 and all(len(r) == size for r in raws) and _uniform_header(raws):
+    fz = _force_z_offset(raws[0])
+    if fz is not None and all(len(r) == size for r in raws) and _uniform_header(raws):
         slen = struct.unpack_from('<I', raws[0], 12)[0]
-        fz = 4 + _align8(12 + slen) + 16
-        if fz + 8 + 24 == size:
-            joined = b''.join(raws)
-            head = np.frombuffer(joined, dtype=np.uint8).reshape(-1, size)
-            if np.all(head[:, :4] == np.frombuffer(_CDR_LE, np.uint8)) and np.all(
-                    head[:, 12:16].view('<u4')[:, 0] == slen):
-                view = np.frombuffer(joined, dtype=np.dtype(
-                    {'names': ['sec', 'nsec', 'fz'], 'formats': ['<i4', '<u4', '<f8'],
-                     'offsets': [4, 8, fz], 'itemsize': size}))
-                stamps = view['sec'].astype(np.int64) * 1_000_000_000 + view['nsec']
-                values = view['fz'].astype(float)
-                _check_against_deserializer(raws, FORCE_TYPE, values, stamps)
-                return values, stamps
+        joined = b''.join(raws)
+        head = np.frombuffer(joined, dtype=np.uint8).reshape(-1, size)
+        if np.all(head[:, :4] == np.frombuffer(_CDR_LE, np.uint8)) and np.all(
+                head[:, 12:16].view('<u4')[:, 0] == slen):
+            view = np.frombuffer(joined, dtype=np.dtype(
+                {'names': ['sec', 'nsec', 'fz'], 'formats': ['<i4', '<u4', '<f8'],
+                 'offsets': [4, 8, fz], 'itemsize': size}))
+            stamps = view['sec'].astype(np.int64) * 1_000_000_000 + view['nsec']
+            values = view['fz'].astype(float)
+            _check_against_deserializer(raws, FORCE_TYPE, values, stamps)
+            return values, stamps
     ts = typestore()
     msgs = [ts.deserialize_cdr(r, FORCE_TYPE) for r in raws]
     return (np.array([m.wrench.force.z for m in msgs], float),

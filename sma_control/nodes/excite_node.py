@@ -45,39 +45,34 @@ latter, ``MATCH_TIMEOUT`` passed (then with a warning).  In event mode the
 force sample that arrived meanwhile is answered then.
 """
 from dataclasses import replace
-import struct
 import time
 from typing import List, Optional
 
+from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.serialization import serialize_message
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2.errors import WriterError
 from std_msgs.msg import Float64
 
 from sma_control.ident.auto_design import (AutoOptions, describe_design,
                                            design_from_findings)
-from sma_control.ident.bag_io import FLOAT_TYPE, FORCE_TYPE, typestore
+from sma_control.ident.bag_io import decode_force
+from sma_control.ident.bag_writer import BagWriteError, ExperimentBag, STORAGES
 from sma_control.ident.excitation import PrsDesign
 from sma_control.ident.excite_record import DESIGNS, ExciteRecord
 from sma_control.ident.staircase import (StaircaseDesign, StaircaseError, analyse_staircase,
                                          format_findings)
-from sma_control.output_files import check_new_folder, OutputError
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError, main_for
 
-STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 MODES = ('event', 'timer')
 #: wall time after the last command to wait for its current/force answer [s]
 FINISH_WAIT = 1.0
 #: wall time to wait, once a plant answers, for the force and current subscriptions to be
 #: matched to a publisher; then the experiment starts anyway, with a warning [s]
 MATCH_TIMEOUT = 5.0
-_CDR_LE = b'\x00\x01'
 
 #: excite's experiment when no parameter says otherwise
 DEFAULT_DESIGN = PrsDesign()
@@ -168,16 +163,12 @@ def _validate(v: Values) -> Optional[str]:
     return None
 
 
-def _float_msg(value: float) -> bytes:
-    return serialize_message(Float64(data=float(value)))
-
-
 class ExciteNode(Node):
     """Send the commands, record force/current/current_command, close the bag."""
 
     def __init__(self) -> None:
         super().__init__('excite')
-        self.writer: Optional[Writer] = None
+        self.bag: Optional[ExperimentBag] = None
         self.params = ParameterSet(self, SPECS, _validate, self._apply)
         v = self.params.values
         self.record = ExciteRecord(design=v['design'], samples=v['samples'],
@@ -205,8 +196,6 @@ class ExciteNode(Node):
         self.sent = 0                   # commands sent
         self.forces = 0                 # force samples recorded
         self.currents = 0
-        self.last_stamp_ns: Optional[int] = None
-        self.offset_ns = 0              # event mode: order after the last force stamp
         self.finished = False
         self.started = False
         self._force_seen = False        # a force sample arrived (start_timeout)
@@ -216,6 +205,7 @@ class ExciteNode(Node):
         self._t0 = time.monotonic()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._open_bag(v['storage'])
+        self._store_record()
         self.diagnostics = DiagnosticsPublisher(self)
         self.diagnostics.set(OK, 'waiting for force samples', {'bag': self.path})
         self.pub = self.create_publisher(Float64, topics.CURRENT_COMMAND, SENSOR_QOS)
@@ -223,7 +213,6 @@ class ExciteNode(Node):
         # first, so the current answering sample k is filed before sample k+1
         self._current_sub = self.create_subscription(Float64, topics.CURRENT,
                                                      self._on_current, SENSOR_QOS, raw=True)
-        from geometry_msgs.msg import WrenchStamped
         self._force_sub = self.create_subscription(WrenchStamped, topics.FORCE,
                                                    self._on_force, SENSOR_QOS, raw=True)
         if not self.event_mode:
@@ -251,46 +240,28 @@ class ExciteNode(Node):
 
     def _store_record(self) -> None:
         """Put the record in the bag's custom_data (written to metadata.yaml on close)."""
-        if self.writer is not None:
-            for key, value in self.record.custom_data().items():
-                self.writer.set_custom_data(key, value)
+        if self.bag is not None:
+            self.bag.set_custom_data(self.record.custom_data())
 
     # -- bag -------------------------------------------------------------------------
     def _open_bag(self, storage: str) -> None:
-        try:
-            check_new_folder(self.path)
-        except OutputError as exc:
-            raise ConfigurationError(str(exc)) from None
-        try:
-            self.writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
-            self.writer.open()
-        except (WriterError, OSError) as exc:
-            self.writer = None
-            raise ConfigurationError(f'cannot create bag {self.path}: {exc}') from exc
-        ts = typestore()
         name = self.resolve_topic_name
-        self.c_force = self.writer.add_connection(name(topics.FORCE), FORCE_TYPE, typestore=ts)
-        self.c_current = self.writer.add_connection(name(topics.CURRENT), FLOAT_TYPE,
-                                                    typestore=ts)
-        self.c_command = self.writer.add_connection(name(topics.CURRENT_COMMAND), FLOAT_TYPE,
-                                                    typestore=ts)
-        self._store_record()
+        try:
+            self.bag = ExperimentBag(self.path, storage, name(topics.FORCE),
+                                     name(topics.CURRENT), name(topics.CURRENT_COMMAND),
+                                     stamps=self.event_mode)
+        except BagWriteError as exc:
+            raise ConfigurationError(str(exc)) from None
 
-    def _log_time(self) -> int:
-        """Event mode: just after the newest force stamp; timer mode: the node clock."""
-        if self.event_mode and self.last_stamp_ns is not None:
-            self.offset_ns += 1000
-            return self.last_stamp_ns + self.offset_ns
+    def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _close(self) -> None:
-        if self.writer is not None:
-            writer, self.writer = self.writer, None
-            writer.close()
+    def _recording(self) -> bool:
+        return self.bag is not None and self.bag.is_open
 
     # -- callbacks -------------------------------------------------------------------
     def _on_force(self, raw: bytes) -> None:
-        if self.finished or self.writer is None:
+        if self.finished or not self._recording():
             return
         self._force_seen = True
         if self.event_mode:
@@ -305,19 +276,13 @@ class ExciteNode(Node):
                 self._start()
         elif not self.started:
             return
-        stamp = self._stamp_ns(raw)
-        if self.event_mode:
-            self.last_stamp_ns = stamp
-            self.offset_ns = 0
-            self.writer.write(self.c_force, stamp, raw)
-        else:
-            self.writer.write(self.c_force, self.get_clock().now().nanoseconds, raw)
+        stamp = self.bag.write_force(raw, self._now_ns())
         self.forces += 1
         self._latest_stamp_ns = stamp
         if self._first_stamp_ns is None:
             self._first_stamp_ns = stamp
         if self._designing:
-            self._latest_force = self._force_value(raw)
+            self._latest_force = decode_force(raw)[1]
         if self.event_mode:
             if self._designing:
                 if self.forces > 1:   # force sample k + 1 answers staircase command k
@@ -327,12 +292,12 @@ class ExciteNode(Node):
             self._command(self.sequence[self.sent])
 
     def _on_current(self, raw: bytes) -> None:
-        if self.started and self.writer is not None and not self.finished:
-            self.writer.write(self.c_current, self._log_time(), raw)
+        if self.started and self._recording() and not self.finished:
+            self.bag.write_current(raw, self._now_ns())
             self.currents += 1
 
     def _on_tick(self) -> None:
-        if self.finished or self.writer is None:
+        if self.finished or not self._recording():
             return
         if not self.started:
             if not self._ready_to_start():
@@ -441,30 +406,19 @@ class ExciteNode(Node):
         span = (self._latest_stamp_ns - self._first_stamp_ns) * 1e-9
         return (self.forces - 1) / span if span > 0 else None
 
-    def _force_value(self, raw: bytes) -> float:
-        return float(typestore().deserialize_cdr(raw, FORCE_TYPE).wrench.force.z)
-
     def _command(self, value: float) -> None:
         self.pub.publish(Float64(data=float(value)))
-        self.writer.write(self.c_command, self._log_time(), _float_msg(value))
+        self.bag.write_command(value, self._now_ns())
         self.sent += 1
-
-    def _stamp_ns(self, raw: bytes) -> int:
-        if raw[:2] == _CDR_LE:
-            sec, nsec = struct.unpack_from('<iI', raw, 4)
-        else:
-            msg = typestore().deserialize_cdr(raw, FORCE_TYPE)
-            sec, nsec = msg.header.stamp.sec, msg.header.stamp.nanosec
-        return sec * 1_000_000_000 + nsec
 
     def _finish(self, why: str) -> None:
         if self.finished:
             return
         self.finished = True
         self.pub.publish(Float64(data=0.0))
-        if self.writer is not None:
-            self.writer.write(self.c_command, self._log_time(), _float_msg(0.0))
-        self._close()
+        if self._recording():
+            self.bag.write_command(0.0, self._now_ns())
+            self.bag.close()
         self.diagnostics.set(OK, why, {'bag': self.path})
         self.get_logger().info(
             f'{why}: {self.sent} commands{self._parts()}, {self.forces} force and '
@@ -484,11 +438,8 @@ class ExciteNode(Node):
         """Nothing was recorded: remove the empty bag and exit with an error."""
         self.finished = True
         self.diagnostics.set(ERROR, reason)
-        if self.writer is not None:
-            writer, self.writer = self.writer, None
-            writer.close()
-            import shutil
-            shutil.rmtree(self.path, ignore_errors=True)
+        if self.bag is not None:
+            self.bag.discard()
         raise ConfigurationError(reason)
 
     def on_shutdown(self) -> None:
@@ -500,12 +451,12 @@ class ExciteNode(Node):
             self.pub.publish(Float64(data=0.0))
         except Exception:   # noqa: BLE001  (context may be gone; the bag matters more)
             pass
-        if self.writer is not None:
-            self.writer.write(self.c_command, self._log_time(), _float_msg(0.0))
+        if self._recording():
+            self.bag.write_command(0.0, self._now_ns())
             if self._designing:
                 self.record = replace(self.record, error='interrupted during the staircase')
                 self._store_record()
-            self._close()
+            self.bag.close()
             self.diagnostics.level = WARN
             print(f'[excite] interrupted after {self.sent} of {self._planned()} commands; '
                   f'bag closed: {self.path}', flush=True)
