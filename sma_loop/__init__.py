@@ -7,3 +7,6 @@ simulated wire) imports only ``sma_control``'s ROS plumbing; this package
 composes both: lockstep runs of the real nodes over DDS, the ``demo``, and
 the in-process engine and ``tune``.
 """
+
+#: the package's modules (``from sma_loop import *`` loads them all)
+__all__ = ['demo', 'engine', 'lockstep', 'progress', 'sweep', 'tune_cli', 'tune_report']

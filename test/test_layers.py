@@ -8,6 +8,7 @@ counts, also one inside a function: a late import is how a cycle hides.
 The pure layers import no rclpy, not even through another module.
 """
 import ast
+import importlib
 import os
 import subprocess
 import sys
@@ -104,3 +105,23 @@ def test_the_pure_layers_import_no_rclpy():
                          text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == '[]', out.stdout
+
+
+PACKAGE_INITS = sorted(m for m, path in MODULES.items() if path.endswith('__init__.py'))
+
+
+@pytest.mark.parametrize('package', PACKAGE_INITS)
+def test_every_package_says_its_public_face(package):
+    """``__all__`` names what the package offers: all its modules, or the names it exports."""
+    module = importlib.import_module(package)
+    offered = getattr(module, '__all__', None)
+    assert offered, f'{package} has no __all__'
+    children = (m.rsplit('.', 1) for m in MODULES if '.' in m)
+    submodules = {name for parent, name in children
+                  if parent == package and not name.startswith('_')}
+    listed = set(offered) & submodules
+    if listed:      # a list of modules: every module, and nothing else
+        assert set(offered) == submodules, sorted(set(offered) ^ submodules)
+    else:           # a list of names: each one is there
+        missing = [n for n in offered if not hasattr(module, n)]
+        assert not missing, missing

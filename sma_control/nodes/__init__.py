@@ -11,3 +11,6 @@ node module, so before numpy.
 import os
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+#: the package's modules (``from sma_control.nodes import *`` loads them all)
+__all__ = ['controller_node', 'excite_node', 'identify_cli', 'reference_node']
