@@ -195,7 +195,7 @@ class GainScheduledPI:
         return None
 
     def idle(self, samples: int = 1, current: float = 0.0) -> None:
-        """Follow samples answered without the law: nothing to do (no memory in this model)."""
+        """Follow ``samples`` answered with ``current`` [A], not the law: no memory to update."""
 
     def model_status(self) -> Dict[str, str]:
         """Return the model's state for diagnostics (values as text)."""

@@ -297,7 +297,7 @@ class HysteresisModel:
         return v * v
 
     def power_array(self, current) -> np.ndarray:
-        """Return p for an array of currents."""
+        """Return the heating power p (model units) for an array of currents [A]."""
         return heating_power(current, self.current_offset, self.current_scale)
 
     def steady_current(self, theta: float) -> float:
@@ -761,7 +761,7 @@ class Piece:
 
 
 def reversal_tolerance(thresholds: Sequence[float]) -> float:
-    """Return the smallest move back that counts as a reversal on this grid."""
+    """Return the smallest move back of theta (model units) that counts as a reversal."""
     return REVERSAL_TOLERANCE * (thresholds[-1] - thresholds[0])
 
 

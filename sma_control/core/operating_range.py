@@ -51,7 +51,9 @@ def a1_term_sum(a1: Sequence[float], chi: float) -> float:
 
 def validate_operating_range(config, reference_limits: Sequence[float]) -> Optional[str]:
     """
-    Return why ``config`` (a valid ControllerConfig) could overflow over the range, or None.
+    Return why ``config`` (a valid ControllerConfig) could overflow, or None.
+
+    ``reference_limits``: the (lowest, highest) reference force [N] accepted.
 
     Checked, each finite and bounded: the model output y and the error e of
     every force and reference of the range, the a1 term sum (hence a1 and

@@ -53,7 +53,7 @@ class CurrentSaturation:
         return u, self._clip(self.model.u_to_current(u)), False
 
     def clamp_current(self, current: float) -> float:
-        """Return ``current`` clamped to the limits."""
+        """Return ``current`` [A] clamped to the current limits [A]."""
         return self._clip(current)
 
 

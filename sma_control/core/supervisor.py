@@ -111,7 +111,7 @@ class Status:
 
 
 def kp_warning_over(config: AnyConfig, reference_limits: Tuple[float, float]) -> Optional[str]:
-    """Return a warning if kp <= 0 somewhere over ``reference_limits``, else None."""
+    """Return a warning if kp <= 0 somewhere over ``reference_limits`` [N], else None."""
     if config.kind != 'tvp':
         return hysteresis_kp_warning(config)
     model = config.model

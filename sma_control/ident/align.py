@@ -71,7 +71,13 @@ def check_stamps(stamps_ns: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) ->
 
 def align(stamps_ns: np.ndarray, force: np.ndarray, current_log_ns: np.ndarray,
           current: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) -> Aligned:
-    """Return the aligned series (see the module doc); raise AlignmentError if impossible."""
+    """
+    Return the aligned series (see the module doc); raise AlignmentError if impossible.
+
+    ``stamps_ns``: force stamps [ns]; ``force`` [N]; ``current_log_ns``: log
+    times of the current messages [ns]; ``current`` [A]; ``tolerance``: the
+    allowed deviation of a sample period from the median, as a fraction.
+    """
     stamps_ns = np.asarray(stamps_ns, np.int64)
     force = np.asarray(force, float)
     period = check_stamps(stamps_ns, tolerance)

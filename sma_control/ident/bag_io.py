@@ -255,7 +255,11 @@ def _storage_files(path: Path) -> List[Path]:
 
 def read_bag(path: str, force_topic: str = 'force',
              current_topics: Sequence[str] = ('current', 'current_command')) -> BagSeries:
-    """Read the force topic and the first of ``current_topics`` present; raise BagError."""
+    """
+    Read the force topic and the first of ``current_topics`` present; raise BagError.
+
+    Forces come back in N with their stamps [ns], currents in A, log times in ns.
+    """
     p = Path(path)
     if not p.exists():
         raise BagError(f'bag not found: {path}')

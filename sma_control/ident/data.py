@@ -22,7 +22,7 @@ class DataError(ValueError):
 
 
 def check_series(force: np.ndarray, current: np.ndarray, min_samples: int) -> None:
-    """Raise DataError unless force and current are finite, long enough and varying."""
+    """Raise DataError unless force [N] and current [A] are finite, long enough and varying."""
     force = np.asarray(force, float)
     current = np.asarray(current, float)
     if force.shape != current.shape or force.ndim != 1:
@@ -54,7 +54,7 @@ class Scaling:
     input: str = INPUT_CURRENT
 
     def to_model(self, force: np.ndarray, current: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Return (y, u) in model units."""
+        """Return (y, u) in model units from force [N] and current [A]."""
         y = (np.asarray(force, float) - self.force_offset) / self.force_scale
         v = (np.asarray(current, float) - self.current_offset) / self.current_scale
         return y, (v * v if self.input == INPUT_CURRENT_SQUARED else v)

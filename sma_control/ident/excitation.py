@@ -17,7 +17,7 @@ import numpy as np
 
 def prs_levels(samples: int, levels: Sequence[float], hold_min: int, hold_max: int,
                seed: int = 0) -> np.ndarray:
-    """Return ``samples`` commands switching pseudo-randomly among ``levels``."""
+    """Return ``samples`` commands [A] among ``levels`` [A], held hold_min..hold_max samples."""
     levels = np.asarray(sorted(set(float(v) for v in levels)))
     if samples < 1:
         raise ValueError('samples must be >= 1')

@@ -198,7 +198,7 @@ class Problem:
         return np.linspace(0.0, hi if hi > 0.0 else 1.0, intervals + 1)
 
     def theta(self, tau: float) -> np.ndarray:
-        """Return the full-rate thermal state from rest (sample 0 cold)."""
+        """Return the thermal state (model units) for time constant ``tau`` [s], from rest."""
         out = np.empty(len(self.power))
         out[0] = 0.0
         out[1:] = first_order(self.power[:-1], math.exp(-self.period / tau), 0.0)
@@ -206,7 +206,7 @@ class Problem:
 
     def trial(self, tau: float, intervals: int,
               split: Optional[int] = None) -> TrialFit:
-        """Fit the weights at ``tau`` on a grid of ``intervals``; score samples >= split."""
+        """Fit the weights at ``tau`` [s] on a grid of ``intervals``; score samples >= split."""
         theta = self.theta(tau)
         q = self.grid(intervals, split)
         lo, hi = q[0], q[-1]
