@@ -24,6 +24,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 import yaml
 
+from sma_control.core.gains import validate_poles
 from sma_control.core.parameters import load_params_file
 from sma_control.report import format_table, plot_runs, Score, score, Trace, write_csv
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
@@ -89,8 +90,9 @@ def validate(values: Values) -> Optional[str]:
     if values['seed'] < 0:
         return f'seed must be >= 0, not {values["seed"]}'
     poles = values['poles']
-    if poles != [0.0] and (len(poles) != 2 or not all(0.0 < p < 1.0 for p in poles)):
-        return f'poles must be two numbers in (0, 1) (or [0.0]: the files\' poles), not {poles}'
+    reason = None if poles == [0.0] else validate_poles(poles)
+    if reason:
+        return f"{reason} (or [0.0]: the files' poles)"
     for name in ('linear_file', 'tvp_file'):
         if values[name] and not os.path.isfile(values[name]):
             return f'{name}: no such file {values[name]!r}'

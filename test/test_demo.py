@@ -69,7 +69,8 @@ def test_quick_demo_prints_the_table_and_writes_plots(tmp_path):
     ({'presets': ['nope']}, "unknown presets ['nope']: choose from paper_rig, flexinol_ht"),
     ({'trajectories': []}, 'trajectories must name at least one of'),
     ({'tvp_file': '/no/such.yaml'}, "tvp_file: no such file '/no/such.yaml'"),
-    ({'poles': [0.8, 1.2]}, 'poles must be two numbers in (0, 1)'),
+    ({'poles': [0.8, 1.2]}, 'poles must each lie in (0, 1) (closed-loop pole locations in '
+     "the z-plane), got [0.8, 1.2] (or [0.0]: the files' poles)"),
     ({'engine': 'ros1'}, "engine must be one of dds, inprocess, not 'ros1'"),
 ])
 def test_bad_options_are_refused_with_the_reason(params, message, tmp_path):

@@ -86,7 +86,7 @@ def test_existing_output_refused_and_nothing_written(bag, tmp_path):
     (['bag:=/nonexistent/bag'], 1, 'bag not found: /nonexistent/bag'),
     (['input:=voltage'], 2, 'input must be one of'),
     (['structure_min:=[2,1,1]', 'structure_max:=[1,1,1]'], 2, 'exceeds structure_max'),
-    (['poles:=[0.8, 1.2]'], 2, 'poles must be two numbers in (0, 1)'),
+    (['poles:=[0.8, 1.2]'], 2, 'poles must each lie in (0, 1)'),
     (['comment:="one\\ntwo"'], 2, 'comment must be a single line'),
 ])
 def test_errors_exit_nonzero_with_reason_and_write_nothing(bag, tmp_path, params, code,

@@ -27,6 +27,7 @@ from typing import Dict, List, Optional, TYPE_CHECKING
 import rclpy
 from rclpy.node import Node
 
+from sma_control.core.gains import validate_poles
 from sma_control.ident.align import DEFAULT_TOLERANCE, AlignmentError, align
 from sma_control.ident.bag_io import BagError, read_bag
 from sma_control.ident.data import DataError
@@ -123,10 +124,8 @@ def _validate(v: Values) -> Optional[str]:
         return 'comment must be a single line (no line breaks)'
     if v['part'] not in PARTS:
         return f"part must be one of {', '.join(PARTS)}, got {v['part']!r}"
-    poles = v['poles']
-    if len(poles) != 2 or not all(0.0 < p < 1.0 for p in poles):
-        return f'poles must be two numbers in (0, 1), got {list(poles)}'
-    return _options(v).validate() or _hysteresis_options(v).validate()
+    return (validate_poles(v['poles']) or _options(v).validate()
+            or _hysteresis_options(v).validate())
 
 
 def _options(v: Values) -> Options:
