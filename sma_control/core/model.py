@@ -109,6 +109,10 @@ class ModelConfig:
         """Return y[k+1] = -a1(chi_k) y[k] + b1 u[k]: one sample of the model itself."""
         return -self.a1_of_y(y) * y + self.b1 * u
 
+    def simulate(self, u, y0: float = 0.0) -> np.ndarray:
+        """Return the model output y at each sample from y0 on the input u (model units)."""
+        return simulate_output(self.b1, self.a1, u, y0)
+
     def steady_state_u(self, y):
         """Return the input that holds the model at output y: u = y (1 + a1(y)) / b1."""
         return y * (1.0 + self.a1_of_y(y)) / self.b1
@@ -116,6 +120,60 @@ class ModelConfig:
     def steady_state_current(self, force):
         """Return the current [A] whose model equilibrium is ``force`` [N] (feedforward)."""
         return self.u_to_current(self.steady_state_u(self.force_to_y(force)))
+
+
+def one_step_output(b1: float, a1: Sequence[float], y, u) -> np.ndarray:
+    """
+    Predict y[k] from the measured y[k-1] and u[k-1] (k >= 1; element 0 is y[0]).
+
+    The model equation on arrays of model units, for identification's fits.
+    """
+    y = np.asarray(y, float)
+    pred = np.empty_like(y)
+    pred[0] = y[0]
+    prev = y[:-1]
+    pred[1:] = -polyval(a1, np.sqrt(np.maximum(prev, 0.0))) * prev + b1 * np.asarray(u, float)[:-1]
+    return pred
+
+
+def simulate_output(b1: float, a1: Sequence[float], u, y0: float = 0.0) -> np.ndarray:
+    """
+    Simulate the model from y0 on the input u, scheduled on its own output (model units).
+
+    The recursion is nonlinear, so it is a Python loop over plain floats
+    (about 0.3 us a sample for the paper's first-order a1); a diverging
+    simulation stops and the rest is NaN.
+    """
+    u_list = np.asarray(u, float).tolist()
+    n = len(u_list)
+    out = [0.0] * n
+    coeffs = [float(c) for c in a1]
+    b1 = float(b1)
+    sqrt = math.sqrt
+    x = float(y0)
+    k = 0
+    if len(coeffs) <= 2:
+        c0 = coeffs[0]
+        c1 = coeffs[1] if len(coeffs) == 2 else 0.0
+        for k in range(n):
+            out[k] = x
+            x = -(c0 + c1 * (sqrt(x) if x > 0.0 else 0.0)) * x + b1 * u_list[k]
+            if not -1e12 < x < 1e12:
+                break
+    else:
+        for k in range(n):
+            out[k] = x
+            chi = sqrt(x) if x > 0.0 else 0.0
+            a = 0.0
+            for c in reversed(coeffs):
+                a = a * chi + c
+            x = -a * x + b1 * u_list[k]
+            if not -1e12 < x < 1e12:
+                break
+    result = np.asarray(out)
+    if n and not -1e12 < x < 1e12:   # diverged: the rest is meaningless
+        result[k + 1:] = np.nan
+    return result
 
 
 def polyval(coefficients: Sequence[float], x):

@@ -26,6 +26,8 @@ from typing import List, Optional, Tuple
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from sma_control.core.model import one_step_output, simulate_output
+
 #: blocks of sorted samples the Kalman filter runs over at most
 DEFAULT_MAX_POINTS = 4096
 LOG10_NVR_RANGE = (-10.0, 2.0)
@@ -44,52 +46,11 @@ class TvpModel:
 
     def one_step(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Predict y[k] from measured y[k-1] and u[k-1] (k >= 1; element 0 is y[0])."""
-        y = np.asarray(y, float)
-        pred = np.empty_like(y)
-        pred[0] = y[0]
-        prev = y[:-1]
-        chi = np.sqrt(np.maximum(prev, 0.0))
-        pred[1:] = -self.a1_at(chi) * prev + self.b1 * np.asarray(u, float)[:-1]
-        return pred
+        return one_step_output(self.b1, self.a1, y, u)
 
     def simulate(self, u: np.ndarray, y0: float = 0.0) -> np.ndarray:
-        """
-        Simulate the model from y0, scheduled on its own output (not the measurement).
-
-        The recursion is nonlinear, so it is a Python loop over plain floats
-        (about 0.3 us a sample for the paper's first-order a1); a diverging
-        simulation stops and the rest is NaN.
-        """
-        u_list = np.asarray(u, float).tolist()
-        n = len(u_list)
-        out = [0.0] * n
-        coeffs = [float(c) for c in self.a1]
-        b1 = float(self.b1)
-        sqrt = math.sqrt
-        x = float(y0)
-        k = 0
-        if len(coeffs) <= 2:
-            c0 = coeffs[0]
-            c1 = coeffs[1] if len(coeffs) == 2 else 0.0
-            for k in range(n):
-                out[k] = x
-                x = -(c0 + c1 * (sqrt(x) if x > 0.0 else 0.0)) * x + b1 * u_list[k]
-                if not -1e12 < x < 1e12:
-                    break
-        else:
-            for k in range(n):
-                out[k] = x
-                chi = sqrt(x) if x > 0.0 else 0.0
-                a = 0.0
-                for c in reversed(coeffs):
-                    a = a * chi + c
-                x = -a * x + b1 * u_list[k]
-                if not -1e12 < x < 1e12:
-                    break
-        result = np.asarray(out)
-        if n and not -1e12 < x < 1e12:   # diverged: the rest is meaningless
-            result[k + 1:] = np.nan
-        return result
+        """Simulate the model from y0 on its own output (``core.model.simulate_output``)."""
+        return simulate_output(self.b1, self.a1, u, y0)
 
     def steady_input_limit(self, y_limit: float, points: int = 4001) -> float:
         """
