@@ -1,5 +1,5 @@
 """
-The ``demo`` executable: linear against gain-scheduled PI on the simulated wire.
+The ``demo`` executable: linear, gain-scheduled and hysteresis PI on the simulated wire.
 
 For every preset, trajectory (the paper's Figs. 6-9) and controller it runs
 sim_plant, controller and reference in this process on simulated time
@@ -39,15 +39,19 @@ CONTROLLERS = {
     'linear': ('linear', False),
     'gain_scheduled': ('tvp', False),
     'gain_scheduled_deadband': ('tvp', True),
+    'hysteresis': ('hysteresis', False),
 }
+#: the name a preset's own model files start with: config/<prefix>_<kind>.yaml
+PRESET_FILES = {'paper_rig': 'sim', 'flexinol_ht': 'flexinol'}
 TRAJECTORIES = tuple(paper_trajectories())
 ENGINES = ('dds', 'inprocess')
 
-PURPOSE = ('Linear against gain-scheduled PI on the simulated wire, without DDS: for '
-           'every preset, trajectory (the paper\'s Figs. 6-9) and controller it runs '
-           'sim_plant, controller and reference in this process on simulated time, prints '
-           'a table of step and tracking metrics and writes table.md, metrics.csv, '
-           'traces.npz and one PNG per preset and trajectory to output_dir.')
+PURPOSE = ('Linear against gain-scheduled PI and the hysteresis-model controller on the '
+           'simulated wire: for every preset, trajectory (the paper\'s Figs. 6-9) and '
+           'controller it runs sim_plant, controller and reference on simulated time (the '
+           'real nodes over DDS in lockstep, or in process with engine:=inprocess), prints a '
+           'table of step and tracking metrics and writes table.md, metrics.csv, traces.npz '
+           'and one PNG per preset and trajectory to output_dir.')
 
 SPECS = (
     ParamSpec('output_dir', 'demo_output', 'directory for the table, CSV, traces and PNGs'),
@@ -64,6 +68,9 @@ SPECS = (
               '(empty: the installed config/sim_linear.yaml)'),
     ParamSpec('tvp_file', '', 'controller params file of the gain-scheduled PI '
               '(empty: the installed config/sim_tvp.yaml)'),
+    ParamSpec('hysteresis_file', '', 'controller params file of the hysteresis controller '
+              '(empty: the preset\'s own, config/sim_hysteresis.yaml for paper_rig and '
+              'config/flexinol_hysteresis.yaml for flexinol_ht)'),
     ParamSpec('poles', [0.0], 'closed-loop poles [lambda1, lambda2] for every controller '
               '([0.0]: those of the model files)', element_type=float),
     ParamSpec('plots', True, 'write the PNG plots'),
@@ -93,7 +100,7 @@ def validate(values: Values) -> Optional[str]:
     reason = None if poles == [0.0] else validate_poles(poles)
     if reason:
         return f"{reason} (or [0.0]: the files' poles)"
-    for name in ('linear_file', 'tvp_file'):
+    for name in ('linear_file', 'tvp_file', 'hysteresis_file'):
         if values[name] and not os.path.isfile(values[name]):
             return f'{name}: no such file {values[name]!r}'
     return None
@@ -130,15 +137,25 @@ def controller_parameters(path: str) -> Dict[str, object]:
 
 
 def model_file(kind: str, preset: str, options: Values) -> str:
-    """Return the params file of model ``kind`` for ``preset`` (a preset's own file first)."""
-    if options[f'{kind}_file']:
+    """
+    Return the params file of model ``kind`` for ``preset`` (a preset's own file first).
+
+    A preset's own file is ``config/<PRESET_FILES[preset]>_<kind>.yaml``; the
+    tvp and linear kinds fall back to paper_rig's (``config/sim_<kind>.yaml``,
+    the linear PI of the comparisons), a hysteresis model is only ever the
+    preset's own.
+    """
+    if options.get(f'{kind}_file'):
         return options[f'{kind}_file']
-    for name in (f'sim_{kind}_{preset}.yaml', f'sim_{kind}.yaml'):
+    names = [f'{PRESET_FILES[preset]}_{kind}.yaml']
+    if kind != 'hysteresis':
+        names.append(f'sim_{kind}.yaml')
+    for name in dict.fromkeys(names):
         path = installed_config(name)
         if os.path.isfile(path):
             return path
-    raise ConfigurationError(f'no controller model for {preset}: config/sim_{kind}.yaml is '
-                             'not installed (colcon build?)')
+    raise ConfigurationError(f'no {kind} controller model for {preset}: config/{names[0]} '
+                             'is not installed (colcon build?)')
 
 
 class Progress:

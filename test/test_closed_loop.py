@@ -5,9 +5,11 @@ Three processes started as ``ros2 run`` would, talking over DDS in a private
 namespace (with ``/clock`` remapped into it), with the shipped gain-scheduled
 model of the simulated rig.  The loop's own record, the controller's
 ``~/state`` (one row per force sample: stamp, reference, force, command),
-is what is scored.
+is what is scored.  The last test runs flexinol_ht with its own hysteresis
+model file.
 """
 from dataclasses import dataclass, field
+import math
 import os
 import time
 from typing import List
@@ -169,3 +171,29 @@ def test_flexinol_ht_stays_bounded_and_tracks_a_60_s_step(tmp_path):
     mean_error = float(np.mean(r[last] - y[last]))
     assert abs(mean_error) < 0.2, f'mean error over the last 10 s: {mean_error:.3f} N'
     assert record.wall < warm + hold + 10.0
+
+
+def test_flexinol_ht_hysteresis_file_holds_and_steps(tmp_path):
+    """The shipped flexinol_hysteresis.yaml on its own wire: a hold, then a step up and down."""
+    model = controller_parameters(model_file('hysteresis', 'flexinol_ht', {}))
+    assert model['model.kind'] == 'hysteresis' and model['feedforward'] is True
+    warm, hold = 40.0, 30.0
+    record = run_loop(tmp_path, 'flexinol_ht', model, 6.0, 2.0, step_time=warm,
+                      duration=warm + hold + 10.0)
+    check_limits(record)
+    t, r, y = record.column('stamp'), record.column('reference'), record.column('force')
+    theta, slope = record.column('theta'), record.column('slope')
+    ok = np.isfinite(r)
+    assert np.all(np.isfinite(theta[ok])) and np.all(np.isfinite(slope[ok]))
+    alpha = math.exp(-model['model.sample_time'] / model['model.tau'])
+    assert np.allclose(record.column('a1')[ok], -alpha)
+    # the hold at 6 N before the step, from 15 s after the first reference the
+    # controller received (discovery may delay it): settled, small ripple
+    step_at = t[np.flatnonzero(r == 8.0)[0]]
+    before = (t >= max(t[ok][0] + 15.0, step_at - 10.0)) & (t < step_at)
+    assert before.sum() >= 100, (t[ok][0], step_at)
+    assert abs(np.mean(r[before] - y[before])) < 0.05
+    assert np.ptp(y[before]) < 0.15
+    steps = step_metrics(t[ok], r[ok], y[ok])
+    assert [(s.start, s.target) for s in steps] == [(6.0, 8.0)]
+    assert steps[0].settled and steps[0].overshoot < 2.0, steps[0]

@@ -64,7 +64,7 @@ class HysteresisControllerConfig:
     feedforward_pole: float = 0.9                       # theta -> theta* with this pole
     reference_lead: float = 1.0                         # s: target = r + lead * dr/dt
     lead_step: float = 0.1                              # N per sample: a larger change is a step
-    slope_floor: float = 2.0                            # N per unit theta
+    slope_floor: float = 10.0                           # N per unit theta
 
     kind = KIND
 
@@ -185,12 +185,13 @@ class HysteresisPI:
         """Return the model's force [N] at the present memory."""
         return self._model.force(self._state)
 
-    def branch_slope(self, rising: bool) -> float:
+    def branch_slope(self, rising: bool, model_force: Optional[float] = None) -> float:
         """
         Return the secant slope dF/dtheta [N per unit] of the branch a move would follow.
 
         Over one grid interval from the present point, up if ``rising``, else
         down (0 where the grid ends); never negative, always finite.
+        ``model_force``: the model's force now, if the caller has it.
         """
         model, state = self._model, self._state
         x = state.x
@@ -199,7 +200,9 @@ class HysteresisPI:
         width = abs(to - x)
         if not width > 0.0:
             return 0.0
-        change = model.branch_force(state, to) - model.force(state)
+        if model_force is None:
+            model_force = model.force(state)
+        change = model.branch_force(state, to) - model_force
         slope = (change if rising else -change) / width
         return slope if slope > 0.0 else 0.0
 
@@ -251,11 +254,11 @@ class HysteresisPI:
         state = self._state
         error = reference - force
         theta = state.theta
-        slope = self.branch_slope(error >= 0.0)
+        model_force = self._model.force(state)
+        slope = self.branch_slope(error >= 0.0, model_force)
         s = slope if slope > config.slope_floor else config.slope_floor
         alpha = self._alpha
         kp, ki = pole_placement_gains(-alpha, s * (1.0 - alpha), config.poles)
-        model_force = self._model.force(state)
         rate = self._reference_rate(reference)
         extra = ff = 0.0
         if config.feedforward:

@@ -47,7 +47,7 @@ DEFAULTS: Dict[str, Any] = {
     'feedforward_pole': 0.9,
     'reference_lead': 1.0,
     'lead_step': 0.1,
-    'slope_floor': 2.0,
+    'slope_floor': 10.0,
 }
 
 #: hysteresis model entries that have no usable default (unset: empty or 0)
