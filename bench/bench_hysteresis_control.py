@@ -158,6 +158,14 @@ def target_rows(scores: Sequence[Score]) -> List[Tuple[str, str, str, str, str]]
         add(f'flexinol_ht {t}: mean 2 % settling <= 0.8x linear', h.settling_time,
             lin.settling_time, h.settling_time <= 0.8 * lin.settling_time,
             h.settling_time / lin.settling_time, '{:.2f} s')
+    pooled = []
+    for c in ('hysteresis', 'linear'):     # every settled step of both trajectories, one mean
+        runs = [_find(scores, f, t, c) for t in ('steps', 'random_steps')]
+        counts = [_settled(r.settled)[0] for r in runs]
+        pooled.append(sum(r.settling_time * n for r, n in zip(runs, counts) if n)
+                      / max(sum(counts), 1))
+    add('flexinol_ht both step trajectories pooled: mean 2 % settling <= 0.8x linear',
+        pooled[0], pooled[1], pooled[0] <= 0.8 * pooled[1], pooled[0] / pooled[1], '{:.2f} s')
     for t, limit in (('sine_0.05Hz', 0.8), ('triangle', 0.8), ('sine_0.1Hz', 1.0)):
         h, lin = _find(scores, f, t, 'hysteresis'), _find(scores, f, t, 'linear')
         add(f'flexinol_ht {t}: RMS error <= {limit:g}x linear', h.rms_error, lin.rms_error,

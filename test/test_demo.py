@@ -65,10 +65,30 @@ def test_quick_demo_prints_the_table_and_writes_plots(tmp_path):
         assert np.array_equal(again[name], traces[name]), name
 
 
+def test_the_hysteresis_row_runs_each_preset_on_its_own_model(tmp_path):
+    out = tmp_path / 'demo'
+    params = {'output_dir': str(out), 'quick': True, 'trajectories': ['steps'],
+              'controllers': ['linear', 'hysteresis'], 'engine': 'inprocess', 'plots': False}
+    with NodeProcess('demo', params=params) as demo:
+        demo.proc.wait(120)
+        text = demo.output()
+    assert demo.proc.returncode == 0, text
+    with open(out / 'metrics.csv') as f:
+        table = {(r['preset'], r['controller']): r for r in csv.DictReader(f)}
+    assert set(table) == {(p, c) for p in ('paper_rig', 'flexinol_ht')
+                          for c in ('linear', 'hysteresis')}
+    for row in table.values():
+        assert row['settled'] != '-' and 0.0 < float(row['peak A']) <= 0.4
+    assert model_file('hysteresis', 'flexinol_ht', {}).endswith('flexinol_hysteresis.yaml')
+    assert model_file('hysteresis', 'paper_rig', {}).endswith('sim_hysteresis.yaml')
+    assert model_file('linear', 'flexinol_ht', {}).endswith('sim_linear.yaml')
+
+
 @pytest.mark.parametrize('params,message', [
     ({'presets': ['nope']}, "unknown presets ['nope']: choose from paper_rig, flexinol_ht"),
     ({'trajectories': []}, 'trajectories must name at least one of'),
     ({'tvp_file': '/no/such.yaml'}, "tvp_file: no such file '/no/such.yaml'"),
+    ({'hysteresis_file': '/no/h.yaml'}, "hysteresis_file: no such file '/no/h.yaml'"),
     ({'poles': [0.8, 1.2]}, 'poles must each lie in (0, 1) (closed-loop pole locations in '
      "the z-plane), got [0.8, 1.2] (or [0.0]: the files' poles)"),
     ({'engine': 'ros1'}, "engine must be one of dds, inprocess, not 'ros1'"),

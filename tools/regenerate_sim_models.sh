@@ -6,7 +6,7 @@
 # Then the hysteresis models of both presets, from `excite -p design:=auto`
 # recordings (seed 0 to fit, seed 1 to validate, tools/record_auto_bag.sh):
 # sim_hysteresis.yaml (paper_rig), flexinol_hysteresis.yaml (flexinol_ht) and
-# report_<preset>_hysteresis/.  Their poles [0.7, 0.7] are the ones measured
+# report_<preset>_hysteresis/.  Their poles [0.7, 0.8] are the ones measured
 # best for the hysteresis law on both presets (docs/hysteresis-control.md).
 #   tools/regenerate_sim_models.sh [OUT_DIR]
 set -euo pipefail
@@ -42,7 +42,7 @@ for preset in paper_rig flexinol_ht; do
   done
   origin="Simulated wire (sim_plant preset $preset, lockstep), excite design auto (seed 0; validated on seed 1); remake with tools/regenerate_sim_models.sh"
   "$lib/identify" --ros-args -p bag:="$work/${preset}_auto_0" -p model:=hysteresis \
-    -p validation_bag:="$work/${preset}_auto_1" -p poles:=[0.7,0.7] -p comment:="$origin" \
+    -p validation_bag:="$work/${preset}_auto_1" -p poles:=[0.7,0.8] -p comment:="$origin" \
     -p output:="$out/${name}_hysteresis.yaml" -p report:="$out/report_${preset}_hysteresis" \
     -p overwrite:=true
 done

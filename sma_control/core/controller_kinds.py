@@ -8,7 +8,7 @@ model with memory.  Both take ``step(force, reference)`` and return a
 either through the functions here, and a change of kind at run time is
 bumpless (the new law continues from the old one's command and error).
 """
-from typing import Optional, Union
+from typing import Dict, Optional, Union
 
 from sma_control.core.controller import ControllerConfig, GainScheduledPI, validate_config
 from sma_control.core.hysteresis_control import (HysteresisControllerConfig, HysteresisPI,
@@ -16,6 +16,11 @@ from sma_control.core.hysteresis_control import (HysteresisControllerConfig, Hys
 
 #: the values of the ``model.kind`` parameter
 KINDS = ('tvp', 'hysteresis')
+
+#: law options a controller file of each model kind is written with (``identify``):
+#: the hysteresis law is its inverse feedforward plus the local PI, so it is on
+FILE_OPTIONS: Dict[str, Dict[str, object]] = {'tvp': {}, 'linear': {},
+                                              'hysteresis': {'feedforward': True}}
 
 AnyConfig = Union[ControllerConfig, HysteresisControllerConfig]
 Controller = Union[GainScheduledPI, HysteresisPI]

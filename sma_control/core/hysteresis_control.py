@@ -61,7 +61,7 @@ class HysteresisControllerConfig:
     current_limits: Tuple[float, float] = (0.0, 0.4)    # A
     error_deadband: float = 0.0                         # N: no integral increment inside
     feedforward: bool = False                           # inverse feedforward on
-    feedforward_pole: float = 0.9                       # theta -> theta* with this pole
+    feedforward_pole: float = 0.95                      # theta -> theta* with this pole
     reference_lead: float = 1.0                         # s: target = r + lead * dr/dt
     lead_step: float = 0.1                              # N per sample: a larger change is a step
     slope_floor: float = 10.0                           # N per unit theta

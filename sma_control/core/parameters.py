@@ -44,7 +44,7 @@ DEFAULTS: Dict[str, Any] = {
     'model.weights': [],
     'model.reversible_weights': [],
     # the hysteresis law's options (sma_control.core.hysteresis_control)
-    'feedforward_pole': 0.9,
+    'feedforward_pole': 0.95,
     'reference_lead': 1.0,
     'lead_step': 0.1,
     'slope_floor': 10.0,

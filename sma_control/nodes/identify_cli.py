@@ -27,6 +27,7 @@ from typing import Dict, List, Optional, TYPE_CHECKING
 import rclpy
 from rclpy.node import Node
 
+from sma_control.core.controller_kinds import FILE_OPTIONS
 from sma_control.core.gains import validate_poles
 from sma_control.ident.align import DEFAULT_TOLERANCE, AlignmentError, align
 from sma_control.ident.bag_io import BagError, read_bag
@@ -227,6 +228,8 @@ class IdentifyNode(Node):
         }
         params = dict(comp.written.model.parameters)
         params['poles'] = [float(p) for p in v['poles']]
+        law = FILE_OPTIONS[comp.written.model.kind]   # e.g. the hysteresis feedforward
+        params.update(law)
         with NewFiles(v['overwrite'], prefix='.identify_') as files:
             if v['report']:     # first: it creates the folder, which may hold the output
                 names = self._write_report(files, comp, provenance, aligned, notes)
@@ -240,8 +243,8 @@ class IdentifyNode(Node):
             self._remove_stale(names)
             print(f'wrote report {v["report"]}/ ({", ".join(names)})')
         if client is not None:
-            print(client.push({k: p for k, p in params.items() if k.startswith('model.')},
-                              'model'))
+            print(client.push({k: p for k, p in params.items()
+                               if k.startswith('model.') or k in law}, 'model'))
         return 0
 
     def _comments(self, comp: Comparison, prov: Dict[str, object], aligned,
