@@ -174,11 +174,11 @@ def test_flexinol_ht_stays_bounded_and_tracks_a_60_s_step(tmp_path):
 
 
 def test_flexinol_ht_hysteresis_file_holds_and_steps(tmp_path):
-    """The shipped flexinol_hysteresis.yaml on its own wire: a hold, then a step up and down."""
+    """The shipped flexinol_hysteresis.yaml on its own wire: a hold at 5 N, then a step to 8 N."""
     model = controller_parameters(model_file('hysteresis', 'flexinol_ht', {}))
     assert model['model.kind'] == 'hysteresis' and model['feedforward'] is True
     warm, hold = 40.0, 30.0
-    record = run_loop(tmp_path, 'flexinol_ht', model, 6.0, 2.0, step_time=warm,
+    record = run_loop(tmp_path, 'flexinol_ht', model, 5.0, 3.0, step_time=warm,
                       duration=warm + hold + 10.0)
     check_limits(record)
     t, r, y = record.column('stamp'), record.column('reference'), record.column('force')
@@ -187,7 +187,7 @@ def test_flexinol_ht_hysteresis_file_holds_and_steps(tmp_path):
     assert np.all(np.isfinite(theta[ok])) and np.all(np.isfinite(slope[ok]))
     alpha = math.exp(-model['model.sample_time'] / model['model.tau'])
     assert np.allclose(record.column('a1')[ok], -alpha)
-    # the hold at 6 N before the step, from 15 s after the first reference the
+    # the hold at 5 N before the step, from 15 s after the first reference the
     # controller received (discovery may delay it): settled, small ripple
     step_at = t[np.flatnonzero(r == 8.0)[0]]
     before = (t >= max(t[ok][0] + 15.0, step_at - 10.0)) & (t < step_at)
@@ -195,5 +195,5 @@ def test_flexinol_ht_hysteresis_file_holds_and_steps(tmp_path):
     assert abs(np.mean(r[before] - y[before])) < 0.05
     assert np.ptp(y[before]) < 0.15
     steps = step_metrics(t[ok], r[ok], y[ok])
-    assert [(s.start, s.target) for s in steps] == [(6.0, 8.0)]
+    assert [(s.start, s.target) for s in steps] == [(5.0, 8.0)]
     assert steps[0].settled and steps[0].overshoot < 2.0, steps[0]
