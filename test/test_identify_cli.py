@@ -31,7 +31,8 @@ def bag(tmp_path_factory):
 
 def test_identify_writes_params_file_summary_and_plots(bag, tmp_path):
     out, rep = tmp_path / 'model.yaml', tmp_path / 'report'
-    res = identify(f'bag:={bag}', f'output:={out}', f'report:={rep}', 'input:=current')
+    res = identify(f'bag:={bag}', f'output:={out}', f'report:={rep}', 'input:=current',
+                   'model:=tvp')
     assert res.returncode == 0, res.stderr
     assert 'Rank  n  m  d       YIC   R_T^2' in res.stdout
     assert 'TVP: a1(chi)' in res.stdout and '(one step ahead)' in res.stdout

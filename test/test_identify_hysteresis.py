@@ -88,7 +88,7 @@ def test_tvp_validation_figure_is_the_file_simulated_independently(bags, tmp_pat
     first, second = bags
     out, rep = tmp_path / 'tvp.yaml', tmp_path / 'report'
     res = identify(f'bag:={first}', f'validation_bag:={second}', f'output:={out}',
-                   f'report:={rep}')
+                   f'report:={rep}', 'model:=tvp')
     assert res.returncode == 0, res.stderr
     model = config_from_parameters(load_params_file(str(out))).model
     data = _read(second)

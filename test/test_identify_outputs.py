@@ -90,7 +90,7 @@ def test_output_paths_are_refused_before_the_bag_is_read(tmp_path, case):
 def test_output_next_to_the_report_files_is_fine(bag, tmp_path):
     rep = tmp_path / 'rep'
     res = identify(f'bag:={bag}', f'output:={rep}/model.yaml', f'report:={rep}',
-                   'input:=current')
+                   'input:=current', 'model:=tvp')
     assert res.returncode == 0, res.stderr
     assert sorted(os.listdir(rep)) == sorted(('model.yaml',) + FILES)
 
@@ -99,7 +99,7 @@ def test_output_next_to_the_report_files_is_fine(bag, tmp_path):
 def test_written_files_follow_the_umask(bag, tmp_path, umask, mode):
     out, rep = tmp_path / 'model.yaml', tmp_path / 'a' / 'rep'
     res = identify(f'bag:={bag}', f'output:={out}', f'report:={rep}', 'input:=current',
-                   umask=umask)
+                   'model:=tvp', umask=umask)
     assert res.returncode == 0, res.stderr
     for path in [out] + [rep / name for name in FILES]:
         assert stat.S_IMODE(path.stat().st_mode) == mode, path

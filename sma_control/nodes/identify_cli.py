@@ -68,7 +68,7 @@ SPECS = [
               constraints='auto | current | current_squared'),
     ParamSpec('a1_order', 1, 'polynomial order of a1(chi) = c0 + c1 chi + ...',
               value_range=(0, 5)),
-    ParamSpec('model', 'tvp', "model written to output: 'tvp' (a1 depends on chi), "
+    ParamSpec('model', 'auto', "model written to output: 'tvp' (a1 depends on chi), "
               "'linear' (first-order {1,1,1}, fixed gains), 'hysteresis' (thermal state and "
               "Preisach operator, docs/hysteresis.md) or 'auto' (all three fitted, the best "
               'validation R_T^2 written)', constraints='tvp | linear | hysteresis | auto'),
