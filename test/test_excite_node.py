@@ -354,11 +354,15 @@ def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, sett
     series = read_bag(str(out))
     aligned = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
                     series.current.value)
-    assert len(aligned.t) == stairs + 1500
+    # every force sample is in the bag; align may drop a few leading ones whose
+    # `current` went out before sim_plant had matched excite's subscription
+    # (discovery is not symmetric), never one of the main part
+    assert len(aligned.t) + aligned.dropped == stairs + 1500
+    assert aligned.dropped < stairs
     main = main_part(aligned, record)
     assert len(main.t) == 1500
     assert set(np.round(main.current, 6)) <= set(np.round(record.levels, 6))
-    for part, samples in (('auto', 1500), ('whole', stairs + 1500)):
+    for part, samples in (('auto', 1500), ('whole', len(aligned.t))):
         res = subprocess.run([executable_path('identify'), '--ros-args', '-p', f'bag:={out}',
                               '-p', 'model:=linear', '-p', f'part:={part}'],
                              capture_output=True, text=True, timeout=120)
