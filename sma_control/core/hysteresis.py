@@ -152,9 +152,9 @@ class HysteresisModel:
 
     def __post_init__(self) -> None:
         for name in ('thresholds', 'weights', 'reversible_weights'):
-            object.__setattr__(self, name, tuple(_number(v) for v in getattr(self, name)))
+            object.__setattr__(self, name, tuple(parameter_number(v) for v in getattr(self, name)))
         for name in ('force_offset', 'tau', 'sample_time', 'current_offset', 'current_scale'):
-            object.__setattr__(self, name, _number(getattr(self, name)))
+            object.__setattr__(self, name, parameter_number(getattr(self, name)))
 
     # -- parameters ----------------------------------------------------------------
     @property
@@ -242,14 +242,14 @@ class HysteresisModel:
             value = values[name]
             if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
                 raise ModelError(f'{name} must be an array of numbers, got {value!r}')
-            arrays[name] = tuple(_number(v) for v in value)
+            arrays[name] = tuple(parameter_number(v) for v in value)
         return cls(thresholds=arrays['model.thresholds'], weights=arrays['model.weights'],
                    reversible_weights=arrays['model.reversible_weights'],
-                   force_offset=_number(values['model.force_offset']),
-                   tau=_number(values['model.tau']),
-                   sample_time=_number(values['model.sample_time']),
-                   current_offset=_number(values['model.current_offset']),
-                   current_scale=_number(values['model.current_scale']))
+                   force_offset=parameter_number(values['model.force_offset']),
+                   tau=parameter_number(values['model.tau']),
+                   sample_time=parameter_number(values['model.sample_time']),
+                   current_offset=parameter_number(values['model.current_offset']),
+                   current_scale=parameter_number(values['model.current_scale']))
 
     def _checked(self) -> None:
         reason = self.validate()
@@ -848,7 +848,8 @@ def first_order(u: np.ndarray, alpha: float, y0: float) -> np.ndarray:
     return out
 
 
-def _number(value: Any) -> float:
+def parameter_number(value: Any) -> float:
+    """Return a parameter value as a float, NaN for what is no number (bool included)."""
     # bool is an int: refuse it rather than read true as 1.0
     if isinstance(value, bool):
         return math.nan

@@ -14,6 +14,7 @@ import yaml
 from sma_control.core.controller import ControllerConfig
 from sma_control.core.controller_kinds import AnyConfig, KINDS, validate_any_config
 from sma_control.core.hysteresis import HysteresisModel, KIND as HYSTERESIS, ModelError
+from sma_control.core.hysteresis import parameter_number as _number
 from sma_control.core.hysteresis_control import HysteresisControllerConfig
 from sma_control.core.model import ModelConfig
 from sma_control.core.operating_range import validate_operating_range
@@ -242,13 +243,3 @@ def _unset(value: Any) -> bool:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return value == 0.0
     return hasattr(value, '__len__') and not isinstance(value, str) and len(value) == 0
-
-
-def _number(value: Any) -> float:
-    # bool is an int: refuse it rather than read true as 1.0.
-    if isinstance(value, bool):
-        return math.nan
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return math.nan
