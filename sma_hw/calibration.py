@@ -23,7 +23,7 @@ class Calibration:
     current_gain: float = 1.0     # command units per A (> 0)
     current_offset: float = 0.0   # command units at 0 A
 
-    def problem(self) -> Optional[str]:
+    def validate(self) -> Optional[str]:
         """Return why this calibration is unusable, or None."""
         for name in ('force_gain', 'force_offset', 'current_gain', 'current_offset'):
             if not math.isfinite(getattr(self, name)):

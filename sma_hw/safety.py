@@ -32,7 +32,7 @@ class SafetyConfig:
     command_timeout: float = 0.5  # s without a command -> 0 A
     max_force: float = 15.0       # N, overload threshold
 
-    def problem(self) -> Optional[str]:
+    def validate(self) -> Optional[str]:
         """Return why these limits are unusable, or None."""
         for name in ('max_current', 'command_timeout', 'max_force'):
             value = getattr(self, name)
@@ -62,7 +62,7 @@ class SafetySupervisor:
 
     def __post_init__(self) -> None:
         """Refuse unusable limits at once."""
-        problem = self.config.problem()
+        problem = self.config.validate()
         if problem:
             raise ValueError(problem)
 
@@ -140,7 +140,7 @@ class SafetySupervisor:
 
     def reconfigure(self, config: SafetyConfig) -> None:
         """Use new limits; state (fault, watchdog, counters) is kept."""
-        problem = config.problem()
+        problem = config.validate()
         if problem:
             raise ValueError(problem)
         self.config = config

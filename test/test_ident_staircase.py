@@ -74,7 +74,7 @@ def test_staircase_goes_up_and_down_inside_max_current():
 ])
 def test_unusable_staircase_refused(kwargs, message):
     d = StaircaseDesign(**kwargs)
-    assert message in d.problem()
+    assert message in d.validate()
     with pytest.raises(StaircaseError, match=message):
         d.sequence()
 

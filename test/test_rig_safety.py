@@ -102,7 +102,7 @@ def test_calibration_round_trip_and_problems():
                       current_offset=5.0)
     assert cal.force(1500.0) == pytest.approx(1.0)
     assert cal.current(cal.command(0.3)) == pytest.approx(0.3)
-    assert cal.problem() is None
-    assert 'current_gain' in Calibration(current_gain=-1.0).problem()
-    assert 'force_gain' in Calibration(force_gain=0.0).problem()
-    assert 'finite' in Calibration(force_offset=math.nan).problem()
+    assert cal.validate() is None
+    assert 'current_gain' in Calibration(current_gain=-1.0).validate()
+    assert 'force_gain' in Calibration(force_gain=0.0).validate()
+    assert 'finite' in Calibration(force_offset=math.nan).validate()

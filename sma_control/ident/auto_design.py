@@ -30,7 +30,7 @@ class AutoOptions:
     band_levels: int = 5                        # levels spread over the active band
     holds: Tuple[float, float] = (1.0, 3.0)     # shortest, longest hold [settling times]
 
-    def problem(self) -> Optional[str]:
+    def validate(self) -> Optional[str]:
         """Return why these options cannot design an experiment, or None."""
         if self.band_levels < 2:
             return f'band_levels must be >= 2, got {self.band_levels}'
@@ -44,7 +44,7 @@ def design_from_findings(findings: StaircaseFindings, max_current: float, sample
                          sample_rate: float, seed: int = 0,
                          options: AutoOptions = AutoOptions()) -> PrsDesign:
     """Return the main PRS: levels 0 A and over the band, holds of a few settling times."""
-    reason = options.problem()
+    reason = options.validate()
     if reason:
         raise ValueError(reason)
     lo, hi = findings.band

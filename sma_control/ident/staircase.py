@@ -50,7 +50,7 @@ class StaircaseDesign:
     hold: float = 30.0            # s per stair
     sample_rate: float = 20.0     # Hz: converts the hold to samples
 
-    def problem(self) -> Optional[str]:
+    def validate(self) -> Optional[str]:
         """Return why this staircase cannot run or be analysed, or None."""
         if not (math.isfinite(self.max_current) and self.max_current > 0.0):
             return f'the staircase needs max_current > 0 A, got {self.max_current!r}'
@@ -73,7 +73,7 @@ class StaircaseDesign:
 
     def sequence(self) -> np.ndarray:
         """Return the current commands [A], one per sample."""
-        reason = self.problem()
+        reason = self.validate()
         if reason:
             raise StaircaseError(reason)
         return np.repeat(self.levels(), self.hold_samples)

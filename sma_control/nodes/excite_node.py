@@ -148,7 +148,7 @@ def _validate(v: Values) -> Optional[str]:
     if v['design'] not in DESIGNS:
         return f"design must be 'prs' or 'auto', got {v['design']!r}"
     if v['design'] == 'auto':   # levels and holds come from the staircase
-        return _staircase(v).problem() or _auto_options(v).problem()
+        return _staircase(v).validate() or _auto_options(v).validate()
     levels = v['levels']
     if len(set(levels)) < 2:
         return f'levels needs at least two different currents, got {list(levels)}'

@@ -97,7 +97,7 @@ class HardwareNode(RigNode):
         if values['driver'] not in self._drivers:
             return (f'unknown driver {values["driver"]!r}; available: '
                     f'{", ".join(sorted(self._drivers))}')
-        problem = self.calibration(values).problem()
+        problem = self.calibration(values).validate()
         if problem:
             return problem
         if self.backend is not None:

@@ -198,7 +198,7 @@ class RigNode(LifecycleNode):
                             max_force=float(values['max_force']))
 
     def _validate(self, values: Values) -> Optional[str]:
-        problem = self._safety_config(values).problem()
+        problem = self._safety_config(values).validate()
         if problem:
             return problem
         if not 0.0 < values['sample_rate'] <= 1000.0:

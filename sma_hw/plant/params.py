@@ -77,11 +77,11 @@ class WireParams:
 
     def __post_init__(self) -> None:
         """Refuse parameter sets the physics cannot run, naming the field."""
-        problem = self.problem()
+        problem = self.validate()
         if problem is not None:
             raise ValueError('invalid WireParams: ' + problem)
 
-    def problem(self) -> Optional[str]:
+    def validate(self) -> Optional[str]:
         """Return why these parameters are unusable, or None if they are fine."""
         for f in fields(self):
             value = getattr(self, f.name)
