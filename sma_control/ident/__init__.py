@@ -2,5 +2,6 @@
 
 #: the package's modules (``from sma_control.ident import *`` loads them all)
 __all__ = ['align', 'auto_design', 'bag_io', 'bag_writer', 'data', 'excitation', 'excite_record',
+           'experiment',
            'hysteresis_fit', 'model_kinds', 'param_file', 'pipeline', 'report', 'sdp', 'sriv',
            'staircase', 'structure_search']

@@ -31,6 +31,11 @@ Two experiments (``design``):
   that band plus 0 A, holds of ``auto_holds`` settling times) and runs its
   ``samples`` commands.
 
+The sequencing (which command answers which sample, the design from the
+staircase, when the run is complete, what the record says) is
+``sma_control.ident.experiment``; this node translates topics, timers,
+parameters and the bag to it.
+
 What ran (design, both parts' lengths, the stamp where the main part starts,
 the findings) is stored in the bag's ``metadata.yaml`` ``custom_data``
 (``sma_control.ident.excite_record``).  The bag is created at start (an
@@ -44,23 +49,20 @@ before discovery matched it would never reach the bag), or, for the
 latter, ``MATCH_TIMEOUT`` passed (then with a warning).  In event mode the
 force sample that arrived meanwhile is answered then.
 """
-from dataclasses import replace
 import time
-from typing import List, Optional
+from typing import Optional
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from sma_control.ident.auto_design import (AutoOptions, describe_design,
-                                           design_from_findings)
+from sma_control.ident.auto_design import AutoOptions
 from sma_control.ident.bag_io import decode_force
 from sma_control.ident.bag_writer import BagWriteError, ExperimentBag, STORAGES
 from sma_control.ident.excitation import PrsDesign
-from sma_control.ident.excite_record import DESIGNS, ExciteRecord
-from sma_control.ident.staircase import (StaircaseDesign, StaircaseError, analyse_staircase,
-                                         format_findings)
+from sma_control.ident.experiment import DesignError, Experiment, ExperimentPlan
+from sma_control.ident.staircase import StaircaseDesign
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
@@ -68,8 +70,6 @@ from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError, main_for
 
 MODES = ('event', 'timer')
-#: wall time after the last command to wait for its current/force answer [s]
-FINISH_WAIT = 1.0
 #: wall time to wait, once a plant answers, for the force and current subscriptions to be
 #: matched to a publisher; then the experiment starts anyway, with a warning [s]
 MATCH_TIMEOUT = 5.0
@@ -131,13 +131,16 @@ SPECS = [
 ]
 
 
-def _staircase(v: Values) -> StaircaseDesign:
-    return StaircaseDesign(max_current=v['max_current'], steps=v['staircase_steps'],
-                           hold=v['staircase_hold'], sample_rate=v['sample_rate'])
-
-
-def _auto_options(v: Values) -> AutoOptions:
-    return AutoOptions(band_levels=v['band_levels'], holds=tuple(v['auto_holds']))
+def _plan(v: Values) -> ExperimentPlan:
+    """Return the experiment the parameters describe."""
+    return ExperimentPlan(
+        design=v['design'],
+        prs=PrsDesign(samples=v['samples'], levels=tuple(v['levels']), hold_min=v['hold_min'],
+                      hold_max=v['hold_max'], sample_rate=v['sample_rate'], seed=v['seed']),
+        staircase=StaircaseDesign(max_current=v['max_current'], steps=v['staircase_steps'],
+                                  hold=v['staircase_hold'], sample_rate=v['sample_rate']),
+        auto=AutoOptions(band_levels=v['band_levels'], holds=tuple(v['auto_holds'])),
+        max_current=v['max_current'], paced_by_force=v['mode'] == 'event')
 
 
 def _validate(v: Values) -> Optional[str]:
@@ -145,67 +148,28 @@ def _validate(v: Values) -> Optional[str]:
         return f"storage must be 'mcap' or 'sqlite3', got {v['storage']!r}"
     if v['mode'] not in MODES:
         return f"mode must be 'event' or 'timer', got {v['mode']!r}"
-    if v['design'] not in DESIGNS:
-        return f"design must be 'prs' or 'auto', got {v['design']!r}"
-    if v['design'] == 'auto':   # levels and holds come from the staircase
-        return _staircase(v).validate() or _auto_options(v).validate()
-    levels = v['levels']
-    if len(set(levels)) < 2:
-        return f'levels needs at least two different currents, got {list(levels)}'
-    bad = [x for x in levels if not 0.0 <= x <= v['max_current']]
-    if bad:
-        return (f'levels {bad} outside [0, max_current = {v["max_current"]:g}] A: the wire '
-                f'must never be driven above its rated current')
-    if v['hold_min'] > v['hold_max']:
-        return f'hold_min {v["hold_min"]:g} s exceeds hold_max {v["hold_max"]:g} s'
-    if round(v['hold_min'] * v['sample_rate']) < 1:
-        return 'hold_min must be at least one sample period'
-    return None
+    return _plan(v).validate()
 
 
 class ExciteNode(Node):
-    """Send the commands, record force/current/current_command, close the bag."""
+    """Send the experiment's commands, record force/current/current_command, close the bag."""
 
     def __init__(self) -> None:
         super().__init__('excite')
         self.bag: Optional[ExperimentBag] = None
         self.params = ParameterSet(self, SPECS, _validate, self._apply)
         v = self.params.values
-        self.record = ExciteRecord(design=v['design'], samples=v['samples'],
-                                   sample_rate=v['sample_rate'], seed=v['seed'])
-        # the commands to send, in order; design:=auto appends the main part to the
-        # staircase once the staircase has been analysed
-        self.sequence: List[float] = []
-        self._designing = v['design'] == 'auto'
-        self._probe: List[float] = []           # design:=auto: the staircase's force answers
-        self._latest_force = float('nan')
-        self._latest_stamp_ns: Optional[int] = None
-        self._first_stamp_ns: Optional[int] = None
-        if self._designing:
-            staircase = _staircase(v)
-            self.sequence = staircase.sequence().tolist()
-            self.record = replace(self.record, staircase_samples=staircase.samples,
-                                  staircase={'steps': staircase.steps, 'hold': staircase.hold,
-                                             'max_current': staircase.max_current})
-        else:
-            self._use_main(PrsDesign(samples=v['samples'], levels=tuple(v['levels']),
-                                     hold_min=v['hold_min'], hold_max=v['hold_max'],
-                                     sample_rate=v['sample_rate'], seed=v['seed']))
+        self.experiment = Experiment(_plan(v))
         self.path = v['output'] or time.strftime('excite_%Y%m%d-%H%M%S')
         self.event_mode = v['mode'] == 'event'
-        self.sent = 0                   # commands sent
-        self.forces = 0                 # force samples recorded
-        self.currents = 0
         self.finished = False
         self.started = False
         self._force_seen = False        # a force sample arrived (start_timeout)
         self._pending_force: Optional[bytes] = None   # event mode: sample k = 0, unanswered
         self._match_since: Optional[float] = None
-        self._finish_at: Optional[float] = None
         self._t0 = time.monotonic()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._open_bag(v['storage'])
-        self._store_record()
         self.diagnostics = DiagnosticsPublisher(self)
         self.diagnostics.set(OK, 'waiting for force samples', {'bag': self.path})
         self.pub = self.create_publisher(Float64, topics.CURRENT_COMMAND, SENSOR_QOS)
@@ -218,30 +182,11 @@ class ExciteNode(Node):
         if not self.event_mode:
             self.create_timer(1.0 / v['sample_rate'], self._on_tick)
         self.create_timer(0.05, self._on_wall_tick, clock=self._wall)
-        if self._designing:
-            what = (f'design auto: a staircase of {self.record.staircase_samples} samples '
-                    f'(0-{v["max_current"]:g} A in {v["staircase_steps"]} stairs of '
-                    f'{v["staircase_hold"]:g} s, up and down), then {v["samples"]} samples '
-                    f'designed from it')
-        else:
-            what = f'{v["samples"]} samples, levels {list(v["levels"])} A'
         self.get_logger().info(f'recording to {self.path} ({v["storage"]}, {v["mode"]} '
-                               f'mode, {what})')
+                               f'mode, {self.experiment.plan.describe()})')
 
     def _apply(self, values: Values) -> None:
         pass   # every parameter is read-only: the experiment is fixed at start
-
-    def _use_main(self, design: PrsDesign) -> None:
-        """Append the main PRS to the commands and record it."""
-        self.sequence.extend(design.sequence().tolist())
-        self.record = replace(self.record, levels=tuple(design.levels),
-                              hold_min=design.hold_min, hold_max=design.hold_max)
-        self._store_record()
-
-    def _store_record(self) -> None:
-        """Put the record in the bag's custom_data (written to metadata.yaml on close)."""
-        if self.bag is not None:
-            self.bag.set_custom_data(self.record.custom_data())
 
     # -- bag -------------------------------------------------------------------------
     def _open_bag(self, storage: str) -> None:
@@ -252,6 +197,11 @@ class ExciteNode(Node):
                                      stamps=self.event_mode)
         except BagWriteError as exc:
             raise ConfigurationError(str(exc)) from None
+
+    def _close_bag(self) -> None:
+        """Store the record in custom_data (metadata.yaml) and close the bag."""
+        self.bag.set_custom_data(self.experiment.record.custom_data())
+        self.bag.close()
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -265,7 +215,7 @@ class ExciteNode(Node):
             return
         self._force_seen = True
         if self.event_mode:
-            if self.sent >= len(self.sequence) and not self._designing:
+            if self.experiment.complete:
                 self._finish('done')
                 return
             if not self.started:
@@ -277,24 +227,15 @@ class ExciteNode(Node):
         elif not self.started:
             return
         stamp = self.bag.write_force(raw, self._now_ns())
-        self.forces += 1
-        self._latest_stamp_ns = stamp
-        if self._first_stamp_ns is None:
-            self._first_stamp_ns = stamp
-        if self._designing:
-            self._latest_force = decode_force(raw)[1]
+        force = decode_force(raw)[1] if self.experiment.designing else float('nan')
+        self.experiment.on_force(stamp, force)
         if self.event_mode:
-            if self._designing:
-                if self.forces > 1:   # force sample k + 1 answers staircase command k
-                    self._probe.append(self._latest_force)
-                if self.sent == len(self.sequence):
-                    self._design_main()
-            self._command(self.sequence[self.sent])
+            self._next()
 
     def _on_current(self, raw: bytes) -> None:
         if self.started and self._recording() and not self.finished:
             self.bag.write_current(raw, self._now_ns())
-            self.currents += 1
+            self.experiment.on_current()
 
     def _on_tick(self) -> None:
         if self.finished or not self._recording():
@@ -303,15 +244,7 @@ class ExciteNode(Node):
             if not self._ready_to_start():
                 return
             self._start()
-        if self._designing:
-            if self.sent > 0:   # the newest force answers the previous staircase command
-                self._probe.append(self._latest_force)
-            if self.sent == len(self.sequence):
-                self._design_main()
-        if self.sent >= len(self.sequence):
-            self._finish('done')
-            return
-        self._command(self.sequence[self.sent])
+        self._next()
 
     def _on_wall_tick(self) -> None:
         """Start timeout, the wait for the last answer, progress diagnostics."""
@@ -328,17 +261,14 @@ class ExciteNode(Node):
                 self._abandon(f'force samples arrive, but nothing subscribes to '
                               f'{self.resolve_topic_name(topics.CURRENT_COMMAND)} within '
                               f'{timeout:g} s: is hardware or sim_plant running?')
-        if self.sent >= len(self.sequence) and not self.finished and not self._designing:
-            if self._finish_at is None:
-                self._finish_at = now + FINISH_WAIT
-            elif now >= self._finish_at:
-                self._finish('done')
+        if not self.finished and self.experiment.last_answer_overdue(now):
+            self._finish('done')
         if self.started and not self.finished:
+            e = self.experiment
             self.diagnostics.update_values(
-                sent=self.sent, samples=self.record.samples,
-                staircase_samples=self.record.staircase_samples,
-                phase='staircase' if self.sent < self.record.staircase_samples else 'main',
-                force_recorded=self.forces, current_recorded=self.currents)
+                sent=e.sent, samples=e.record.samples,
+                staircase_samples=e.record.staircase_samples, phase=e.phase,
+                force_recorded=e.forces, current_recorded=e.currents)
 
     # -- experiment ------------------------------------------------------------------
     def _ready_to_start(self) -> bool:
@@ -372,44 +302,21 @@ class ExciteNode(Node):
         self.diagnostics.set(OK, 'recording', {'bag': self.path})
         self.get_logger().info('plant found: experiment starts')
 
-    def _design_main(self) -> None:
-        """design:=auto: analyse the staircase, print the findings, append the main PRS."""
-        v = self.params.values
-        stairs = self.record.staircase_samples
+    def _next(self) -> None:
+        """Send the experiment's next command, or finish when it is complete."""
         try:
-            findings = analyse_staircase(self.sequence[:stairs], self._probe, v['sample_rate'])
-            main = design_from_findings(findings, v['max_current'], v['samples'],
-                                        v['sample_rate'], v['seed'], _auto_options(v))
-        except (StaircaseError, ValueError) as exc:
-            self.record = replace(self.record, error=str(exc))
-            self._store_record()
+            step = self.experiment.next_command()
+        except DesignError as exc:
             self._finish('design:=auto stopped after the staircase')
             raise ConfigurationError(f'design:=auto: {exc}; the staircase is kept in '
                                      f'{self.path}') from None
-        self._designing = False
-        rate = self._measured_rate()
-        if rate and abs(rate / v['sample_rate'] - 1.0) > 0.2:
-            findings.notes.append(
-                f'the force samples came at {rate:.4g} Hz, not sample_rate = '
-                f'{v["sample_rate"]:g} Hz: every time here is off by that ratio (the holds '
-                f'in samples are consistent); set sample_rate:={rate:.4g}')
-        self.record = replace(self.record, main_start_ns=self._latest_stamp_ns,
-                              findings=findings.as_dict())
-        self._use_main(main)
-        for line in f'{format_findings(findings)}\n{describe_design(main)}'.splitlines():
+        for line in step.log:
             self.get_logger().info(line)
-
-    def _measured_rate(self) -> Optional[float]:
-        """Force samples per second of the stamps so far (event mode), None if unknown."""
-        if not self.event_mode or self._first_stamp_ns is None or self.forces < 3:
-            return None
-        span = (self._latest_stamp_ns - self._first_stamp_ns) * 1e-9
-        return (self.forces - 1) / span if span > 0 else None
-
-    def _command(self, value: float) -> None:
-        self.pub.publish(Float64(data=float(value)))
-        self.bag.write_command(value, self._now_ns())
-        self.sent += 1
+        if step.command is None:
+            self._finish('done')
+            return
+        self.pub.publish(Float64(data=float(step.command)))
+        self.bag.write_command(step.command, self._now_ns())
 
     def _finish(self, why: str) -> None:
         if self.finished:
@@ -418,21 +325,13 @@ class ExciteNode(Node):
         self.pub.publish(Float64(data=0.0))
         if self._recording():
             self.bag.write_command(0.0, self._now_ns())
-            self.bag.close()
+            self._close_bag()
         self.diagnostics.set(OK, why, {'bag': self.path})
+        e = self.experiment
         self.get_logger().info(
-            f'{why}: {self.sent} commands{self._parts()}, {self.forces} force and '
-            f'{self.currents} current samples recorded in {self.path}')
+            f'{why}: {e.sent} commands{e.parts()}, {e.forces} force and '
+            f'{e.currents} current samples recorded in {self.path}')
         self.context.try_shutdown()
-
-    def _planned(self) -> int:
-        return self.record.staircase_samples + self.record.samples
-
-    def _parts(self) -> str:
-        stairs = self.record.staircase_samples
-        if not stairs:
-            return ''
-        return f' ({min(self.sent, stairs)} staircase + {max(0, self.sent - stairs)} main)'
 
     def _abandon(self, reason: str) -> None:
         """Nothing was recorded: remove the empty bag and exit with an error."""
@@ -453,13 +352,11 @@ class ExciteNode(Node):
             pass
         if self._recording():
             self.bag.write_command(0.0, self._now_ns())
-            if self._designing:
-                self.record = replace(self.record, error='interrupted during the staircase')
-                self._store_record()
-            self.bag.close()
+            self.experiment.interrupt()
+            self._close_bag()
             self.diagnostics.level = WARN
-            print(f'[excite] interrupted after {self.sent} of {self._planned()} commands; '
-                  f'bag closed: {self.path}', flush=True)
+            print(f'[excite] interrupted after {self.experiment.sent} of '
+                  f'{self.experiment.planned} commands; bag closed: {self.path}', flush=True)
 
 
 main = main_for(ExciteNode)
