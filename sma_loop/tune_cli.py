@@ -15,10 +15,8 @@ refused, 2 for invalid parameters.
 """
 import math
 import os
-import sys
 from typing import Any, Dict, List, Optional
 
-import rclpy
 from rclpy.node import Node
 import yaml
 
@@ -26,11 +24,9 @@ from sma_control.core.parameters import load_params_file, validate_parameters
 from sma_control.ident.param_file import leading_comments, params_text
 from sma_control.nodes import controller_node
 from sma_control.output_files import check_outputs, NewFiles, OutputError
-from sma_control.rosutil import cli
 from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
-from sma_control.rosutil.errors import ConfigurationError
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
-from sma_control.rosutil.runner import init_ros
+from sma_control.rosutil.runner import main_once_for
 from sma_control.trajectories import paper_trajectories
 from sma_loop import tune_report
 from sma_loop.progress import ProgressBar
@@ -265,31 +261,7 @@ class TuneNode(Node):
         return lines
 
 
-def run(args: Optional[List[str]] = None) -> int:
-    """Parse ROS arguments, run once, return the exit status."""
-    argv = sys.argv if args is None else args
-    node = None
-    try:
-        init_ros(argv)
-        node = TuneNode()
-        return node.run()
-    except ConfigurationError as exc:
-        cli.print_error(str(exc), 'tune')
-        return 2
-    except (TuneError, ApplyError, OutputError) as exc:
-        cli.print_error(str(exc), 'tune')
-        return 1
-    except KeyboardInterrupt:
-        cli.print_error('interrupted: nothing written', 'tune')
-        return 130
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+#: what ends ``tune`` with status 1 (the start file, the runs, a file or the controller refused)
+ERRORS = (TuneError, ApplyError, OutputError)
 
-
-def main() -> None:
-    """Console entry point: ``--help``, or one tuning."""
-    cli.exit_on_help(__name__)
-    sys.exit(run())
+main = main_once_for(TuneNode, ERRORS)

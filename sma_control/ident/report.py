@@ -1,8 +1,13 @@
 """
-Machine-readable summary and the plots of identify's report.
+What identify tells its user about an identification: console text, summary.json, plots.
 
-The paper's plots (Figs. 3 and 4, a1 against chi), the hysteresis model's
-(simulated force, the operator's loops) and the validation figure.
+The console text (``console_lines``) is what ``identify`` prints; the
+provenance comments (``identify_comments``) head the parameter file that
+``param_file.params_text`` writes; the report folder (``write_report``)
+holds the machine-readable summary, the SDP estimates and the plots: the
+paper's (Figs. 3 and 4, a1 against chi), the hysteresis model's (simulated
+force, the operator's loops) and the validation figure.  The lines both
+texts share (``model_lines``, ``validation_line``) are written once.
 
 Plots of an hour at 1 kHz would draw millions of points for nothing, so the
 time plots draw at most ``MAX_PLOT_POINTS`` evenly strided samples and say so
@@ -12,7 +17,7 @@ in their title.  Which files a report has depends on the kinds fitted
 import json
 import math
 import os
-from typing import Dict, List, Optional
+from typing import List, Optional, TYPE_CHECKING
 
 import numpy as np
 
@@ -21,7 +26,10 @@ from sma_control.ident.hysteresis_fit import HysteresisFit
 from sma_control.ident.model_kinds import Comparison
 from sma_control.ident.pipeline import Identification, InputFit
 from sma_control.ident.sriv import SrivResult
-from sma_control.ident.structure_search import row_summary
+from sma_control.ident.structure_search import format_table, row_summary
+
+if TYPE_CHECKING:
+    from sma_control.ident.identify_bag import IdentifyResult
 
 MAX_PLOT_POINTS = 20000
 SUMMARY = 'summary.json'
@@ -103,17 +111,17 @@ def hysteresis_summary(fit: HysteresisFit) -> dict:
     }
 
 
-def summary(comp: Comparison, provenance: Dict[str, object], samples: int,
-            period: float, notes: List[str]) -> dict:
+def summary(result: 'IdentifyResult') -> dict:
     """Return the whole summary, ready for JSON."""
+    comp = result.comparison
     val = comp.validation
     out = {
         'tool': 'sma_control identify',
-        **provenance,
-        'samples': samples,
-        'period_s': period,
-        'rate_hz': 1.0 / period,
-        'notes': list(notes),
+        **result.provenance,
+        'samples': result.samples,
+        'period_s': result.period,
+        'rate_hz': 1.0 / result.period,
+        'notes': list(result.notes),
         'written_model': comp.chosen,
         'validation': {
             'rt2': _f(comp.written.validation_rt2), 'bag': val.bag, 'samples': val.samples,
@@ -124,9 +132,21 @@ def summary(comp: Comparison, provenance: Dict[str, object], samples: int,
     if comp.ident is not None:
         out['chosen_input'] = comp.ident.chosen
         out['inputs'] = {name: fit_summary(fit) for name, fit in comp.ident.fits.items()}
+        out['table_text'] = {n: format_table(f.search) for n, f in comp.ident.fits.items()}
     if comp.hysteresis is not None:
         out['hysteresis'] = hysteresis_summary(comp.hysteresis)
     return out
+
+
+def write_report(folder: str, result: 'IdentifyResult') -> List[str]:
+    """Write every file of the report of ``result`` into ``folder``; return their names."""
+    comp = result.comparison
+    write_json(os.path.join(folder, SUMMARY), summary(result))
+    if comp.ident is not None:
+        write_sdp_csv(os.path.join(folder, SDP_CSV), comp.ident.fit)
+    a = result.aligned
+    plot_all(folder, comp, a.t, a.force, a.current, a.period)
+    return report_files(comp)
 
 
 def write_json(path: str, data: dict) -> None:
@@ -291,3 +311,145 @@ def _save(fig, folder: str, name: str) -> str:
     import matplotlib.pyplot as plt
     plt.close(fig)
     return path
+
+
+# -- text: the console, and the lines the parameter file repeats ----------------------
+
+
+def console_lines(result: 'IdentifyResult') -> List[str]:
+    """Return what ``identify`` prints about ``result``: fits, validation, the choice."""
+    comp = result.comparison
+    requested = result.options.model
+    lines = [f'identify: {result.bag.path}: {result.samples} samples at '
+             f'{1 / result.period:.6g} Hz']
+    lines += [f'  note: {n}' for n in result.notes]
+    if comp.ident is not None:
+        lines += _tvp_console(comp.ident, requested)
+    if comp.hysteresis is not None:
+        lines += [''] + hysteresis_lines(comp.hysteresis)
+        if comp.hysteresis.grid_scan:
+            lines.append('  grid (held-out R_T^2 of the last 25 %): ' + ', '.join(
+                f'{n}: {rt2_text(r)}' for n, r in comp.hysteresis.grid_scan))
+    lines += ['', validation_header(comp),
+              '  model        R_T^2 fit (whole bag)   R_T^2 validation']
+    for kind, res in comp.results.items():
+        lines.append(f'  {kind:<12} {rt2_text(res.fit_rt2):<23} {rt2_text(res.validation_rt2)}')
+    why = 'best validation R_T^2' if requested == 'auto' else 'as requested'
+    lines.append(f'writing model = {comp.chosen} ({why})')
+    return lines
+
+
+def _tvp_console(ident: Identification, requested: str) -> List[str]:
+    lines: List[str] = []
+    for name, fit in ident.fits.items():
+        lines += ['', f'input = {name}: ranked structures (SRIV, {fit.search_samples} samples)',
+                  format_table(fit.search, top=10),
+                  f'  linear {{1,1,1}}: a1 = {fit.linear.model.a[1]:.6g}, '
+                  f'b1 = {fit.linear.model.b[0]:.6g}, R_T^2 = {fit.linear.rt2:.4f} '
+                  f'(simulation), {fit.linear_rt2_one_step:.4f} (one step ahead)',
+                  f'  TVP: a1(chi) = {a1_text(fit.tvp.a1)}, b1 = {fit.tvp.b1:.6g}, '
+                  f'R_T^2 = {rt2_text(fit.tvp_rt2_sim)} (simulation), '
+                  f'{fit.tvp_rt2_one_step:.4f} (one step ahead); SDP NVR = {fit.sdp.nvr:.3g}']
+    warning = ident.static_warning()
+    if warning and requested in ('tvp', 'auto'):
+        lines += ['', f'warning: {warning}']
+    if ident.input_choice():
+        lines += ['', ident.input_choice()]
+    elif len(ident.fits) > 1:
+        better = max(ident.fits, key=lambda k: _ranked(ident.fits[k].tvp_rt2_sim))
+        lines += ['', f'better input (TVP R_T^2 in simulation): {better}; writing input = '
+                      f'{ident.options.input} as requested']
+    return lines
+
+
+def identify_comments(result: 'IdentifyResult', comment: str = '') -> List[str]:
+    """Return the provenance that heads identify's parameter file (``comment`` first)."""
+    comp = result.comparison
+    prov = result.provenance
+    lines = [comment] if comment else []
+    lines += [
+        'Controller parameters written by sma_control identify; load with',
+        '  controller --ros-args --params-file <this file>',
+        f'bag: {prov["bag"]} ({prov["storage"]})',
+        f'topics: {prov["force_topic"]} (force), {prov["current_topic"]} (current)',
+        f'samples: {result.samples}, sampling time {result.period:.6g} s '
+        f'({1 / result.period:.6g} Hz); the controller must run at this rate',
+    ]
+    lines += model_lines(comp)
+    lines.append(validation_line(comp))
+    if result.options.model == 'auto':
+        lines.append('model: auto, validation R_T^2 of each kind: ' + ', '.join(
+            f'{k} {rt2_text(r.validation_rt2)}' for k, r in comp.results.items()))
+    lines += [f'note: {n}' for n in result.notes]
+    return lines
+
+
+def model_lines(comp: Comparison) -> List[str]:
+    """Return the lines that say which model is written, its units and its fit."""
+    if comp.chosen == 'hysteresis':
+        return hysteresis_lines(comp.hysteresis)
+    ident = comp.ident
+    fit = ident.fit
+    lines = [
+        ident.input_choice() or f'input: {fit.input}',
+        f'units: y = (F - force_offset)/force_scale [N], v = (I - current_offset)/'
+        f'current_scale [A], u = {"v^2" if fit.input == "current_squared" else "v"}',
+    ]
+    if comp.chosen == 'linear':
+        lines.append(f'model: linear {{1,1,1}} SRIV, R_T^2 = {fit.linear.rt2:.4f} '
+                     f'(simulation), {fit.linear_rt2_one_step:.4f} (one step ahead)')
+    else:
+        lines.append(f'model: TVP a1(chi) = {a1_text(fit.tvp.a1)}, '
+                     f'chi = sqrt(y), R_T^2 = {fit.tvp_rt2_sim:.4f} (simulation), '
+                     f'{fit.tvp_rt2_one_step:.4f} (one step ahead)')
+        lines.append(f'       linear {{1,1,1}} for comparison: R_T^2 = '
+                     f'{fit.linear.rt2:.4f} (simulation)')
+        warning = ident.static_warning()
+        if warning:
+            lines.append(f'warning: {warning}')
+    for name, other in ident.fits.items():
+        if name != fit.input:
+            lines.append(f'other input {name}: TVP R_T^2 = {rt2_text(other.tvp_rt2_sim)} '
+                         f'(simulation)')
+    return lines
+
+
+def hysteresis_lines(fit: HysteresisFit) -> List[str]:
+    """Return the line that describes a hysteresis model and its fit."""
+    m = fit.model
+    active = sum(w > 0.0 for w in m.weights)
+    return [f'model: hysteresis, Preisach on {m.intervals} intervals of theta in '
+            f'[{m.thresholds[0]:.4g}, {m.thresholds[-1]:.4g}] ({active} of {len(m.weights)} '
+            f'relay cells weighted), tau = {m.tau:.4g} s, w0 = {m.force_offset:.4g} N, '
+            f'p = (I / {m.current_scale:.4g} A)^2, R_T^2 = {fit.rt2:.4f} (simulation from rest)'
+            + (f', fitted on every {fit.decimation}th sample' if fit.decimation > 1 else '')]
+
+
+def validation_header(comp: Comparison) -> str:
+    """Return the line that says what the models were validated on and how."""
+    val = comp.validation
+    if val.held_out:
+        return (f'validation: the last {val.samples} samples held out (models fitted on the '
+                f'first {val.start}, simulated from the first sample; the written model is '
+                f'then fitted on all samples)')
+    return (f'validation: {val.bag}, {val.samples} samples (models fitted on the whole bag, '
+            f'simulated from its first sample)')
+
+
+def validation_line(comp: Comparison) -> str:
+    """Return the written model's validation R_T^2 and where it was measured."""
+    val = comp.validation
+    where = (f'the last {val.samples} samples held out of the fit' if val.held_out
+             else f'{val.bag} ({val.samples} samples)')
+    return f'validation: R_T^2 = {rt2_text(comp.written.validation_rt2)} on {where}'
+
+
+def a1_text(coeffs) -> str:
+    """Return a1(chi) as text: ``c0 + c1*chi + c2*chi^2``."""
+    return ' + '.join(f'{c:.6g}' + (f'*chi^{i}' if i > 1 else '*chi' if i == 1 else '')
+                      for i, c in enumerate(coeffs))
+
+
+def _ranked(value: float) -> float:
+    """Rank an undefined (diverging) R_T^2 below every finite one."""
+    return value if math.isfinite(value) else -math.inf

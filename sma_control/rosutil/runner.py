@@ -9,12 +9,18 @@ the node is destroyed whatever ended the spin (signal, exception, external
 shutdown), which is where the hardware and the simulator write 0 A.  A node
 that sets ``exit_requested`` (e.g. a lifecycle node finalized by its
 ``shutdown`` transition) ends the process after its pending replies went out.
+
+The one-shot tools (``identify``, ``tune``) run once and exit with a status
+that says who refused: ``main_once_for(SomeNode, errors)`` builds the node,
+calls its ``run()`` and maps the outcome to 0 (done), 1 (one of ``errors``:
+the data, a file or a peer refused), 2 (invalid parameters) or 130
+(interrupted; nothing written), each error as one line.
 """
 import re
 import signal
 import sys
 import time
-from typing import Callable, List, Optional
+from typing import Callable, List, Optional, Sequence, Type
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -30,6 +36,8 @@ from sma_control.rosutil.params import refuse_unknown_parameters
 SIGNAL_LATENCY = 0.05
 #: seconds a node that asked to exit keeps spinning, so its last replies are delivered
 EXIT_LINGER = 0.3
+#: exit status of a one-shot tool stopped by Ctrl-C (128 + SIGINT, as a shell reports it)
+EXIT_INTERRUPTED = 130
 
 
 def init_ros(argv: List[str], **kwargs) -> None:
@@ -106,4 +114,48 @@ def main_for(factory: Callable[..., Node]) -> Callable[[], None]:
     def main() -> None:
         cli.exit_on_help(module.__name__)
         sys.exit(run_node(factory))
+    return main
+
+
+def run_once(factory: Callable[..., Node], errors: Sequence[Type[BaseException]],
+             args: Optional[List[str]] = None) -> int:
+    """
+    Create the node, return ``node.run()``'s status; map failures to 1, 2 or 130.
+
+    ``errors`` are the exceptions that mean the work was refused (exit 1);
+    a ``ConfigurationError`` means invalid parameters (exit 2).  Either is
+    printed as ``[<executable>] error: <reason>``.
+    """
+    argv = sys.argv if args is None else args
+    name = cli.executable_name(argv)
+    node = None
+    try:
+        init_ros(argv)
+        node = factory()
+        return node.run()
+    except ConfigurationError as exc:
+        cli.print_error(str(exc), name)
+        return 2
+    except tuple(errors) as exc:
+        cli.print_error(str(exc), name)
+        return 1
+    except KeyboardInterrupt:
+        cli.print_error('interrupted: nothing written', name)
+        return EXIT_INTERRUPTED
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def main_once_for(factory: Callable[..., Node],
+                  errors: Sequence[Type[BaseException]]) -> Callable[[], None]:
+    """Return a console-script ``main`` for a one-shot tool (``run_once``), as ``main_for``."""
+    module = sys.modules[factory.__module__]
+    cli.module_convention(module)
+
+    def main() -> None:
+        cli.exit_on_help(module.__name__)
+        sys.exit(run_once(factory, errors))
     return main
