@@ -296,18 +296,51 @@ def test_extreme_references_are_clamped_without_overflow(rig):
     loop.reference(6.0)
 
 
+def test_a_force_no_wire_reads_gets_no_command_and_a_warning(rig):
+    loop, core, _ = rig
+    reset_both(loop, core)
+    loop.reference(6.0)
+    assert loop.force(5.0)['command'] == pytest.approx(core.step(5.0, 6.0).command, abs=1e-12)
+    for bad in (1e308, -2000.0):
+        assert loop.silent_force(bad) == 0
+    loop.wait_diagnostic(DiagnosticStatus.WARN, 'ignored force samples beyond +-1000 N')
+    loop.wait_values({'implausible force samples ignored': '2'})
+    assert loop.force(5.0)['command'] == pytest.approx(core.step(5.0, 6.0).command, abs=1e-12)
+
+
+#: a set validated over reference_limits [0, 12] N whose a1 overflows at 900 N:
+#: chi^400 at chi = sqrt(900 / 20) = 6.7 (the runtime guard's case)
+FRAGILE = {'model__force_offset': 0.0, 'model__force_scale': 20.0,
+           'model__a1': [-0.9] + [0.0] * 399 + [1e5]}
+
+
 def test_a_sample_that_does_not_compute_gives_0_A_and_error_then_control_resumes(rig):
     loop, core, _ = rig
+    before = dict(zip(FRAGILE, loop.get(*(name.replace('__', '.') for name in FRAGILE))))
+    (result,) = loop.set(atomic=True, **FRAGILE)
+    assert result.successful, result.reason
+    values = load_params_file(share_config('paper_tvp.yaml'))
+    values.update({name.replace('__', '.'): v for name, v in FRAGILE.items()})
+    values['force_timeout'] = 3.0
+    core = GainScheduledPI(config_from_parameters(values))
+    try:
+        _fault_and_recovery(loop, core)
+    finally:
+        (result,) = loop.set(atomic=True, **before)
+        assert result.successful, result.reason
+
+
+def _fault_and_recovery(loop, core) -> None:
     reset_both(loop, core)
     loop.reference(6.0)
     for f in (5.0, 5.0):
         assert loop.force(f)['command'] == pytest.approx(core.step(f, 6.0).command, abs=1e-12)
     assert loop.commands[-1] > 0.0
-    state = loop.force(1e308)             # overflows the model units: y = inf
-    assert core.step(1e308, 6.0).fault    # the core resets the same way
+    state = loop.force(900.0)             # a plausible force where this a1 overflows
+    assert core.step(900.0, 6.0).fault    # the core resets the same way
     assert state['command'] == 0.0 and loop.commands[-1] == 0.0
     status = loop.wait_diagnostic(DiagnosticStatus.ERROR, 'non-finite control law at force '
-                                  '1e+308 N, reference 6 N (model output y = inf)')
+                                  '900 N, reference 6 N')
     assert status.message.endswith('0 A, state reset')
     # the first report, published at once (later ones may follow the recovery below)
     first = next(s for s in loop.diagnostics if s.message == status.message)

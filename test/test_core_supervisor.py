@@ -12,7 +12,8 @@ import pytest
 
 from sma_control.core.controller import GainScheduledPI
 from sma_control.core.hysteresis_control import HysteresisPI
-from sma_control.core.parameters import config_from_parameters, supervisor_config_from_parameters
+from sma_control.core.parameters import (config_from_parameters, supervisor_config_from_parameters,
+                                         validate_parameters)
 from sma_control.core.supervisor import (COMMAND, ERROR, InputSupervisor, OK, STATE_FIELDS,
                                          SupervisorConfig, validate_supervisor_config,
                                          WARN, WATCHDOG_TICKS)
@@ -101,6 +102,23 @@ def test_non_finite_force_samples_get_no_command_and_a_warning_for_one_tick():
     assert status.message == 'ignored non-finite inputs: 3 force, 0 reference samples so far'
     assert sup.force_sample(5.0, 1.0) is not None
     assert sup.tick()[1].message == 'controlling'        # one tick later: OK again
+
+
+@pytest.mark.parametrize('bad', [1000.5, -1e308, 1e300, -2000.0])
+def test_force_samples_no_wire_reads_get_no_command_and_a_warning(bad):
+    sup = supervisor()
+    sup.reference(6.0)
+    assert sup.force_sample(bad, 1.0) is None
+    note = sup.drain_notes()[-1]
+    assert note.throttle == 'implausible_force' and note.level == 'warning'
+    assert note.text.startswith(f'ignored a force sample of {bad:g} N, beyond +-1000 N')
+    assert sup.counts['implausible_force'] == 1 and sup.counts['samples'] == 0
+    status = sup.tick()[1]
+    assert status.level == WARN and status.message.startswith('ignored force samples beyond')
+    assert status.values['implausible force samples ignored'] == 1
+    # the limit itself is still a force; the next plausible sample is answered
+    assert sup.force_sample(1000.0, 2.0) is not None
+    assert sup.force_sample(5.0, 3.0)[COMMAND] >= 0.0
 
 
 def test_duplicated_and_older_stamps_are_ignored_unstamped_and_restarts_answered():
@@ -199,15 +217,23 @@ def test_silence_for_force_timeout_gives_zero_amperes_error_and_a_restart_from_z
 
 
 # --- the law's faults and warnings ------------------------------------------------------------
+#: valid over reference_limits [0, 12] N, but a1 overflows at 900 N: chi^400 at chi = 6.7
+FRAGILE_VALUES = {'model.force_offset': 0.0, 'model.force_scale': 20.0,
+                  'model.a1': [-0.9] + [0.0] * 399 + [1e5]}
+FRAGILE = config_from_parameters(FRAGILE_VALUES)
+
+
 def test_a_sample_that_does_not_compute_gives_zero_error_and_control_resumes():
-    sup, law = supervisor(), GainScheduledPI(LAW)
+    assert validate_parameters(dict(FRAGILE_VALUES)) is None
+    sup = InputSupervisor(FRAGILE, LIMITS, '/force')
+    law = GainScheduledPI(FRAGILE)
     sup.reference(6.0)
     for t in (1.0, 2.0):
         assert sup.force_sample(5.0, t)[COMMAND] == law.step(5.0, 6.0).command
-    row = sup.force_sample(1e308, 3.0)
+    row = sup.force_sample(900.0, 3.0)
     assert row[COMMAND] == 0.0 and sup.counts['faults'] == 1
     level, text = texts(sup)[-1]
-    assert level == 'error' and text.startswith('non-finite control law at force 1e+308 N')
+    assert level == 'error' and text.startswith('non-finite control law at force 900 N')
     status = sup.status()
     assert status.level == ERROR and status.message == text
     assert status.values['last command [A]'] == '0'
@@ -247,7 +273,8 @@ def test_the_status_values_count_every_event():
     sup = supervisor()
     values = sup.status().values
     assert set(values) == {
-        'force samples', 'non-finite force samples ignored', 'stale force samples ignored',
+        'force samples', 'non-finite force samples ignored',
+        'implausible force samples ignored', 'stale force samples ignored',
         'non-finite references ignored', 'references clamped', 'saturated samples',
         'force timeouts', 'non-finite law samples (0 A)', 'enabled', 'reference [N]',
         'last command [A]', 'last kp', 'last ki', 'model kind'}

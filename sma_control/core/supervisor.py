@@ -6,7 +6,11 @@ Pure python (no ROS), the controller's twin of ``sma_hw/safety.py``.  The
 request and watchdog tick through one :class:`InputSupervisor`, which owns
 the law; the node keeps parameters, topics and timers.  In the order applied:
 
-* a NaN/inf force or reference is ignored (counted, a throttled warning);
+* a NaN/inf force or reference is ignored (counted, a throttled warning),
+  and so is a force sample beyond ``FORCE_LIMIT`` (1000 N, ``bounds.py``):
+  no wire or load cell of a wire rig reads that, so it is a sensor or
+  transport fault, and answering it would drive the law far outside the
+  range its arithmetic was validated on;
 * a force sample not newer than the last one is ignored: answered again it
   would apply its integral increment twice (unstamped samples are taken in
   arrival order, a stamp older by more than ``force_timeout`` is a
@@ -31,6 +35,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
+from sma_control.core.bounds import FORCE_LIMIT
 from sma_control.core.controller_kinds import AnyConfig, Controller, make_controller, reconfigure
 from sma_control.core.gains import kp_warning as tvp_kp_warning, pole_placement_gains
 from sma_control.core.hysteresis_control import kp_warning as hysteresis_kp_warning
@@ -67,8 +72,8 @@ WATCHDOG_TICKS = 4
 KP_CHECK_POINTS = 64
 
 #: event counters (keys of ``InputSupervisor.counts``)
-COUNTS = ('samples', 'nan_force', 'stale_force', 'nan_reference', 'clamped', 'saturated',
-          'timeouts', 'faults')
+COUNTS = ('samples', 'nan_force', 'implausible_force', 'stale_force', 'nan_reference', 'clamped',
+          'saturated', 'timeouts', 'faults')
 
 _NAN = math.nan
 
@@ -212,12 +217,18 @@ class InputSupervisor:
 
         Return its state row (``STATE_FIELDS``; the command [A] at
         ``COMMAND``), or None if it gets no command (non-finite, duplicated
-        or out of order).
+        or out of order, or beyond ``FORCE_LIMIT``).
         """
         if not math.isfinite(force):
             self.counts['nan_force'] += 1
             self._note('warning', f'ignored a non-finite force sample ({force}): '
                        'no command for it', 'nan_force')
+            return None
+        if not abs(force) <= FORCE_LIMIT:
+            self.counts['implausible_force'] += 1
+            self._note('warning', f'ignored a force sample of {force:g} N, beyond '
+                       f'+-{FORCE_LIMIT:g} N (no wire reads that: a sensor fault?): no command '
+                       'for it', 'implausible_force')
             return None
         previous = self._last_stamp
         if not self._is_new_sample(stamp):
@@ -387,6 +398,9 @@ class InputSupervisor:
         elif new['nan_force'] or new['nan_reference']:
             level, message = WARN, (f"ignored non-finite inputs: {counts['nan_force']} force, "
                                     f"{counts['nan_reference']} reference samples so far")
+        elif new['implausible_force']:
+            level, message = WARN, (f"ignored force samples beyond +-{FORCE_LIMIT:g} N (a sensor "
+                                    f"fault?): {counts['implausible_force']} so far")
         elif new['stale_force']:
             level, message = WARN, (f"ignored duplicated or out-of-order force samples: "
                                     f"{counts['stale_force']} so far")
@@ -401,6 +415,7 @@ class InputSupervisor:
         values = {
             'force samples': counts['samples'],
             'non-finite force samples ignored': counts['nan_force'],
+            'implausible force samples ignored': counts['implausible_force'],
             'stale force samples ignored': counts['stale_force'],
             'non-finite references ignored': counts['nan_reference'],
             'references clamped': counts['clamped'],
