@@ -31,7 +31,7 @@ from sma_control.trajectories import paper_trajectories
 from sma_hw.plant.characterize import prs_current, run_open_loop, SAMPLE_TIME
 from sma_hw.plant.presets import preset
 from sma_loop.demo import controller_parameters, model_file
-from sma_loop.engine import LoopController, model_simulator, ModelPlant, run_loop, WirePlant
+from sma_loop.engine import LoopController, ModelPlant, run_loop, WirePlant
 
 CASES = (('paper_rig', 'tvp'), ('flexinol_ht', 'tvp'), ('paper_rig', 'linear'),
          ('model', 'tvp'), ('paper_rig', 'hysteresis'), ('model', 'hysteresis'))
@@ -57,7 +57,7 @@ def measure(plant_name: str, kind: str, repeats: int, files: dict) -> List[Tuple
     steps = paper_trajectories()['steps']
     rates = []
     for _ in range(repeats):
-        plant = (ModelPlant(model_simulator(loop.config)) if plant_name == 'model'
+        plant = (ModelPlant(loop.config.model) if plant_name == 'model'
                  else WirePlant(plant_name, 0))
         start, cpu = time.perf_counter(), time.process_time()
         result = run_loop(loop, plant, steps.waveform, steps.duration)

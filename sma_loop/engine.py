@@ -38,12 +38,11 @@ import math
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from sma_control.core.controller_kinds import AnyConfig
-from sma_control.core.hysteresis import HysteresisModel, HysteresisState
-from sma_control.core.model import ModelConfig
 from sma_control.core.parameters import (config_from_parameters,
                                          supervisor_config_from_parameters,
                                          validate_parameters)
 from sma_control.core.supervisor import COMMAND, InputSupervisor, SupervisorConfig
+from sma_control.core.wire_model import WireModel
 from sma_control.report import Trace
 from sma_control.trajectories import Waveform
 from sma_hw.backends import SimulatedRig
@@ -117,71 +116,6 @@ class WirePlant(Plant):
         return self.rig.apply(self.supervisor.command(current, t).current, t)
 
 
-class ModelSimulator(ABC):
-    """A wire model run as the plant: its own state, force out, current in."""
-
-    @abstractmethod
-    def initial_state(self) -> Any:
-        """Return the state at rest, 0 A."""
-
-    @abstractmethod
-    def force(self, state: Any) -> float:
-        """Return the model's force [N] in ``state``."""
-
-    @abstractmethod
-    def advance(self, state: Any, current: float) -> Any:
-        """Return the state one sample later with ``current`` [A] held."""
-
-
-class TvpSimulator(ModelSimulator):
-    """The paper's TVP (or linear) model: its state is its output y."""
-
-    def __init__(self, model: ModelConfig) -> None:
-        self.model = model
-
-    def initial_state(self) -> float:
-        """Return y = 0: the force at ``model.force_offset``, the data's rest."""
-        return 0.0
-
-    def force(self, state: float) -> float:
-        """Return the force [N] of output y."""
-        return self.model.y_to_force(state)
-
-    def advance(self, state: float, current: float) -> float:
-        """Return y[k+1] from y[k] and the current held over the sample."""
-        return self.model.next_output(state, self.model.current_to_u(current))
-
-
-class HysteresisSimulator(ModelSimulator):
-    """The hysteresis model: its state is its memory (thermal state, turning points)."""
-
-    def __init__(self, model: HysteresisModel) -> None:
-        self.model = model
-
-    def initial_state(self) -> HysteresisState:
-        """Return the wire at rest at 0 A, cold."""
-        return self.model.initial_state(0.0)
-
-    def force(self, state: HysteresisState) -> float:
-        """Return the model's force [N] in ``state``."""
-        return self.model.force(state)
-
-    def advance(self, state: HysteresisState, current: float) -> HysteresisState:
-        """Return the memory one sample later with ``current`` [A] held."""
-        state = state.copy()
-        self.model.step(state, current)
-        return state
-
-
-def model_simulator(config: AnyConfig) -> ModelSimulator:
-    """Return the simulator of the model a controller configuration carries."""
-    if isinstance(config.model, ModelConfig):
-        return TvpSimulator(config.model)
-    if isinstance(config.model, HysteresisModel):
-        return HysteresisSimulator(config.model)
-    raise ValueError(f'no plant simulator for model {type(config.model).__name__}')
-
-
 class ModelPlant(Plant):
     """
     A controller file's own model as the plant, one model step per sample.
@@ -190,19 +124,20 @@ class ModelPlant(Plant):
     says its rate).  The rig's safety rules apply as on the wire: currents
     in [0, max_current]; a force above ``max_force``, at or below 0 N (the
     load cell's lower rail, a slack wire) or not finite is a fault: the
-    model has left the range it was identified on.
+    model has left the range it was identified on.  The model is any
+    ``WireModel`` (a tvp model's state is its output, a hysteresis model's
+    its memory), started settled at 0 A.
     """
 
-    def __init__(self, simulator: ModelSimulator,
-                 safety: SafetyConfig = SafetyConfig()) -> None:
-        self.simulator = simulator
+    def __init__(self, model: WireModel, safety: SafetyConfig = SafetyConfig()) -> None:
+        self.model = model
         self.safety = safety
         self.fault = ''
 
     def start(self) -> None:
         """Rest state, 0 A."""
         self.supervisor = SafetySupervisor(self.safety)
-        self.state = self.simulator.initial_state()
+        self.state = self.model.initial_state(0.0)
         self.current = 0.0
         self._stepped = False
         self.fault = ''
@@ -210,9 +145,10 @@ class ModelPlant(Plant):
     def sample(self, t: float) -> float:
         """Advance one sample with the held current (none before the first) and read."""
         if self._stepped:
-            self.state = self.simulator.advance(self.state, self.current)
+            force = self.model.step(self.state, self.current)
+        else:
+            force = self.model.force(self.state)
         self._stepped = True
-        force = self.simulator.force(self.state)
         if not math.isfinite(force) or force <= 0.0:
             self.fault = f'the model diverged: force {force:.6g} N'
             self.current = 0.0

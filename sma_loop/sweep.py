@@ -27,7 +27,7 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 from sma_control.report import Score, score, Trace
 from sma_control.trajectories import paper_trajectories, Trajectory
 from sma_hw.plant.presets import PRESETS
-from sma_loop.engine import (LoopController, model_simulator, ModelPlant, Plant, run_loop,
+from sma_loop.engine import (LoopController, ModelPlant, Plant, run_loop,
                              SAMPLE_RATE, WirePlant)
 
 #: plant names: a simulator preset, or the controller file's own model
@@ -135,7 +135,7 @@ def trajectory_named(name: str) -> Trajectory:
 def make_plant(name: str, loop: LoopController, seed: int) -> Plant:
     """Return the plant ``name``: a simulator preset, or the controller's own model."""
     if name == MODEL_PLANT:
-        return ModelPlant(model_simulator(loop.config))
+        return ModelPlant(loop.config.model)
     return WirePlant(name, seed)
 
 

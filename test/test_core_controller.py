@@ -8,7 +8,7 @@ from hypothesis import given, settings, strategies as st
 
 from sma_control.core.controller import (ControllerConfig, GainScheduledPI,
                                          validate_config)
-from sma_control.core.model import ModelConfig
+from sma_control.core.model import TvpModel
 from sma_control.core.units import GRAM_FORCE
 
 from paper_models import LINEAR, TVP
@@ -17,16 +17,16 @@ from paper_models import LINEAR, TVP
 class FrozenPlant:
     """The model itself as the plant, in newtons and amperes."""
 
-    def __init__(self, model: ModelConfig, force: float) -> None:
+    def __init__(self, model: TvpModel, force: float) -> None:
         self.model = model
-        self.y = model.force_to_y(force)
+        self.state = model.state_at(force)
 
     @property
     def force(self) -> float:
-        return self.model.y_to_force(self.y)
+        return self.model.force(self.state)
 
     def step(self, current: float) -> None:
-        self.y = self.model.next_output(self.y, self.model.current_to_u(current))
+        self.model.step(self.state, current)
 
 
 def run(pi, plant, references):
@@ -51,7 +51,7 @@ def test_step_settles_with_zero_steady_state_error(model):
 
 def test_control_step_reports_error_in_newtons_and_the_scheduled_gains():
     pi = GainScheduledPI(ControllerConfig(TVP))
-    force = TVP.y_to_force(400.0)
+    force = TVP.units.y_to_force(400.0)
     s = pi.step(force, force + 0.5)
     assert s.error == pytest.approx(0.5)
     assert s.chi == pytest.approx(20.0)
@@ -73,8 +73,8 @@ def test_saturation_holds_limits_and_recovers_without_windup():
     assert low[0].command < 0.3
     assert abs(plant.force - 4.0) < 1e-6
     # a positional PI fed the same errors would still be wound up far past the limit
-    integral = sum(s.error for s in high) / LINEAR.force_scale * high[-1].ki
-    assert integral * LINEAR.current_scale > 1.0
+    integral = sum(s.error for s in high) / LINEAR.units.force_scale * high[-1].ki
+    assert integral * LINEAR.units.current_scale > 1.0
 
 
 def test_saturation_below_with_current_squared_is_safe():
@@ -100,7 +100,7 @@ def test_command_never_leaves_current_limits(samples, model, lo, hi):
 
 def test_gains_changing_every_sample_give_no_jump():
     """With constant error the increment is kI e only, whatever kp does."""
-    model = ModelConfig(b1=1.0, a1=(-0.9, -0.01))
+    model = TvpModel(b1=1.0, a1=(-0.9, -0.01))
     pi = GainScheduledPI(ControllerConfig(model, current_limits=(-1e9, 1e9)))
     pi.step(4.0, 5.0)
     prev = pi.step(4.0, 5.0)
@@ -119,8 +119,8 @@ def test_gains_changing_every_sample_give_no_jump():
 def test_reconfigure_to_equivalent_units_changes_nothing():
     """The same model in other units: switching mid-run leaves the commands identical."""
     kgf_ma = dataclasses.replace(  # y in kgf above preload, u in A^2
-        TVP, force_scale=1000 * GRAM_FORCE, a1=(-0.9665, -3e-4 * math.sqrt(1000.0)),
-        b1=1.64e-4 / 1000 * 1e6, current_scale=1.0)
+        TVP, a1=(-0.9665, -3e-4 * math.sqrt(1000.0)), b1=1.64e-4 / 1000 * 1e6,
+        units=dataclasses.replace(TVP.units, force_scale=1000 * GRAM_FORCE, current_scale=1.0))
     refs = [5.0] * 40 + [8.0] * 40 + [4.0] * 40
     plant_a = FrozenPlant(TVP, 3.0)
     plain = run(GainScheduledPI(ControllerConfig(TVP)), plant_a, refs)
@@ -179,7 +179,7 @@ def test_non_finite_inputs_raise_and_leave_state_alone():
 
 
 def test_deadband_skips_only_the_integral_increment():
-    model = ModelConfig(b1=1.0, a1=(-0.9,))
+    model = TvpModel(b1=1.0, a1=(-0.9,))
     banded = GainScheduledPI(ControllerConfig(model, error_deadband=0.1,
                                               current_limits=(-10, 10)))
     exact = GainScheduledPI(ControllerConfig(model, current_limits=(-10, 10)))
@@ -214,7 +214,7 @@ def test_feedforward_adds_the_model_steady_state_inside_saturation():
     force = 3.0
     s = pi.step(force, 6.0)
     # after a reset: full feedforward plus the integral increment, in mA^2
-    u = TVP.steady_state_u(TVP.force_to_y(6.0)) + s.ki * (6.0 - force) / GRAM_FORCE
+    u = TVP.steady_state_u(TVP.units.force_to_y(6.0)) + s.ki * (6.0 - force) / GRAM_FORCE
     assert s.command == pytest.approx(1e-3 * math.sqrt(u))
     # a reference above what 0.4 A can hold saturates, it does not exceed
     assert pi.step(force, 40.0).command == 0.4
@@ -226,9 +226,9 @@ def test_feedforward_moves_the_command_by_the_model_steady_state_change():
         plant = FrozenPlant(TVP, 3.0)
         run(pi, plant, [5.0] * 300)
         assert abs(plant.force - 5.0) < 1e-9
-        return TVP.current_to_u(pi.step(plant.force, 5.3).command)
+        return TVP.units.current_to_u(pi.step(plant.force, 5.3).command)
     extra = settled_then_step(True) - settled_then_step(False)
-    ff = TVP.steady_state_u(TVP.force_to_y(5.3)) - TVP.steady_state_u(TVP.force_to_y(5.0))
+    ff = TVP.steady_state_u(TVP.units.force_to_y(5.3)) - TVP.steady_state_u(TVP.units.force_to_y(5.0))
     assert ff > 1000.0   # mA^2: a real difference, not noise
     assert extra == pytest.approx(ff, rel=1e-4)
 
@@ -254,7 +254,7 @@ def test_reset_restarts_from_the_given_command_without_a_proportional_kick():
     pi.reset(0.1)
     assert pi.command == pytest.approx(0.1)
     s = pi.step(5.0, 6.0)
-    expect_u = LINEAR.current_to_u(0.1) + s.ki * 1.0 / LINEAR.force_scale
-    assert s.command == pytest.approx(LINEAR.u_to_current(expect_u))
+    expect_u = LINEAR.units.current_to_u(0.1) + s.ki * 1.0 / LINEAR.units.force_scale
+    assert s.command == pytest.approx(LINEAR.units.u_to_current(expect_u))
     pi.reset(5.0)   # clamped to the limits
     assert pi.command == 0.4

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 from sma_control.core.controller import ControllerConfig, GainScheduledPI
 from sma_control.core.gains import (closed_loop_matrix, kp_warning, pole_placement_gains,
                                     validate_design, validate_poles)
-from sma_control.core.model import ModelConfig
+from sma_control.core.model import TvpModel
 
 pole = st.floats(min_value=0.02, max_value=0.98)
 a1s = st.floats(min_value=-0.999, max_value=0.999)
@@ -15,7 +15,7 @@ b1s = st.floats(min_value=1e-4, max_value=10.0)
 
 def test_worked_number_of_control_law_md():
     # paper TVP model at y = 400: chi = 20, a1 = -0.9725
-    model = ModelConfig(b1=1.64e-4, a1=(-0.9665, -3e-4))
+    model = TvpModel(b1=1.64e-4, a1=(-0.9665, -3e-4))
     kp, ki = pole_placement_gains(model.a1_of_y(400.0), model.b1, (0.8, 0.8))
     assert kp == pytest.approx(2027.4, abs=0.05)
     assert ki == pytest.approx(243.9, abs=0.05)
@@ -42,7 +42,7 @@ def test_closed_loop_matrix_eigenvalues_are_the_requested_poles(a1, b1, l1, l2):
 @given(a1=a1s, b1=b1s, l1=pole, l2=pole)
 def test_controller_on_frozen_plant_has_the_requested_poles(a1, b1, l1, l2):
     """Simulate the real controller on y+ = -a1 y + b1 u and fit its recurrence."""
-    config = ControllerConfig(ModelConfig(b1=b1, a1=(a1,)), poles=(l1, l2),
+    config = ControllerConfig(TvpModel(b1=b1, a1=(a1,)), poles=(l1, l2),
                               current_limits=(-1e12, 1e12))
     pi = GainScheduledPI(config)
     y, ys = 1.0, []

@@ -11,7 +11,7 @@ from sma_control.core.gains import pole_placement_gains
 from sma_control.core.hysteresis_control import (carry_memory, HysteresisControllerConfig,
                                                  HysteresisPI, kp_warning,
                                                  validate_hysteresis_config)
-from sma_control.core.model import ModelConfig
+from sma_control.core.model import ModelUnits, TvpModel
 from sma_control.core.parameters import config_from_parameters, validate_model_parameters
 
 from hysteresis_models import random_model, wire_model  # noqa: I100 - test helper
@@ -178,8 +178,9 @@ def test_option_changes_are_bumpless():
 
 
 def test_switching_kinds_is_bumpless_both_ways():
-    linear = ControllerConfig(ModelConfig(b1=0.0256, a1=(-0.962,), force_offset=2.885,
-                                          force_scale=8.667, current_scale=0.4))
+    linear = ControllerConfig(TvpModel(b1=0.0256, a1=(-0.962,),
+                                       units=ModelUnits(force_offset=2.885, force_scale=8.667,
+                                                        current_scale=0.4)))
     ctrl = make_controller(linear)
     plant = ModelWire(WIRE)
     run(ctrl, plant, [6.0] * 400)
@@ -209,7 +210,7 @@ def test_switching_kinds_is_bumpless_both_ways():
     (dict(error_deadband=-0.1), 'error_deadband'),
     (dict(model=dataclasses.replace(WIRE, weights=(-1.0,) + WIRE.weights[1:])), '>= 0'),
     (dict(model=dataclasses.replace(WIRE, tau=math.nan)), 'model.tau'),
-    (dict(model=ModelConfig(b1=1.0, a1=(-0.9,))), 'hysteresis model'),
+    (dict(model=TvpModel(b1=1.0, a1=(-0.9,))), 'hysteresis model'),
 ])
 def test_invalid_configs_are_refused_and_change_nothing(change, words):
     bad = dataclasses.replace(FF, **change)

@@ -129,7 +129,11 @@ def test_the_operating_range_is_the_reference_range_widened_by_half_its_span():
 def test_the_range_check_bounds_every_value_of_the_sample(model_change, words):
     # models the physical bounds would refuse first: the range check is a second line
     config = config_from_parameters(sim_tvp())
-    config = dataclasses.replace(config, model=dataclasses.replace(config.model, **model_change))
+    model = config.model
+    unit_change = {k: v for k, v in model_change.items() if hasattr(model.units, k)}
+    model = dataclasses.replace(model, units=dataclasses.replace(model.units, **unit_change),
+                                **{k: v for k, v in model_change.items() if k not in unit_change})
+    config = dataclasses.replace(config, model=model)
     reason = validate_operating_range(config, [0.0, 12.0])
     assert reason is not None and words in reason, reason
 
@@ -174,6 +178,6 @@ def test_a_reconfigure_whose_held_feedforward_does_not_compute_holds_none():
               'model.a1': [-0.9] + [0.0] * 399 + [1e5]}
     assert service.set(narrow) is None
     model = config_from_parameters(service.values).model
-    assert not math.isfinite(model.steady_state_u(model.force_to_y(900.0)))
+    assert not math.isfinite(model.steady_state_u(model.units.force_to_y(900.0)))
     step = service.law.step(3.0, 12.0)        # the reference clamped to the new limits
     assert step.fault is None and 0.0 <= step.command <= 0.4

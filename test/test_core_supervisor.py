@@ -316,7 +316,7 @@ def test_gain_range_over_the_reference_limits_of_the_papers_model():
     from sma_control.core.supervisor import gain_range
     config = config_from_parameters(DEFAULTS)
     model = config.model
-    ends = model.a1_of_y(model.force_to_y(np.array([0.0, 12.0])))
+    ends = model.a1_of_y(model.units.force_to_y(np.array([0.0, 12.0])))
     kp, ki = pole_placement_gains(ends, model.b1, config.poles)
     assert gain_range(config, (0.0, 12.0)) == \
         f'kp {min(kp):.4g} .. {max(kp):.4g}, kI {ki:.4g}'

@@ -14,8 +14,7 @@ import pytest
 from sma_control.core.controller import GainScheduledPI
 from sma_control.trajectories import Waveform
 from sma_loop.demo import controller_parameters, model_file
-from sma_loop.engine import (HysteresisSimulator, LoopController, ModelPlant, Plant, run_loop,
-                             TvpSimulator, WirePlant)
+from sma_loop.engine import LoopController, ModelPlant, Plant, run_loop, WirePlant
 from sma_loop.lockstep import LoopSetup, run_closed_loop
 
 from hysteresis_models import wire_model  # noqa: I100 - test helper
@@ -107,7 +106,7 @@ def test_same_seed_same_trace_another_seed_another():
 def test_the_files_own_model_as_the_plant_tracks_a_step_without_error():
     params = shipped()
     loop = LoopController.from_parameters(params)
-    plant = ModelPlant(TvpSimulator(loop.config.model))
+    plant = ModelPlant(loop.config.model)
     result = run_loop(loop, plant, Waveform('step', offset=5.0, amplitude=3.0, period=10.0),
                       30.0)
     assert result.completed
@@ -121,7 +120,7 @@ def test_a_hysteresis_file_runs_on_its_own_model_and_on_the_wire():
     model = wire_model()
     loop = LoopController.from_parameters(dict(model.to_parameters(), feedforward=True))
     step = Waveform('step', offset=5.0, amplitude=3.0, period=20.0)
-    result = run_loop(loop, ModelPlant(HysteresisSimulator(model)), step, 40.0)
+    result = run_loop(loop, ModelPlant(model), step, 40.0)
     assert result.completed and abs(result.trace.force[-1] - 8.0) < 1e-3
     wire = run_loop(loop, WirePlant('flexinol_ht', 0), step, 40.0)
     assert wire.completed and wire.control_faults == 0
@@ -132,7 +131,7 @@ def test_a_diverging_model_stops_the_run_with_its_reason():
     params = shipped()
     loop = LoopController.from_parameters(params)
     runaway = dict(params, **{'model.a1': [-1.2]})   # open loop y[k+1] = 1.2 y[k] + b1 u
-    plant = ModelPlant(TvpSimulator(LoopController.from_parameters(runaway).config.model))
+    plant = ModelPlant(LoopController.from_parameters(runaway).config.model)
     result = run_loop(loop, plant, Waveform('constant', offset=6.0), 60.0)
     assert not result.completed
     assert 'overload' in result.failure

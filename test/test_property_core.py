@@ -6,6 +6,7 @@ the models, limits, options and inputs themselves (bounded example counts, no
 deadlines: nothing here is timed), so the safety promises hold for any
 configuration a user or ``identify`` can produce, not only for the shipped ones.
 """
+import dataclasses
 import math
 import os
 
@@ -16,12 +17,14 @@ from hypothesis import assume, given, HealthCheck, settings, strategies as st
 from controller_fuzz import (any_float, CoreController, plausible_sets, sample_runs,
                              set_sequences)
 from sma_control.core.controller import ControllerConfig, GainScheduledPI, validate_config
+from sma_control.core.controller_kinds import model_from_parameters
 from sma_control.core.gains import pole_placement_gains
-from sma_control.core.model import ModelConfig
+from sma_control.core.model import ModelUnits, TvpModel
 from sma_control.core.operating_range import operating_forces
 from sma_control.core.parameters import (config_from_parameters, DEFAULTS, load_params_file,
                                          NODE_DEFAULTS, validate_parameters)
 from sma_control.ident.data import check_series, DataError
+from sma_control.ident.param_file import params_text
 from sma_control.ident.sriv import sriv, Structure
 
 SETTINGS = settings(max_examples=60, deadline=None,
@@ -39,14 +42,14 @@ junk = st.one_of(st.none(), st.booleans(), st.text(max_size=5),
 @st.composite
 def models(draw):
     """Any usable model: b1 > 0, a1 of order 0..2, any offsets and scales, either input."""
-    return ModelConfig(
+    return TvpModel(
         b1=draw(st.floats(min_value=1e-6, max_value=10.0)),
         a1=tuple(draw(st.lists(st.floats(-2.0, 2.0), min_size=1, max_size=3))),
-        force_offset=draw(st.floats(-10.0, 10.0)),
-        force_scale=draw(positive),
-        current_offset=draw(st.floats(-0.1, 0.1)),
-        current_scale=draw(st.floats(min_value=1e-3, max_value=100.0)),
-        input=draw(st.sampled_from(['current', 'current_squared'])))
+        units=ModelUnits(force_offset=draw(st.floats(-10.0, 10.0)),
+                         force_scale=draw(positive),
+                         current_offset=draw(st.floats(-0.1, 0.1)),
+                         current_scale=draw(st.floats(min_value=1e-3, max_value=100.0)),
+                         input=draw(st.sampled_from(['current', 'current_squared']))))
 
 
 @st.composite
@@ -70,17 +73,32 @@ SIM_TVP = load_params_file(os.path.join(os.path.dirname(os.path.abspath(__file__
 @SETTINGS
 @given(models(), st.floats(-1.0, 1.0), st.floats(-1e3, 1e3))
 def test_model_unit_maps_are_monotone_inverse_and_finite(model, current, force):
-    y = model.force_to_y(force)
-    assert model.y_to_force(y) == pytest.approx(force, rel=1e-9, abs=1e-9)
-    u = model.current_to_u(current)
+    units = model.units
+    y = units.force_to_y(force)
+    assert units.y_to_force(y) == pytest.approx(force, rel=1e-9, abs=1e-9)
+    u = units.current_to_u(current)
     assert math.isfinite(u)
     assert math.isfinite(model.chi(y)) and model.chi(y) >= 0.0
-    back = model.u_to_current(u)
-    if model.squared and current < model.current_offset:
-        assert back == pytest.approx(model.current_offset)   # below the offset: no heating
+    back = units.u_to_current(u)
+    if units.squared and current < units.current_offset:
+        assert back == pytest.approx(units.current_offset)   # below the offset: no heating
     else:
         assert back == pytest.approx(current, rel=1e-6, abs=1e-9)
-    assert model.current_to_u(current + 0.01) >= u              # more current, never less u
+    assert units.current_to_u(current + 0.01) >= u              # more current, never less u
+
+
+@SETTINGS
+@given(model=models())
+def test_a_tvp_model_survives_its_parameters_and_a_parameter_file(model, tmp_path_factory):
+    """from_parameters(to_parameters(m)) == m, directly, by model.kind and through YAML."""
+    params = model.to_parameters()
+    assert params['model.kind'] == 'tvp'
+    assert TvpModel.from_parameters(params) == model
+    assert model_from_parameters(params) == model
+    assert config_from_parameters(params).model == model
+    path = tmp_path_factory.mktemp('tvp') / 'model.yaml'
+    path.write_text(params_text(params, ['round trip']))
+    assert model_from_parameters(load_params_file(str(path))) == model
 
 
 # --- gains and configuration ----------------------------------------------------------------
@@ -103,10 +121,10 @@ def test_any_parameter_value_is_either_usable_or_refused_with_a_reason(name, val
         return                  # e.g. a scalar where an array belongs: the node refuses it
     reason = validate_config(config)
     if reason is None:
-        numbers = (config.model.b1, *config.model.a1, config.model.force_offset,
-                   config.model.force_scale, config.model.current_offset,
-                   config.model.current_scale, *config.poles, *config.current_limits,
-                   config.error_deadband)
+        units = config.model.units
+        numbers = (config.model.b1, *config.model.a1, units.force_offset, units.force_scale,
+                   units.current_offset, units.current_scale, *config.poles,
+                   *config.current_limits, config.error_deadband)
         assert all(math.isfinite(v) for v in numbers)
         GainScheduledPI(config).step(5.0, 6.0)
     else:
@@ -117,7 +135,9 @@ def test_any_parameter_value_is_either_usable_or_refused_with_a_reason(name, val
 @given(configs(), st.sampled_from(['b1', 'force_scale', 'current_scale', 'force_offset']),
        st.sampled_from([math.nan, math.inf, -math.inf]))
 def test_non_finite_model_numbers_are_always_refused(config, field, bad):
-    model = ModelConfig(**{**config.model.__dict__, field: bad})
+    model = (dataclasses.replace(config.model, b1=bad) if field == 'b1' else
+             dataclasses.replace(config.model,
+                                 units=dataclasses.replace(config.model.units, **{field: bad})))
     broken = ControllerConfig(model=model, poles=config.poles,
                               current_limits=config.current_limits)
     assert validate_config(broken)

@@ -14,12 +14,13 @@ import math
 import numpy as np
 from hypothesis import given, HealthCheck, settings, strategies as st
 
-from sma_control.core.controller_kinds import make_controller, reconfigure
+from sma_control.core.controller_kinds import make_controller, model_from_parameters, reconfigure
 from sma_control.core.hysteresis import cell_count, HysteresisModel
 from sma_control.core.hysteresis_control import (HysteresisControllerConfig, HysteresisPI,
                                                  validate_hysteresis_config)
-from sma_control.core.parameters import (config_from_parameters, DEFAULTS,
+from sma_control.core.parameters import (config_from_parameters, DEFAULTS, load_params_file,
                                          validate_model_parameters)
+from sma_control.ident.param_file import params_text
 
 from hysteresis_models import wire_model  # noqa: I100 - test helper
 
@@ -65,6 +66,20 @@ def configs(draw):
         lead_step=draw(st.floats(1e-6, 10.0)), slope_floor=draw(st.floats(1e-6, 1e6)))
     assert validate_hysteresis_config(config) is None, validate_hysteresis_config(config)
     return config
+
+
+@SETTINGS
+@given(model=models())
+def test_a_hysteresis_model_survives_its_parameters_and_a_parameter_file(model,
+                                                                        tmp_path_factory):
+    """from_parameters(to_parameters(m)) == m, directly, by model.kind and through YAML."""
+    params = model.to_parameters()
+    assert HysteresisModel.from_parameters(params) == model
+    assert model_from_parameters(params) == model
+    assert config_from_parameters(params).model == model
+    path = tmp_path_factory.mktemp('hysteresis') / 'model.yaml'
+    path.write_text(params_text(params, ['round trip']))
+    assert model_from_parameters(load_params_file(str(path))) == model
 
 
 def check(ctrl, step, limits) -> None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Dict, NamedTuple, Optional, Tuple
 
 from sma_control.core.gains import pole_placement_gains, validate_design
-from sma_control.core.model import ModelConfig, polyval, validate_model
+from sma_control.core.model import polyval, TvpModel
 from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
 
 
@@ -23,7 +23,7 @@ from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
 class ControllerConfig:
     """Everything the control law needs; the defaults are the paper's choices."""
 
-    model: ModelConfig
+    model: TvpModel
     poles: Tuple[float, float] = (0.8, 0.8)             # closed-loop lambda1, lambda2
     current_limits: Tuple[float, float] = (0.0, 0.4)    # A
     error_deadband: float = 0.0                         # N; 0: the paper's law exactly
@@ -60,7 +60,7 @@ class ControlStep(NamedTuple):
 
 def validate_config(config: ControllerConfig) -> Optional[str]:
     """Return why ``config`` cannot be used, or None."""
-    reason = validate_model(config.model)
+    reason = config.model.validate()
     if reason:
         return reason
     reason = validate_design(config.model.b1, config.poles)
@@ -115,9 +115,10 @@ class GainScheduledPI:
         self._config = config
         model = config.model
         self._model = model
-        self._saturation = CurrentSaturation(model, config.current_limits)
-        self._force_offset = model.force_offset
-        self._force_scale = model.force_scale
+        self._units = model.units
+        self._saturation = CurrentSaturation(model.units, config.current_limits)
+        self._force_offset = model.units.force_offset
+        self._force_scale = model.units.force_scale
         self._a1 = model.a1
         self._b1 = model.b1
         self._poles = config.poles
@@ -173,7 +174,7 @@ class GainScheduledPI:
         With feedforward on, the next step adds the full feedforward current
         on top of ``command``.
         """
-        u = self._model.current_to_u(self._saturation.clamp_current(float(command)))
+        u = self._units.current_to_u(self._saturation.clamp_current(float(command)))
         self._pi.reset(self._saturation.apply(u)[0])
         self._ff_prev = 0.0
         self._last_reference = None
@@ -214,7 +215,7 @@ class GainScheduledPI:
             self._pi.e_prev = last_error / self._force_scale
         self._last_reference = last_reference
         if self._feedforward and last_reference is not None:
-            ff = self._model.steady_state_u(self._model.force_to_y(last_reference))
+            ff = self._model.steady_state_u(self._units.force_to_y(last_reference))
             self._ff_prev = ff if math.isfinite(ff) else 0.0
 
     def reconfigure(self, config: ControllerConfig) -> None:
@@ -232,13 +233,13 @@ class GainScheduledPI:
         e_prev = self._pi.e_prev
         self._install(config)
         self._pi.saturation = self._saturation
-        if _same_scaling(old, new):
+        if old.units == new.units:
             u = self._pi.u
         else:
             # Re-express the state in the new units: the same amperes and newtons.
-            u = new.current_to_u(current)
+            u = new.units.current_to_u(current)
             if e_prev is not None:
-                e_prev = e_prev * old.force_scale / new.force_scale
+                e_prev = e_prev * old.units.force_scale / new.units.force_scale
         self._pi.u = self._saturation.apply(u)[0]
         self._pi.e_prev = e_prev
         # The stored u already holds whatever feedforward was applied; count the
@@ -247,12 +248,8 @@ class GainScheduledPI:
         # changes act through it.
         self._ff_prev = 0.0
         if config.feedforward and self._last_reference is not None:
-            ff = new.steady_state_u(new.force_to_y(self._last_reference))
+            ff = new.steady_state_u(new.units.force_to_y(self._last_reference))
             # a last reference outside the new operating range may not compute:
             # count no feedforward as held then (the next step adds it in full)
             self._ff_prev = ff if math.isfinite(ff) else 0.0
 
-
-def _same_scaling(a: ModelConfig, b: ModelConfig) -> bool:
-    return (a.force_offset, a.force_scale, a.current_offset, a.current_scale, a.input) == \
-        (b.force_offset, b.force_scale, b.current_offset, b.current_scale, b.input)

@@ -1,21 +1,47 @@
 """
-One interface over the controller kinds, chosen by ``model.kind``.
+One interface over the controller kinds, chosen by ``model.kind``: the one place that dispatches.
 
-``tvp``: :class:`GainScheduledPI`, the paper's law (a linear PI is a tvp
-model with one a1 coefficient).  ``hysteresis``: :class:`HysteresisPI`, the
-model with memory.  Both take ``step(force, reference)`` and return a
-:class:`ControlStep`; the node, the demo and the closed-loop engine hold
-either through the functions here, and a change of kind at run time is
-bumpless (the new law continues from the old one's command and error).
+``tvp``: :class:`TvpModel` and :class:`GainScheduledPI`, the paper's law (a
+linear PI is a tvp model with one a1 coefficient).  ``hysteresis``:
+:class:`HysteresisModel` and :class:`HysteresisPI`, the model with memory.
+Both laws take ``step(force, reference)`` and return a :class:`ControlStep`;
+the node, the demo and the closed-loop engine hold either through the
+functions here, and a change of kind at run time is bumpless (the new law
+continues from the old one's command and error).  A new kind is one more
+entry in ``REGISTRY``.
 """
-from typing import Dict, Optional, Union
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple, Union
 
 from sma_control.core.controller import ControllerConfig, GainScheduledPI, validate_config
+from sma_control.core.hysteresis import HysteresisModel
 from sma_control.core.hysteresis_control import (HysteresisControllerConfig, HysteresisPI,
                                                  validate_hysteresis_config)
+from sma_control.core.model import TvpModel
+from sma_control.core.wire_model import ModelError, WireModel
+
+
+@dataclass(frozen=True)
+class Kind:
+    """What one ``model.kind`` brings: its model, its law and the law's own options."""
+
+    model: type                                  # a WireModel class
+    config: type                                 # the law's configuration
+    controller: type                             # the law
+    validate: Callable[[Any], Optional[str]]     # why a configuration is unusable, or None
+    options: Tuple[str, ...] = ()                # law parameters beyond the common ones
+
+
+#: ``model.kind`` -> what it brings
+REGISTRY: Dict[str, Kind] = {
+    'tvp': Kind(TvpModel, ControllerConfig, GainScheduledPI, validate_config),
+    'hysteresis': Kind(HysteresisModel, HysteresisControllerConfig, HysteresisPI,
+                       validate_hysteresis_config,
+                       ('feedforward_pole', 'reference_lead', 'lead_step', 'slope_floor')),
+}
 
 #: the values of the ``model.kind`` parameter
-KINDS = ('tvp', 'hysteresis')
+KINDS = tuple(REGISTRY)
 
 #: law options a controller file of each model kind is written with (``identify``):
 #: the hysteresis law is its inverse feedforward plus the local PI, so it is on
@@ -26,18 +52,27 @@ AnyConfig = Union[ControllerConfig, HysteresisControllerConfig]
 Controller = Union[GainScheduledPI, HysteresisPI]
 
 
+def kind_of(name: Any) -> Kind:
+    """Return what ``model.kind`` ``name`` brings; ValueError names the kinds there are."""
+    kind = REGISTRY.get(name) if isinstance(name, str) else None
+    if kind is None:
+        raise ModelError(f"model.kind must be one of {', '.join(KINDS)}, got {name!r}")
+    return kind
+
+
+def model_from_parameters(values: Mapping[str, Any]) -> WireModel:
+    """Build the model of ``values['model.kind']`` (tvp when absent); ModelError says why not."""
+    return kind_of(values.get('model.kind', 'tvp')).model.from_parameters(values)
+
+
 def validate_any_config(config: AnyConfig) -> Optional[str]:
     """Return why ``config`` (of either kind) cannot be used, or None."""
-    if isinstance(config, HysteresisControllerConfig):
-        return validate_hysteresis_config(config)
-    return validate_config(config)
+    return kind_of(config.kind).validate(config)
 
 
 def make_controller(config: AnyConfig) -> Controller:
     """Return the controller of ``config``'s kind (raises ValueError if it is invalid)."""
-    if isinstance(config, HysteresisControllerConfig):
-        return HysteresisPI(config)
-    return GainScheduledPI(config)
+    return kind_of(config.kind).controller(config)
 
 
 def reconfigure(controller: Controller, config: AnyConfig) -> Controller:

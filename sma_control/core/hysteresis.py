@@ -42,6 +42,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from sma_control.core.wire_model import ModelError, parameter_number
+
 KIND = 'hysteresis'
 #: largest scaled current v the model heats with: more is treated as V_MAX (p <= V_MAX^2)
 V_MAX = 2.0
@@ -71,10 +73,6 @@ PARAMETERS: Dict[str, Tuple[str, str, str]] = {
     'model.current_offset': ('double', 'A', 'current that heats nothing'),
     'model.current_scale': ('double', 'A', 'current of unit heating power (I_max)'),
 }
-
-
-class ModelError(ValueError):
-    """A model cannot be built or used; the message says why."""
 
 
 def cell_index(i: int, j: int) -> int:
@@ -846,14 +844,3 @@ def first_order(u: np.ndarray, alpha: float, y0: float) -> np.ndarray:
         out[s:s + m] = powers[:m] * (y + np.cumsum(u[s:s + m] * gain[:m]))
         y = float(out[s + m - 1])
     return out
-
-
-def parameter_number(value: Any) -> float:
-    """Return a parameter value as a float, NaN for what is no number (bool included)."""
-    # bool is an int: refuse it rather than read true as 1.0
-    if isinstance(value, bool):
-        return math.nan
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return math.nan

@@ -41,7 +41,7 @@ from typing import Deque, Dict, Optional, Tuple
 from sma_control.core.controller import ControlStep, validate_common_options
 from sma_control.core.gains import pole_placement_gains, validate_poles
 from sma_control.core.hysteresis import HysteresisModel, HysteresisState, KIND
-from sma_control.core.model import INPUT_CURRENT_SQUARED, ModelConfig
+from sma_control.core.model import INPUT_CURRENT_SQUARED, ModelUnits
 from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
 
 #: s: the reference slope for the lead is a secant over this window (robust to
@@ -94,15 +94,15 @@ def validate_hysteresis_config(config: HysteresisControllerConfig) -> Optional[s
     return None
 
 
-def power_scaling(model: HysteresisModel) -> ModelConfig:
+def power_scaling(model: HysteresisModel) -> ModelUnits:
     """
     Return the current <-> heating power map of ``model`` as the PI law's input scaling.
 
     p = ((I - current_offset) / current_scale)^2 is the tvp input map
-    ``current_squared`` (written once, in ``model.py``); b1 and a1 are unused.
+    ``current_squared`` (written once, in ``model.py``).
     """
-    return ModelConfig(b1=1.0, a1=(0.0,), current_offset=model.current_offset,
-                       current_scale=model.current_scale, input=INPUT_CURRENT_SQUARED)
+    return ModelUnits(current_offset=model.current_offset, current_scale=model.current_scale,
+                      input=INPUT_CURRENT_SQUARED)
 
 
 def kp_warning(config: HysteresisControllerConfig) -> Optional[str]:

@@ -13,7 +13,7 @@ import math
 from typing import Optional, Sequence, Tuple
 
 from sma_control.core.bounds import A1_LIMIT, FORCE_LIMIT, MODEL_VALUE_LIMIT
-from sma_control.core.model import finite_number, ModelConfig
+from sma_control.core.model import finite_number, TvpModel
 
 
 def validate_reference_limits(limits: Sequence[float]) -> Optional[str]:
@@ -63,11 +63,12 @@ def validate_operating_range(config, reference_limits: Sequence[float]) -> Optio
     reason = validate_reference_limits(reference_limits)
     if reason:
         return reason
-    model: ModelConfig = config.model
+    model: TvpModel = config.model
+    units = model.units
     f_lo, f_hi = operating_forces(reference_limits)
-    y_lo, y_hi = model.force_to_y(f_lo), model.force_to_y(f_hi)
+    y_lo, y_hi = units.force_to_y(f_lo), units.force_to_y(f_hi)
     span = float(reference_limits[1]) - float(reference_limits[0])
-    e_max = 1.5 * span / model.force_scale
+    e_max = 1.5 * span / units.force_scale
     where = (f'over the operating range {f_lo:g} .. {f_hi:g} N '
              f'(reference_limits widened by half their span)')
     reason = _bounded('model output y', max(abs(y_lo), abs(y_hi)), where, 'model.force_scale') or \
@@ -83,19 +84,19 @@ def validate_operating_range(config, reference_limits: Sequence[float]) -> Optio
     ki = (1.0 - l1) * (1.0 - l2) / model.b1
     if not (math.isfinite(kp_max) and math.isfinite(ki)):
         return f'the gains overflow {where}: |kp| up to {kp_max:g}, kI = {ki:g}'
-    u_ends = [model.current_to_u(c) for c in config.current_limits]
+    u_ends = [units.current_to_u(c) for c in config.current_limits]
     reason = _bounded('model input u at current_limits', max(abs(u) for u in u_ends), '',
                       'model.current_scale')
     if reason:
         return reason
     if config.feedforward:
-        y_ref = max(abs(model.force_to_y(r)) for r in reference_limits)
-        terms_ref = a1_term_sum(model.a1, model.chi(model.force_to_y(reference_limits[1])))
+        y_ref = max(abs(units.force_to_y(r)) for r in reference_limits)
+        terms_ref = a1_term_sum(model.a1, model.chi(units.force_to_y(reference_limits[1])))
         u_ff = y_ref * (1.0 + terms_ref) / abs(model.b1)
         reason = _bounded('feedforward input u', u_ff, 'over reference_limits', 'model.b1')
         if reason:
             return reason
-        currents = (model.u_to_current(u_ff), model.u_to_current(-u_ff))
+        currents = (units.u_to_current(u_ff), units.u_to_current(-u_ff))
         if not all(math.isfinite(c) for c in currents):
             return f'the feedforward current overflows over reference_limits ({currents})'
     return None

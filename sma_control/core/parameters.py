@@ -11,15 +11,12 @@ from typing import Any, Dict, Mapping, Optional
 
 import yaml
 
-from sma_control.core.controller import ControllerConfig
-from sma_control.core.controller_kinds import AnyConfig, KINDS, validate_any_config
-from sma_control.core.hysteresis import HysteresisModel, KIND as HYSTERESIS, ModelError
-from sma_control.core.hysteresis import parameter_number as _number
-from sma_control.core.hysteresis_control import HysteresisControllerConfig
-from sma_control.core.model import ModelConfig
+from sma_control.core.controller_kinds import AnyConfig, kind_of, validate_any_config
+from sma_control.core.hysteresis import KIND as HYSTERESIS
 from sma_control.core.operating_range import validate_operating_range
 from sma_control.core.supervisor import SupervisorConfig, validate_supervisor_config
 from sma_control.core.units import GRAM_FORCE
+from sma_control.core.wire_model import parameter_number as _number
 
 #: The paper's TVP model with y in gf above the 295 gf preload and u = I^2 in
 #: mA^2 (see config/paper_tvp.yaml for why this interpretation).
@@ -68,52 +65,23 @@ def config_from_parameters(values: Mapping[str, Any],
     """
     Build the configuration of ``model.kind`` from parameter values (missing names: ``defaults``).
 
-    Values are taken as given (no validation): pass the result to
-    ``validate_any_config`` to learn whether it is usable, or use
-    ``validate_model_parameters``, which also explains an unknown kind or an unset
-    entry.  Raises ValueError for an unknown kind or an entry of a type the
-    model cannot hold.
+    The model is the kind's own (``WireModel.from_parameters``, the kinds:
+    ``controller_kinds.REGISTRY``).  Values are taken as given (no
+    validation): pass the result to ``validate_any_config`` to learn whether
+    it is usable, or use ``validate_model_parameters``, which also explains an
+    unknown kind or an unset entry.  Raises ValueError (``ModelError``) for an
+    unknown kind or an entry of a type the model cannot hold.
     """
     v = dict(defaults)
     v.update(values)
-    kind = v['model.kind']
-    if kind == HYSTERESIS:
-        return _hysteresis_config(v)
-    if kind != 'tvp':
-        raise ValueError(f"model.kind must be one of {', '.join(KINDS)}, got {kind!r}")
-    model = ModelConfig(
-        b1=_number(v['model.b1']),
-        a1=tuple(_number(c) for c in v['model.a1']),
-        force_offset=_number(v['model.force_offset']),
-        force_scale=_number(v['model.force_scale']),
-        current_offset=_number(v['model.current_offset']),
-        current_scale=_number(v['model.current_scale']),
-        input=str(v['model.input']),
-    )
-    return ControllerConfig(
-        model=model,
+    kind = kind_of(v['model.kind'])
+    return kind.config(
+        model=kind.model.from_parameters(v),
         poles=tuple(_number(p) for p in v['poles']),
         current_limits=tuple(_number(c) for c in v['current_limits']),
         error_deadband=_number(v['error_deadband']),
         feedforward=v['feedforward'],
-    )
-
-
-def _hysteresis_config(v: Mapping[str, Any]) -> HysteresisControllerConfig:
-    try:
-        model = HysteresisModel.from_parameters(v)
-    except ModelError as exc:
-        raise ValueError(str(exc)) from exc
-    return HysteresisControllerConfig(
-        model=model,
-        poles=tuple(_number(p) for p in v['poles']),
-        current_limits=tuple(_number(c) for c in v['current_limits']),
-        error_deadband=_number(v['error_deadband']),
-        feedforward=v['feedforward'],
-        feedforward_pole=_number(v['feedforward_pole']),
-        reference_lead=_number(v['reference_lead']),
-        lead_step=_number(v['lead_step']),
-        slope_floor=_number(v['slope_floor']),
+        **{name: _number(v[name]) for name in kind.options},
     )
 
 
@@ -138,7 +106,7 @@ def validate_model_parameters(values: Mapping[str, Any],
     except ValueError as exc:
         return str(exc)
     except TypeError:
-        return 'model.a1, poles and current_limits must be arrays of numbers'
+        return 'poles and current_limits must be arrays of numbers'
     return validate_any_config(config)
 
 

@@ -16,12 +16,12 @@ law keeps its state and tells the caller, which decides what is safe.
 import math
 from typing import Optional, Tuple
 
-from sma_control.core.model import ModelConfig
+from sma_control.core.model import ModelUnits
 
 
 class CurrentSaturation:
     """
-    Clamp a model input u so that its current lies inside ``limits`` [A].
+    Clamp a model input u so that its current lies inside ``limits`` [A] (``units``: u <-> I).
 
     The map u -> I is non-decreasing (scales are > 0, sqrt is monotone), so
     clamping u to [u(I_min), u(I_max)] is clamping the current.  With
@@ -29,12 +29,12 @@ class CurrentSaturation:
     is max(I_min, current_offset).
     """
 
-    def __init__(self, model: ModelConfig, limits: Tuple[float, float]) -> None:
-        self.model = model
+    def __init__(self, units: ModelUnits, limits: Tuple[float, float]) -> None:
+        self.units = units
         self.current_min, self.current_max = float(limits[0]), float(limits[1])
-        self.u_min = model.current_to_u(self.current_min)
-        self.u_max = model.current_to_u(self.current_max)
-        self._current_at_u_min = self._clip(model.u_to_current(self.u_min))
+        self.u_min = units.current_to_u(self.current_min)
+        self.u_max = units.current_to_u(self.current_max)
+        self._current_at_u_min = self._clip(units.u_to_current(self.u_min))
 
     def _clip(self, current: float) -> float:
         # The final guard: never outside the limits, not even by a rounding error.
@@ -50,7 +50,7 @@ class CurrentSaturation:
             return self.u_max, self.current_max, u > self.u_max
         if u <= self.u_min:
             return self.u_min, self._current_at_u_min, u < self.u_min
-        return u, self._clip(self.model.u_to_current(u)), False
+        return u, self._clip(self.units.u_to_current(u)), False
 
     def clamp_current(self, current: float) -> float:
         """Return ``current`` [A] clamped to the current limits [A]."""

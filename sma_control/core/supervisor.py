@@ -121,7 +121,7 @@ def kp_warning_over(config: AnyConfig, reference_limits: Tuple[float, float]) ->
         return hysteresis_kp_warning(config)
     model = config.model
     forces = np.linspace(reference_limits[0], reference_limits[1], KP_CHECK_POINTS)
-    return tvp_kp_warning(model.a1_of_y(model.force_to_y(forces)), model.b1, config.poles)
+    return tvp_kp_warning(model.a1_of_y(model.units.force_to_y(forces)), model.b1, config.poles)
 
 
 def gain_range(config: AnyConfig, reference_limits: Tuple[float, float]) -> str:
@@ -137,7 +137,7 @@ def gain_range(config: AnyConfig, reference_limits: Tuple[float, float]) -> str:
                 f'{list(config.poles)} (gains follow the branch slope)')
     model = config.model
     forces = np.linspace(reference_limits[0], reference_limits[1], KP_CHECK_POINTS)
-    kp, ki = pole_placement_gains(model.a1_of_y(model.force_to_y(forces)), model.b1,
+    kp, ki = pole_placement_gains(model.a1_of_y(model.units.force_to_y(forces)), model.b1,
                                   config.poles)
     return f'kp {float(np.min(kp)):.4g} .. {float(np.max(kp)):.4g}, kI {float(ki):.4g}'
 

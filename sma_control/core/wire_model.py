@@ -5,12 +5,29 @@ One interface (issue 11): a model is a frozen value that says its
 ``kind``, validates itself with a reason, turns into the flat ``model.*``
 controller parameters and back, and runs from a state that the caller owns
 (so that a controller can save it, restore it and try moves on a copy).
-``sma_control.core.hysteresis.HysteresisModel`` implements it; the TVP
-model is to follow.
+``sma_control.core.model.TvpModel`` (the paper's TVP and linear models)
+and ``sma_control.core.hysteresis.HysteresisModel`` implement it; which
+class a ``model.kind`` names is ``controller_kinds.MODELS``.
 """
+import math
 from typing import Any, Dict, Mapping, Optional, Protocol, Sequence
 
 import numpy as np
+
+
+class ModelError(ValueError):
+    """A model cannot be built or used; the message says why."""
+
+
+def parameter_number(value: Any) -> float:
+    """Return a parameter value as a float, NaN for what is no number (bool included)."""
+    # bool is an int: refuse it rather than read true as 1.0
+    if isinstance(value, bool):
+        return math.nan
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 class WireModel(Protocol):
@@ -26,7 +43,7 @@ class WireModel(Protocol):
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> 'WireModel':
-        """Build the model from ``model.*`` parameters; ValueError names what is missing."""
+        """Build the model from ``model.*`` parameters; ModelError names what is missing."""
 
     def initial_state(self, current: float = 0.0) -> Any:
         """Return the state of a wire settled at ``current`` [A]."""

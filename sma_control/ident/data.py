@@ -3,18 +3,15 @@ Data checks and model units for identification.
 
 A model is only as good as its data: NaNs, a constant input or a handful of
 samples give numbers that look like a model and are not, so they are refused
-here with the reason.  ``Scaling`` records how newtons and amperes become the
-model's units (the paper's eqs. (1)-(2) when normalising), with the same
-field names the controller's ``model.*`` parameters use.
+here with the reason.  ``units_for`` chooses the model's units (the paper's
+eqs. (1)-(2) when normalising): the core's ``ModelUnits``, which the
+identified ``TvpModel`` carries and which convert newtons and amperes.
 """
-from dataclasses import asdict, dataclass
-from typing import Tuple
-
 import numpy as np
 
-from sma_control.core.model import INPUT_CURRENT, INPUT_CURRENT_SQUARED, INPUTS
+from sma_control.core.model import INPUTS, ModelUnits
 
-__all__ = ['DataError', 'INPUTS', 'Scaling', 'check_series', 'scaling_for']
+__all__ = ['DataError', 'INPUTS', 'check_series', 'units_for']
 
 
 class DataError(ValueError):
@@ -43,39 +40,14 @@ def check_series(force: np.ndarray, current: np.ndarray, min_samples: int) -> No
                             f'{len(x)} samples): nothing excites the dynamics')
 
 
-@dataclass(frozen=True)
-class Scaling:
-    """y = (F - force_offset)/force_scale; v = (I - current_offset)/current_scale; u = v or v^2."""
-
-    force_offset: float = 0.0
-    force_scale: float = 1.0
-    current_offset: float = 0.0
-    current_scale: float = 1.0
-    input: str = INPUT_CURRENT
-
-    def to_model(self, force: np.ndarray, current: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Return (y, u) in model units from force [N] and current [A]."""
-        y = (np.asarray(force, float) - self.force_offset) / self.force_scale
-        v = (np.asarray(current, float) - self.current_offset) / self.current_scale
-        return y, (v * v if self.input == INPUT_CURRENT_SQUARED else v)
-
-    def force_from_model(self, y: np.ndarray) -> np.ndarray:
-        """Return newtons from model output units."""
-        return np.asarray(y, float) * self.force_scale + self.force_offset
-
-    def as_dict(self) -> dict:
-        """Plain dict of the fields."""
-        return asdict(self)
-
-
-def scaling_for(force: np.ndarray, current: np.ndarray, normalize: bool,
-                input_name: str) -> Scaling:
-    """Return the scaling of eqs. (1)-(2) when ``normalize``, else identity (N and A)."""
+def units_for(force: np.ndarray, current: np.ndarray, normalize: bool,
+              input_name: str) -> ModelUnits:
+    """Return the model units of eqs. (1)-(2) when ``normalize``, else newtons and amperes."""
     if input_name not in INPUTS:
         raise DataError(f'input must be one of {list(INPUTS)}, got {input_name!r}')
     if not normalize:
-        return Scaling(input=input_name)
+        return ModelUnits(input=input_name)
     fmin, fmax = float(np.min(force)), float(np.max(force))
     imin, imax = float(np.min(current)), float(np.max(current))
-    return Scaling(force_offset=fmin, force_scale=fmax - fmin, current_offset=imin,
-                   current_scale=imax - imin, input=input_name)
+    return ModelUnits(force_offset=fmin, force_scale=fmax - fmin, current_offset=imin,
+                      current_scale=imax - imin, input=input_name)

@@ -15,8 +15,9 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from sma_control.ident.data import INPUTS, DataError, Scaling, check_series, scaling_for
-from sma_control.ident.sdp import (DEFAULT_MAX_POINTS, PolynomialFit, SdpResult, TvpModel,
+from sma_control.core.model import ModelUnits, TvpModel
+from sma_control.ident.data import INPUTS, DataError, check_series, units_for
+from sma_control.ident.sdp import (DEFAULT_MAX_POINTS, PolynomialFit, SdpResult,
                                    fit_polynomial, refine, sdp_a1)
 from sma_control.ident.sriv import SrivResult, Structure, rt2, sriv
 from sma_control.ident.structure_search import SearchRow, search
@@ -67,15 +68,15 @@ class Options:
 
 @dataclass
 class InputFit:
-    """Every result for one input transform, in model units."""
+    """Every result for one input transform: core models, and the series in their units."""
 
     input: str
-    scaling: Scaling
     y: np.ndarray
     u: np.ndarray
     search: List[SearchRow]
     search_samples: int
     linear: SrivResult          # {1,1,1}, all samples: the controller's linear model
+    linear_model: TvpModel      # ``linear`` as a core model (one a1 coefficient)
     best: SrivResult            # best-ranked structure, all samples
     sdp: SdpResult
     sdp_fit: PolynomialFit      # WLS on the SDP estimates
@@ -86,6 +87,11 @@ class InputFit:
     tvp_rt2_sim: float
     tvp_rt2_one_step: float
     tvp_steady_input_limit: float   # largest u with a steady state (TvpModel.steady_input_limit)
+
+    @property
+    def units(self) -> ModelUnits:
+        """Return the units of y and u (those of both models)."""
+        return self.tvp.units
 
     @property
     def tvp_statically_sound(self) -> bool:
@@ -153,8 +159,8 @@ def _finite_or(value: float, default: float) -> float:
 def fit_input(force: np.ndarray, current: np.ndarray, input_name: str,
               options: Options) -> InputFit:
     """Run search, first-order SRIV, SDP and the parametric TVP fit for one input."""
-    scaling = scaling_for(force, current, options.normalize, input_name)
-    y, u = scaling.to_model(force, current)
+    units = units_for(force, current, options.normalize, input_name)
+    y, u = units.force_to_y(force), units.current_to_u(current)
     n_search = min(len(y), options.search_samples)
     rows = search(y[:n_search], u[:n_search], options.structure_min, options.structure_max)
     linear = sriv(y, u, FIRST_ORDER)
@@ -164,18 +170,15 @@ def fit_input(force: np.ndarray, current: np.ndarray, input_name: str,
         best = sriv(y, u, usable[0].structure)
     sdp = sdp_a1(y, u, max_points=options.max_points)
     shape = fit_polynomial(sdp, options.a1_order)
-    start = TvpModel(sdp.b1, shape.coefficients)
-    tvp, tvp_sim = refine(y, u, start)
-    a = linear.model.a[1]
-    b = linear.model.b[0]
-    lin_pred = -a * y[:-1] + b * u[:-1]
+    tvp, tvp_sim = refine(y, u, TvpModel(sdp.b1, shape.coefficients, units))
+    linear_model = TvpModel(float(linear.model.b[0]), (float(linear.model.a[1]),), units)
     return InputFit(
-        input=input_name, scaling=scaling, y=y, u=u, search=rows, search_samples=n_search,
-        linear=linear, best=best, sdp=sdp, sdp_fit=shape, tvp=tvp,
+        input=input_name, y=y, u=u, search=rows, search_samples=n_search,
+        linear=linear, linear_model=linear_model, best=best, sdp=sdp, sdp_fit=shape, tvp=tvp,
         linear_sim=linear.model.simulate(u), tvp_sim=tvp_sim,
-        linear_rt2_one_step=rt2(y[1:], lin_pred),
+        linear_rt2_one_step=rt2(y[1:], linear_model.one_step_output(y, u)[1:]),
         tvp_rt2_sim=rt2(y, tvp_sim),
-        tvp_rt2_one_step=rt2(y[1:], tvp.one_step(y, u)[1:]),
+        tvp_rt2_one_step=rt2(y[1:], tvp.one_step_output(y, u)[1:]),
         tvp_steady_input_limit=_steady_limit(tvp, y))
 
 

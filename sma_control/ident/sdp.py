@@ -18,6 +18,9 @@ method is the plain per-sample SDP.
 
 Parametric stage: a1(chi) = c0 + c1 chi (+ ...) by weighted least squares on
 the SDP estimates (weights 1/se^2), then b1 re-estimated with that shape.
+
+The fits work in model units and return the core's ``TvpModel`` in the units
+of the model they start from.
 """
 import math
 from dataclasses import dataclass
@@ -26,54 +29,11 @@ from typing import List, Optional, Tuple
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from sma_control.core.model import one_step_output, simulate_output
+from sma_control.core.model import TvpModel
 
 #: blocks of sorted samples the Kalman filter runs over at most
 DEFAULT_MAX_POINTS = 4096
 LOG10_NVR_RANGE = (-10.0, 2.0)
-
-
-@dataclass(frozen=True)
-class TvpModel:
-    """y[k+1] = -a1(chi) y[k] + b1 u[k], a1(chi) = sum a1[i] chi^i, chi = sqrt(max(y[k], 0))."""
-
-    b1: float
-    a1: Tuple[float, ...]
-
-    def a1_at(self, chi: np.ndarray) -> np.ndarray:
-        """Evaluate a1(chi)."""
-        return np.polynomial.polynomial.polyval(np.asarray(chi, float), self.a1)
-
-    def one_step(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Predict y[k] from measured y[k-1] and u[k-1] (k >= 1; element 0 is y[0])."""
-        return one_step_output(self.b1, self.a1, y, u)
-
-    def simulate(self, u: np.ndarray, y0: float = 0.0) -> np.ndarray:
-        """Simulate the model from y0 on its own output (``core.model.simulate_output``)."""
-        return simulate_output(self.b1, self.a1, u, y0)
-
-    def steady_input_limit(self, y_limit: float, points: int = 4001) -> float:
-        """
-        Return the largest input u with a stable steady state y in [0, y_limit].
-
-        The steady state solves g(y) = y (1 + a1(chi)) = b1 u.  Where a1 grows
-        towards -1 with y (c1 < 0, as on a wire whose gain rises with force),
-        g peaks and then falls: above that peak the model has no steady state
-        and its open-loop output runs away.  A model used for feedforward or
-        simulation is only sound for inputs below this limit; ``inf`` when g
-        keeps rising up to ``y_limit``.
-        """
-        if not (math.isfinite(y_limit) and y_limit > 0.0):
-            raise ValueError(f'y_limit must be a positive number, got {y_limit}')
-        if not all(math.isfinite(c) for c in (self.b1,) + tuple(self.a1)) or self.b1 == 0.0:
-            raise ValueError(f'the model must be finite with b1 != 0, got b1 = {self.b1}, '
-                             f'a1 = {list(self.a1)}')
-        y = np.linspace(0.0, float(y_limit), points)
-        g = y * (1.0 + self.a1_at(np.sqrt(y)))
-        falling = np.nonzero(np.diff(g) <= 0.0)[0]
-        if len(falling) == 0:
-            return math.inf
-        return float(g[falling[0]] / self.b1)
 
 
 @dataclass(frozen=True)
@@ -266,15 +226,14 @@ def fit_polynomial(sdp: SdpResult, order: int = 1) -> PolynomialFit:
                          tuple(float(s) for s in np.sqrt(np.abs(np.diag(cov)))))
 
 
-def refit_b1(y: np.ndarray, u: np.ndarray, a1: Tuple[float, ...]) -> TvpModel:
-    """Re-estimate b1 by least squares with the a1(chi) shape held fixed."""
+def refit_b1(y: np.ndarray, u: np.ndarray, shape: TvpModel) -> TvpModel:
+    """Re-estimate b1 by least squares with the a1(chi) shape of ``shape`` held fixed."""
     y = np.asarray(y, float)
     u = np.asarray(u, float)
     prev, inp = y[:-1], u[:-1]
-    shape = TvpModel(0.0, tuple(a1))
-    partial = y[1:] + shape.a1_at(np.sqrt(np.maximum(prev, 0.0))) * prev
+    partial = y[1:] + shape.a1_of_y(prev) * prev
     b1 = float(np.dot(inp, partial) / np.dot(inp, inp))
-    return TvpModel(b1, tuple(a1))
+    return shape.with_coefficients(b1, shape.a1)
 
 
 def _shape_regressors(y: np.ndarray, u: np.ndarray, order: int) -> np.ndarray:
@@ -287,7 +246,7 @@ def _shape_regressors(y: np.ndarray, u: np.ndarray, order: int) -> np.ndarray:
 def refine(y: np.ndarray, u: np.ndarray, start: TvpModel,
            iterations: int = 1) -> Tuple[TvpModel, np.ndarray]:
     """
-    Re-estimate c_i and b1 of the fixed-shape model by instrumental variables.
+    Re-estimate c_i and b1 of the fixed-shape model by instrumental variables (units kept).
 
     The model is linear in its parameters; least squares on it would be biased
     by noise on the measured output (as ARX is), so the instruments are built
@@ -301,7 +260,7 @@ def refine(y: np.ndarray, u: np.ndarray, start: TvpModel,
     order = len(start.a1) - 1
     reg = _shape_regressors(y, u, order)
     model = start
-    x_hat = model.simulate(u, y0=float(y[0]))
+    x_hat = model.simulate_output(u, y0=float(y[0]))
     for _ in range(iterations):
         if not np.all(np.isfinite(x_hat)):
             break
@@ -310,8 +269,9 @@ def refine(y: np.ndarray, u: np.ndarray, start: TvpModel,
             theta = np.linalg.solve(inst.T @ reg, inst.T @ y[1:])
         except np.linalg.LinAlgError:
             break
-        candidate = TvpModel(float(theta[-1]), tuple(float(c) for c in theta[:-1]))
-        sim = candidate.simulate(u, y0=float(y[0]))
+        candidate = start.with_coefficients(float(theta[-1]),
+                                            tuple(float(c) for c in theta[:-1]))
+        sim = candidate.simulate_output(u, y0=float(y[0]))
         if not np.all(np.isfinite(sim)) and np.all(np.isfinite(x_hat)):
             break
         model, x_hat = candidate, sim
