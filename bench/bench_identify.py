@@ -22,9 +22,9 @@ import time
 import numpy as np
 
 import benchlib  # noqa: F401  (DDS isolation)
+from sma_control.core.model import ModelUnits, TvpModel
 from sma_control.ident.bag_io import FLOAT_TYPE, FORCE_TYPE, typestore
 from sma_control.ident.excitation import prs_levels
-from sma_control.ident.sdp import TvpModel
 from sma_control.ident.structure_search import search
 
 RATE = 1000.0
@@ -60,9 +60,10 @@ def write_bag(path: str, storage: str) -> None:
     """One hour at 1 kHz of a TVP wire driven by a multi-level PRS, u = I^2."""
     t0 = time.perf_counter()
     current = prs_levels(SAMPLES, [0.0, 0.1, 0.2, 0.3, 0.35, 0.4], 1000, 5000, seed=1)
-    wire = TvpModel(b1=5e-4, a1=(-0.9990, -5e-4))    # 1 kHz: time constants of seconds
-    y = wire.simulate((current / 0.4) ** 2)
-    force = 2.9 + 8.9 * y + np.random.default_rng(2).normal(0.0, 0.01, SAMPLES)
+    wire = TvpModel(b1=5e-4, a1=(-0.9990, -5e-4),    # 1 kHz: time constants of seconds
+                    units=ModelUnits(force_offset=2.9, force_scale=8.9, current_scale=0.4,
+                                     input='current_squared'))
+    force = wire.simulate(current) + np.random.default_rng(2).normal(0.0, 0.01, SAMPLES)
     write_series_bag(path, storage, force, current, RATE)
     print(f'wrote {path}: 3 x {SAMPLES} messages in {time.perf_counter() - t0:.1f} s')
 

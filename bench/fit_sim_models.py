@@ -32,8 +32,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from sma_control.core.gains import pole_placement_gains
+from sma_control.core.model import TvpModel
 from sma_control.core.units import GRAM_FORCE
-from sma_control.ident.sdp import TvpModel
 from sma_control.ident.sriv import rt2
 from sma_hw.plant.characterize import (fit_first_order, prs_current, run_open_loop, settle,
                                        SAMPLE_TIME)
@@ -58,7 +58,7 @@ class TvpFit:
 def simulate_tvp(theta: Sequence[float], y0: float, u: np.ndarray) -> np.ndarray:
     """Run the TVP model (c0, c1, b1) from y0 on the input u; a diverged run gives 1e9."""
     c0, c1, b1 = (float(t) for t in theta)
-    return np.nan_to_num(TvpModel(b1, (c0, c1)).simulate(u, y0=y0), nan=1e9)
+    return np.nan_to_num(TvpModel(b1, (c0, c1)).simulate_output(u, y0=y0), nan=1e9)
 
 
 def fit_tvp(y: np.ndarray, u: np.ndarray) -> TvpFit:
@@ -69,7 +69,7 @@ def fit_tvp(y: np.ndarray, u: np.ndarray) -> TvpFit:
     result = least_squares(lambda th: simulate_tvp(th, y[0], u) - y, theta0,
                            x_scale=np.abs(theta0) + 1e-12)
     c0, c1, b1 = result.x
-    one_step = TvpModel(b1, (c0, c1)).one_step(y, u)[1:]
+    one_step = TvpModel(b1, (c0, c1)).one_step_output(y, u)[1:]
     return TvpFit(float(c0), float(c1), float(b1),
                   rt2(y, simulate_tvp(result.x, y[0], u)),
                   rt2(y[1:], one_step))
@@ -136,7 +136,7 @@ def main(argv=None) -> int:
     lin = fit_first_order(y_n, u_n)
     lin_sq = fit_first_order(y_n, u_n ** 2)
     cy, cu = norm(check_force, check_current)
-    sim_check = TvpModel(lin.b1, (lin.a1,)).simulate(cu, y0=cy[0])
+    sim_check = TvpModel(lin.b1, (lin.a1,)).simulate_output(cu, y0=cy[0])
     kp_lin, ki_lin = pole_placement_gains(np.array([lin.a1]), lin.b1, POLES)
     print(f'linear (u = I normalised): a1 = {lin.a1:.5f}, b1 = {lin.b1:.5f}, R_T^2 = {lin.r2:.3f}'
           f' (fresh data: {rt2(cy, sim_check):.3f}); with u = I^2: R_T^2 = '
@@ -236,21 +236,20 @@ def report_shipped(fit: TvpFit, input_name: str, f_min: float, check_current: np
     models = {}
     for name in ('sim_tvp', 'sim_linear'):
         cfg = config_from_parameters(load_params_file(os.path.join(CONFIG, name + '.yaml')))
-        m = cfg.model
-        models[name] = (m, TvpModel(m.b1, tuple(m.a1)))
-        y, u = m.force_to_y(check_force), m.current_to_u(check_current)
-        fresh = rt2(y, models[name][1].simulate(u, y0=float(y[0])))
-        kp, ki = pole_placement_gains(m.a1_of_y(m.force_to_y(forces)), m.b1, cfg.poles)
+        m = models[name] = cfg.model
+        y, u = m.units.force_to_y(check_force), m.units.current_to_u(check_current)
+        fresh = rt2(y, m.simulate_output(u, y0=float(y[0])))
+        kp, ki = pole_placement_gains(m.a1_of_y(m.units.force_to_y(forces)), m.b1, cfg.poles)
         print(f'shipped {name}.yaml: R_T^2 (simulation) on the fresh PRS {fresh:.3f}; over '
               f'{forces[0]:.2f}-{forces[-1]:.2f} N kp = {np.min(kp):.4g}-{np.max(kp):.4g}, '
               f'kI = {float(ki):.4g} (model units)')
-    model, tvp_model = models['sim_tvp']
+    model = models['sim_tvp']
     print('steady force [N] at constant current: plant | shipped sim_tvp.yaml (identify) | '
           'this least-squares fit')
     for current in (0.1, 0.2, 0.3, 0.35, 0.4):
         plant = settle(SmaWire(preset('paper_rig')), current)
-        y = tvp_model.simulate(np.full(3000, float(model.current_to_u(current))))[-1]
-        print(f'  {current:.2f} A: {plant:6.3f} | {model.y_to_force(y):6.3f} | '
+        y = model.simulate_output(np.full(3000, float(model.units.current_to_u(current))))[-1]
+        print(f'  {current:.2f} A: {plant:6.3f} | {model.units.y_to_force(y):6.3f} | '
               f'{steady_force_tvp(fit, input_name, f_min, current):6.3f}')
 
 

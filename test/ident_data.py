@@ -2,8 +2,8 @@
 import numpy as np
 from scipy.signal import lfilter
 
+from sma_control.core.model import TvpModel
 from sma_control.ident.excitation import prs_levels
-from sma_control.ident.sdp import TvpModel
 
 N = 4047
 LEVELS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -27,5 +27,5 @@ def tvp_data(model: TvpModel, u: np.ndarray, noise: float, seed: int = 0) -> np.
     y = np.zeros(len(u))
     for k in range(1, len(u)):
         chi = np.sqrt(max(y[k - 1], 0.0))
-        y[k] = -model.a1_at(chi) * y[k - 1] + model.b1 * u[k - 1] + e[k]
+        y[k] = -model.a1_of_chi(chi) * y[k - 1] + model.b1 * u[k - 1] + e[k]
     return y

@@ -21,7 +21,7 @@ def test_paper_config_is_valid_with_positive_gains_over_the_force_range(name):
     config = config_from_parameters(values)
     assert validate_config(config) is None
     model = config.model
-    kp, ki = pole_placement_gains(model.a1_of_y(model.force_to_y(FORCES)), model.b1,
+    kp, ki = pole_placement_gains(model.a1_of_y(model.units.force_to_y(FORCES)), model.b1,
                                   config.poles)
     assert np.all(kp > 0) and ki > 0
 
@@ -29,9 +29,9 @@ def test_paper_config_is_valid_with_positive_gains_over_the_force_range(name):
 def test_paper_tvp_is_the_papers_model_and_interpretation():
     config = config_from_parameters(load_params_file(os.path.join(CONFIG, 'paper_tvp.yaml')))
     m = config.model
-    assert (m.b1, m.a1, m.input) == (1.64e-4, (-0.9665, -3e-4), 'current_squared')
-    assert m.force_offset == pytest.approx(2.893, abs=1e-3)   # 295 gf preload removed
-    assert m.y_to_force(1.0) - m.y_to_force(0.0) == pytest.approx(GRAM_FORCE)
+    assert (m.b1, m.a1, m.units.input) == (1.64e-4, (-0.9665, -3e-4), 'current_squared')
+    assert m.units.force_offset == pytest.approx(2.893, abs=1e-3)   # 295 gf preload removed
+    assert m.units.y_to_force(1.0) - m.units.y_to_force(0.0) == pytest.approx(GRAM_FORCE)
     # its steady state covers the rig's range inside 0..0.4 A
     assert 0.3 < m.steady_state_current(11.8) < 0.4
 
@@ -39,10 +39,10 @@ def test_paper_tvp_is_the_papers_model_and_interpretation():
 def test_paper_linear_is_normalised_as_eqs_1_2():
     config = config_from_parameters(load_params_file(os.path.join(CONFIG, 'paper_linear.yaml')))
     m = config.model
-    assert (m.b1, m.a1, m.input) == (0.0284, (-0.9656,), 'current')
-    assert m.force_to_y(1200 * GRAM_FORCE) == pytest.approx(1.0)
-    assert m.force_to_y(295 * GRAM_FORCE) == pytest.approx(0.0)
-    assert m.current_to_u(0.4) == pytest.approx(1.0)
+    assert (m.b1, m.a1, m.units.input) == (0.0284, (-0.9656,), 'current')
+    assert m.units.force_to_y(1200 * GRAM_FORCE) == pytest.approx(1.0)
+    assert m.units.force_to_y(295 * GRAM_FORCE) == pytest.approx(0.0)
+    assert m.units.current_to_u(0.4) == pytest.approx(1.0)
 
 
 def test_node_defaults_are_the_paper_tvp_file():

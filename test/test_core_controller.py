@@ -228,7 +228,8 @@ def test_feedforward_moves_the_command_by_the_model_steady_state_change():
         assert abs(plant.force - 5.0) < 1e-9
         return TVP.units.current_to_u(pi.step(plant.force, 5.3).command)
     extra = settled_then_step(True) - settled_then_step(False)
-    ff = TVP.steady_state_u(TVP.units.force_to_y(5.3)) - TVP.steady_state_u(TVP.units.force_to_y(5.0))
+    to_y = TVP.units.force_to_y
+    ff = TVP.steady_state_u(to_y(5.3)) - TVP.steady_state_u(to_y(5.0))
     assert ff > 1000.0   # mA^2: a real difference, not noise
     assert extra == pytest.approx(ff, rel=1e-4)
 

@@ -87,7 +87,7 @@ def test_validate_accepts_the_paper_models():
 
 # --- the WireModel interface, in newtons and amperes ------------------------------------
 def old_step(b1, a1, y, u):
-    """The model equation as written before the one model type: y' = -a1(sqrt y) y + b1 u."""
+    """Return y' = -a1(sqrt y) y + b1 u, the model equation as written before the one type."""
     chi = math.sqrt(y) if y > 0.0 else 0.0
     return -sum(c * chi ** i for i, c in enumerate(a1)) * y + b1 * u
 
@@ -131,10 +131,34 @@ def test_initial_state_refuses_a_model_without_a_steady_state():
         runaway.initial_state(0.1)
 
 
-def test_a_diverging_simulation_is_nan_from_where_it_diverges():
-    runaway = TvpModel(b1=1.0, a1=(-1.5,))
-    out = runaway.simulate(np.full(200, 1.0))
+def test_a_diverging_simulation_is_nan_not_overflow():
+    runaway = TvpModel(b1=1.0, a1=(-1.2,))
+    assert np.isnan(runaway.simulate_output(np.ones(2000))[-1])
+    out = runaway.simulate(np.full(2000, 1.0))
     assert np.isfinite(out[:10]).all() and np.isnan(out[-1])
+
+
+def test_steady_input_limit_is_the_peak_of_the_static_map():
+    # g(y) = y (1 + c0 + c1 sqrt(y)) peaks where sqrt(y) = 2 (1 + c0) / (-3 c1)
+    c0, c1, b1 = -0.95, -0.03, 0.024
+    root = 2 * (1 + c0) / (-3 * c1)
+    peak = root ** 2 * (1 + c0 + c1 * root)
+    model = TvpModel(b1, (c0, c1))
+    assert model.steady_input_limit(4.0) == pytest.approx(peak / b1, rel=1e-4)
+    # below the limit the simulation settles, above it runs away
+    settled = model.simulate_output(np.full(5000, 0.95 * peak / b1))
+    assert abs(settled[-1] - settled[-2]) < 1e-9 and settled[-1] < root ** 2
+    assert model.steady_state_output(0.95 * peak / b1) == pytest.approx(settled[-1], rel=1e-9)
+    assert not np.isfinite(model.simulate_output(np.full(5000, 1.05 * peak / b1))[-1])
+
+
+def test_steady_input_limit_without_a_peak_and_refusals():
+    assert TvpModel(0.02, (-0.95,)).steady_input_limit(10.0) == math.inf
+    assert TvpModel(0.02, (-1.01,)).steady_input_limit(10.0) == 0.0   # unstable at y = 0
+    with pytest.raises(ValueError, match='y_limit'):
+        TvpModel(0.02, (-0.95,)).steady_input_limit(float('nan'))
+    with pytest.raises(ValueError, match='finite'):
+        TvpModel(0.02, (-0.95, float('nan'))).steady_input_limit(1.0)
 
 
 @pytest.mark.parametrize('model', [TVP, LINEAR], ids=['tvp', 'linear'])

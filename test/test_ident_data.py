@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from ident_data import prs, tvp_data
-from sma_control.ident.data import DataError, Scaling, check_series, scaling_for
+from sma_control.core.model import ModelUnits, TvpModel
+from sma_control.ident.data import check_series, DataError, units_for
 from sma_control.ident.pipeline import Options, identify
-from sma_control.ident.sdp import TvpModel
 
 
 def _ok_data():
@@ -39,16 +39,16 @@ def test_invalid_options_refused():
         identify(*_ok_data(), 0.05, Options(structure_min=(2, 1, 1), structure_max=(1, 1, 1)))
 
 
-def test_scaling_is_eq_1_2_and_round_trips():
+def test_units_are_eq_1_2_and_round_trip():
     force = np.array([2.9, 5.0, 11.8])
     current = np.array([0.0, 0.2, 0.4])
-    sc = scaling_for(force, current, True, 'current_squared')
-    assert sc == Scaling(2.9, 11.8 - 2.9, 0.0, 0.4, 'current_squared')
-    y, u = sc.to_model(force, current)
+    units = units_for(force, current, True, 'current_squared')
+    assert units == ModelUnits(2.9, 11.8 - 2.9, 0.0, 0.4, 'current_squared')
+    y, u = units.force_to_y(force), units.current_to_u(current)
     assert y == pytest.approx([0.0, 2.1 / 8.9, 1.0])
     assert u == pytest.approx([0.0, 0.25, 1.0])
-    assert sc.force_from_model(y) == pytest.approx(force)
-    assert scaling_for(force, current, False, 'current') == Scaling()
+    assert units.y_to_force(y) == pytest.approx(force)
+    assert units_for(force, current, False, 'current') == ModelUnits()
 
 
 def test_pipeline_prefers_current_squared_on_joule_heating_data():

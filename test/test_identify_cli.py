@@ -10,7 +10,13 @@ from rcl_interfaces.msg import SetParametersResult
 from bag_factory import write_project_bag
 from ros_services import ParamClient
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
+from sma_control.core.controller_kinds import model_from_parameters
+from sma_control.core.model import TvpModel
 from sma_control.core.parameters import load_params_file
+from sma_control.ident.align import align
+from sma_control.ident.bag_io import read_bag
+from sma_control.ident.model_kinds import compare
+from sma_control.ident.pipeline import Options
 
 pytestmark = pytest.mark.ros
 MODEL_KEYS = ('model.b1', 'model.a1', 'model.force_offset', 'model.force_scale',
@@ -53,6 +59,14 @@ def test_identify_writes_params_file_summary_and_plots(bag, tmp_path):
     for name in ('data.png', 'fit.png', 'a1_chi.png'):
         assert (rep / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert (rep / 'sdp_a1.csv').read_text().startswith('chi,a1,se,count')
+    # the file holds the identified model exactly: the same fit in this process
+    series = read_bag(str(bag))
+    aligned = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
+                    series.current.value)
+    fitted = compare(aligned.force, aligned.current, aligned.period, 'tvp',
+                     Options(input='current')).written.model.model
+    assert isinstance(fitted, TvpModel) and len(fitted.a1) == 2
+    assert model_from_parameters(values) == TvpModel.from_parameters(values) == fitted
 
 
 def test_linear_model_file(bag, tmp_path):
@@ -112,7 +126,7 @@ def test_apply_to_running_controller(bag, tmp_path):
         res = identify(f'bag:={bag}', f'output:={out}', 'apply_to:=controller',
                        'input:=current')
         assert res.returncode == 0, res.stderr + ctrl.output()
-        assert 'applied 7 model parameters to controller atomically' in res.stdout
+        assert 'applied 8 model parameters to controller atomically' in res.stdout
         assert ros.spin_until(lambda: '[controller]: model changed (model.b1, model.a1' in
                               ctrl.output(), 5.0), ctrl.output()
         got = params.get(MODEL_KEYS)
@@ -125,7 +139,8 @@ def test_apply_to_running_controller(bag, tmp_path):
 def test_apply_to_refused_changes_nothing(bag, tmp_path):
     """A controller that refuses: identify reports it and exits 1; all or none."""
     with RosTestNode('controller') as ros:
-        before = {'model.b1': 1.0, 'model.a1': [-0.5], 'model.force_offset': 0.0,
+        before = {'model.kind': 'tvp', 'model.b1': 1.0, 'model.a1': [-0.5],
+                  'model.force_offset': 0.0,
                   'model.force_scale': 1.0, 'model.current_offset': 0.0,
                   'model.current_scale': 1.0, 'model.input': 'current'}
         ros.node.declare_parameters('', list(before.items()))

@@ -92,13 +92,13 @@ def test_tvp_validation_figure_is_the_file_simulated_independently(bags, tmp_pat
     assert res.returncode == 0, res.stderr
     model = config_from_parameters(load_params_file(str(out))).model
     data = _read(second)
-    y = model.force_to_y(data.force)
-    u = model.current_to_u(data.current)
+    y = model.units.force_to_y(data.force)
+    u = model.units.current_to_u(data.current)
     sim = [float(y[0])]
     for k in range(len(u) - 1):             # the paper's eq. (8), from the first sample
         sim.append(-model.a1_of_y(sim[-1]) * sim[-1] + model.b1 * u[k])
     summary = json.loads((rep / 'summary.json').read_text())
-    expected = rt2(data.force, model.y_to_force(np.array(sim)))
+    expected = rt2(data.force, model.units.y_to_force(np.array(sim)))
     reported = summary['validation']['rt2']
     if math.isfinite(expected):
         assert reported == pytest.approx(expected, abs=1e-6)

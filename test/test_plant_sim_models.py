@@ -34,30 +34,28 @@ def test_file_is_a_valid_controller_configuration(name):
 
 def test_model_forms():
     linear, tvp = config('sim_linear').model, config('sim_tvp').model
-    assert len(linear.a1) == 1 and linear.input == 'current'
-    assert linear.current_scale == pytest.approx(0.4)
+    assert len(linear.a1) == 1 and linear.units.input == 'current'
+    assert linear.units.current_scale == pytest.approx(0.4)
     assert len(tvp.a1) >= 2 and tvp.a1[1] != 0.0
-    assert tvp.input in ('current', 'current_squared')
+    assert tvp.units.input in ('current', 'current_squared')
     for model in (linear, tvp):
-        assert model.force_offset == pytest.approx(preset('paper_rig').preload, abs=0.05)
+        assert model.units.force_offset == pytest.approx(preset('paper_rig').preload, abs=0.05)
 
 
 @pytest.mark.parametrize('name', FILES)
 def test_gains_positive_across_the_range(name):
     cfg = config(name)
     model = cfg.model
-    forces = np.linspace(model.force_offset, 12.0, 50)
-    kp, ki = pole_placement_gains(model.a1_of_y(model.force_to_y(forces)), model.b1, cfg.poles)
+    forces = np.linspace(model.units.force_offset, 12.0, 50)
+    kp, ki = pole_placement_gains(model.a1_of_y(model.units.force_to_y(forces)), model.b1,
+                                  cfg.poles)
     assert np.all(kp > 0) and ki > 0
 
 
 def model_steady_force(name: str, current: float) -> float:
     """Run a params file's model at a constant current until steady; return its force [N]."""
     model = config(name).model
-    y, u = 0.0, model.current_to_u(current)
-    for _ in range(3000):
-        y = model.next_output(y, u)
-    return model.y_to_force(y)
+    return float(model.simulate(np.full(3000, current))[-1])
 
 
 @pytest.mark.parametrize('current', [0.2, 0.3, 0.4])
@@ -107,7 +105,7 @@ def test_shipped_files_are_what_identify_computes_on_the_simulator():
         assert 'written by sma_control identify' in (REPO / 'config' / f'{name}.yaml').read_text()
     ident = identified_from_excite(a1_order=2)
     tvp, linear = config('sim_tvp').model, config('sim_linear').model
-    assert ident.chosen == tvp.input == 'current_squared'
+    assert ident.chosen == tvp.units.input == 'current_squared'
     assert tvp.a1 == pytest.approx(ident.fit.tvp.a1, rel=1e-6)
     assert tvp.b1 == pytest.approx(ident.fit.tvp.b1, rel=1e-6)
     assert ident.fit.tvp_statically_sound
@@ -115,7 +113,7 @@ def test_shipped_files_are_what_identify_computes_on_the_simulator():
     assert linear.a1 == pytest.approx((first_order.a[1],), rel=1e-6)
     assert linear.b1 == pytest.approx(first_order.b[0], rel=1e-6)
     for model in (tvp, linear):
-        assert model.force_scale == pytest.approx(ident.fit.scaling.force_scale, rel=1e-9)
+        assert model.units.force_scale == pytest.approx(ident.fit.units.force_scale, rel=1e-9)
 
 
 def test_first_order_tvp_of_this_simulator_is_flagged_unsound_at_full_current():
@@ -143,10 +141,8 @@ def test_a_non_finite_tvp_model_is_called_unusable():
     import math
 
     from sma_control.ident.pipeline import _steady_limit
-    from sma_control.ident.sdp import TvpModel
-
     ident = identified_from_excite(a1_order=1)
-    broken = TvpModel(float('nan'), (-0.95, -0.02))
+    broken = dataclasses.replace(ident.fit.tvp, b1=float('nan'), a1=(-0.95, -0.02))
     fit = dataclasses.replace(ident.fit, tvp=broken,
                               tvp_steady_input_limit=_steady_limit(broken, ident.fit.y))
     assert fit.tvp_steady_input_limit == -math.inf and not fit.tvp_statically_sound

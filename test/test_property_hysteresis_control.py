@@ -70,8 +70,8 @@ def configs(draw):
 
 @SETTINGS
 @given(model=models())
-def test_a_hysteresis_model_survives_its_parameters_and_a_parameter_file(model,
-                                                                        tmp_path_factory):
+def test_a_hysteresis_model_survives_its_parameters_and_a_parameter_file(
+        model, tmp_path_factory):
     """from_parameters(to_parameters(m)) == m, directly, by model.kind and through YAML."""
     params = model.to_parameters()
     assert HysteresisModel.from_parameters(params) == model

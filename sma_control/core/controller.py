@@ -252,4 +252,3 @@ class GainScheduledPI:
             # a last reference outside the new operating range may not compute:
             # count no feedforward as held then (the next step adds it in full)
             self._ff_prev = ff if math.isfinite(ff) else 0.0
-

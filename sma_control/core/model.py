@@ -329,9 +329,10 @@ class TvpModel:
         Return the output y the model settles at under a constant input u.
 
         y solves g(y) = y (1 + a1(chi)) = b1 u; below y = 0 a1 is c0, above
-        it the root is bracketed by doubling from the linear guess and found
-        by bisection.  Raises ValueError when there is none (an unstable
-        model, or u above ``steady_input_limit``).
+        it the first root going up from 0 (the stable one, on the rising
+        branch of g) is bracketed by doubling and found by bisection.  Raises
+        ValueError when there is none (an unstable model, or u above
+        ``steady_input_limit``).
         """
         target = self.b1 * u
         if target == 0.0:
@@ -341,8 +342,8 @@ class TvpModel:
             if gain > 0.0:
                 return target / gain
             raise ValueError(f'the model has no steady state at u = {u:g} (1 + c0 <= 0)')
-        lo, hi = 0.0, (target / gain if gain > 0.0 else 1.0)
-        for _ in range(200):
+        lo, hi = 0.0, 1e-12 * max(1.0, target)
+        for _ in range(300):
             g = self.steady_state_u(hi) * self.b1
             if g >= target:
                 break

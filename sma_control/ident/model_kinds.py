@@ -22,12 +22,11 @@ from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
-from sma_control.core.hysteresis import HysteresisModel
-from sma_control.ident.data import DataError, Scaling, check_series
+from sma_control.core.model import TvpModel
+from sma_control.core.wire_model import WireModel
+from sma_control.ident.data import DataError, check_series
 from sma_control.ident.hysteresis_fit import HysteresisFit, HysteresisOptions, fit_hysteresis
-from sma_control.ident.param_file import model_parameters
 from sma_control.ident.pipeline import Identification, InputFit, Options, identify
-from sma_control.ident.sdp import TvpModel
 from sma_control.ident.sriv import rt2
 
 KINDS = ('tvp', 'linear', 'hysteresis')
@@ -42,35 +41,37 @@ Value = Union[float, str, List[float]]
 
 @dataclass(frozen=True)
 class WrittenModel:
-    """A model as the parameter file holds it: its kind and its ``model.*`` entries."""
+    """
+    A model ``identify`` may write: the kind it was fitted as, and the core model itself.
+
+    ``kind`` is identify's (``linear`` is a tvp model with one a1
+    coefficient); the file holds ``model.to_parameters()``.
+    """
 
     kind: str
-    parameters: Dict[str, Value]
-    hysteresis: Optional[HysteresisModel] = None
-    tvp: Optional[TvpModel] = None
-    scaling: Optional[Scaling] = None
+    model: WireModel
+
+    @property
+    def parameters(self) -> Dict[str, Value]:
+        """Return the ``model.*`` controller parameters of the model."""
+        return self.model.to_parameters()
 
     def simulate(self, force: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Return the force [N] this model simulates from the first sample (module docstring)."""
-        if self.hysteresis is not None:
-            return self.hysteresis.simulate(current)
-        y, u = self.scaling.to_model(force, current)
-        return self.scaling.force_from_model(self.tvp.simulate(u, y0=float(y[0])))
+        model = self.model
+        if isinstance(model, TvpModel):      # its state is its output: the measured force
+            return model.simulate(current, model.state_at(float(force[0])))
+        return model.simulate(current)       # from rest at 0 A, cold
 
 
 def tvp_model(fit: InputFit, kind: str) -> WrittenModel:
     """Return the TVP model (kind 'tvp') or the first-order linear one ('linear') of a fit."""
-    if kind == 'linear':
-        model = TvpModel(float(fit.linear.model.b[0]), (float(fit.linear.model.a[1]),))
-    else:
-        model = fit.tvp
-    params = model_parameters(model.b1, model.a1, fit.scaling)
-    return WrittenModel(kind, params, tvp=model, scaling=fit.scaling)
+    return WrittenModel(kind, fit.linear_model if kind == 'linear' else fit.tvp)
 
 
 def hysteresis_model(fit: HysteresisFit) -> WrittenModel:
     """Return the written form of a hysteresis fit."""
-    return WrittenModel('hysteresis', fit.model.to_parameters(), hysteresis=fit.model)
+    return WrittenModel('hysteresis', fit.model)
 
 
 @dataclass(frozen=True)

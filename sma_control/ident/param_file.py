@@ -11,8 +11,6 @@ written as comments so the file stays a plain parameter file.
 import math
 from typing import Dict, List, Sequence, Union
 
-from sma_control.ident.data import Scaling
-
 Value = Union[float, str, bool, Sequence[float]]
 
 
@@ -28,19 +26,6 @@ def yaml_float(value: float) -> str:
     elif '.' not in text and 'e' not in text:
         text += '.0'
     return text
-
-
-def model_parameters(b1: float, a1: Sequence[float], scaling: Scaling) -> Dict[str, Value]:
-    """Return the controller's model.* parameters for a model in ``scaling``'s units."""
-    return {
-        'model.b1': float(b1),
-        'model.a1': [float(c) for c in a1],
-        'model.force_offset': float(scaling.force_offset),
-        'model.force_scale': float(scaling.force_scale),
-        'model.current_offset': float(scaling.current_offset),
-        'model.current_scale': float(scaling.current_scale),
-        'model.input': scaling.input,
-    }
 
 
 def _render(value: Value) -> str:

@@ -14,6 +14,7 @@ time plots draw at most ``MAX_PLOT_POINTS`` evenly strided samples and say so
 in their title.  Which files a report has depends on the kinds fitted
 (``report_files``); ``FILES`` lists every name a report can have.
 """
+import dataclasses
 import json
 import math
 import os
@@ -76,7 +77,7 @@ def _linear(res: SrivResult, one_step: Optional[float] = None) -> dict:
 def fit_summary(fit: InputFit) -> dict:
     """Everything about one input transform."""
     return {
-        'scaling': fit.scaling.as_dict(),
+        'scaling': dataclasses.asdict(fit.units),
         'search_samples': fit.search_samples,
         'table': [row_summary(i, r) for i, r in enumerate(fit.search, start=1)],
         'linear_first_order': _linear(fit.linear, fit.linear_rt2_one_step),
@@ -207,12 +208,12 @@ def _plot_tvp(folder: str, ident: Identification, t, force) -> List[str]:
     k = _stride(len(t))
     sub = _every(len(t))
     paths = []
-    sc = fit.scaling
+    units = fit.units
     fig, ax = plt.subplots(figsize=(9, 4.5))
     ax.plot(t[::k], force[::k], lw=1.0, color='k', label='measured')
-    ax.plot(t[::k], sc.force_from_model(fit.linear_sim)[::k], lw=0.9, color='C0',
+    ax.plot(t[::k], units.y_to_force(fit.linear_sim)[::k], lw=0.9, color='C0',
             label=f'linear {{1,1,1}}, R_T^2 = {fit.linear.rt2:.3f} (simulation)')
-    ax.plot(t[::k], sc.force_from_model(fit.tvp_sim)[::k], lw=0.9, color='C3',
+    ax.plot(t[::k], units.y_to_force(fit.tvp_sim)[::k], lw=0.9, color='C3',
             label=f'TVP, R_T^2 = {fit.tvp_rt2_sim:.3f} (simulation)')
     ax.set_xlabel('time [s]')
     ax.set_ylabel('force [N]')
@@ -226,12 +227,12 @@ def _plot_tvp(folder: str, ident: Identification, t, force) -> List[str]:
                     label='SDP estimate +/- 2 standard errors')
     ax.plot(sdp.chi, sdp.a1, color='C0', lw=1.0)
     grid = np.linspace(float(sdp.chi.min()), float(sdp.chi.max()), 200)
-    ax.plot(grid, fit.tvp.a1_at(grid), color='C3', lw=1.5,
+    ax.plot(grid, fit.tvp.a1_of_chi(grid), color='C3', lw=1.5,
             label='TVP model: a1 = ' + ' + '.join(
                 f'{c:.4g}' + (f' chi^{i}' if i > 1 else ' chi' if i else '')
                 for i, c in enumerate(fit.tvp.a1)))
-    lo = min(float(np.min(fit.tvp.a1_at(grid))), float(np.percentile(sdp.a1, 5)))
-    hi = max(float(np.max(fit.tvp.a1_at(grid))), float(np.percentile(sdp.a1, 95)))
+    lo = min(float(np.min(fit.tvp.a1_of_chi(grid))), float(np.percentile(sdp.a1, 5)))
+    hi = max(float(np.max(fit.tvp.a1_of_chi(grid))), float(np.percentile(sdp.a1, 95)))
     pad = max(hi - lo, 0.01)
     ax.set_ylim(lo - pad, hi + pad)
     ax.set_xlabel('chi = sqrt(y[k-1]) (model units)')

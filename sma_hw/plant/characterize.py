@@ -21,7 +21,7 @@ from scipy.optimize import least_squares
 
 from sma_control.core.units import GRAM_FORCE
 from sma_control.ident.excitation import prs_levels
-from sma_control.ident.sdp import TvpModel
+from sma_control.core.model import TvpModel
 from sma_control.ident.sriv import rt2
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import preset, PRESETS
@@ -137,7 +137,7 @@ def fit_first_order(y: np.ndarray, u: np.ndarray) -> FirstOrderFit:
 
     def simulate(theta: np.ndarray) -> np.ndarray:
         a1, b1 = theta
-        return TvpModel(b1, (a1,)).simulate(u, y0=y[0])
+        return TvpModel(b1, (a1,)).simulate_output(u, y0=y[0])
 
     a1_start = float(np.clip(theta0[0], -0.9999, 0.0))
     result = least_squares(lambda th: simulate(th) - y, [a1_start, theta0[1]],
