@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from bag_factory import write_project_bag, write_signal_bag
-from sma_control.core.parameters import config_from_parameters, validate_parameters
+from sma_control.core.controller_kinds import model_from_parameters
+from sma_control.core.model import TvpModel
+from sma_control.core.parameters import (config_from_parameters, load_params_file,
+                                         validate_parameters)
 from sma_control.ident import report
 from sma_control.ident.align import AlignmentError
 from sma_control.ident.bag_io import BagError
@@ -50,6 +53,22 @@ def test_controller_parameters_are_a_valid_controller_set(tvp_result):
     config = config_from_parameters(params)
     assert config.model.b1 == params['model.b1']
     assert validate_parameters({**params, 'current_limits': [0.0, 0.4]}) is None
+
+
+@pytest.mark.parametrize('kind, order', [('tvp', 2), ('linear', 1)])
+def test_the_parameter_file_holds_the_identified_model_exactly(bag, tvp_result, tmp_path,
+                                                               kind, order):
+    """Identified, written, loaded as the controller loads it: the same model, bit for bit."""
+    r = tvp_result if kind == 'tvp' else identify_bag(str(bag), IdentifyOptions(model=kind))
+    model = r.comparison.written.model.model
+    assert isinstance(model, TvpModel) and len(model.a1) == order
+    path = tmp_path / 'model.yaml'
+    path.write_text(params_text(r.controller_parameters([0.8, 0.8]), ['identified']))
+    values = load_params_file(str(path))
+    assert values['model.kind'] == 'tvp'
+    assert TvpModel.from_parameters(values) == model
+    assert model_from_parameters(values) == model
+    assert config_from_parameters(values).model == model
 
 
 def test_hysteresis_parameters_carry_the_laws_feedforward(bag):

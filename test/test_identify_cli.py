@@ -10,13 +10,7 @@ from rcl_interfaces.msg import SetParametersResult
 from bag_factory import write_project_bag
 from ros_services import ParamClient
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
-from sma_control.core.controller_kinds import model_from_parameters
-from sma_control.core.model import TvpModel
 from sma_control.core.parameters import load_params_file
-from sma_control.ident.align import align
-from sma_control.ident.bag_io import read_bag
-from sma_control.ident.model_kinds import compare
-from sma_control.ident.pipeline import Options
 
 pytestmark = pytest.mark.ros
 MODEL_KEYS = ('model.b1', 'model.a1', 'model.force_offset', 'model.force_scale',
@@ -59,14 +53,6 @@ def test_identify_writes_params_file_summary_and_plots(bag, tmp_path):
     for name in ('data.png', 'fit.png', 'a1_chi.png'):
         assert (rep / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert (rep / 'sdp_a1.csv').read_text().startswith('chi,a1,se,count')
-    # the file holds the identified model exactly: the same fit in this process
-    series = read_bag(str(bag))
-    aligned = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
-                    series.current.value)
-    fitted = compare(aligned.force, aligned.current, aligned.period, 'tvp',
-                     Options(input='current')).written.model.model
-    assert isinstance(fitted, TvpModel) and len(fitted.a1) == 2
-    assert model_from_parameters(values) == TvpModel.from_parameters(values) == fitted
 
 
 def test_linear_model_file(bag, tmp_path):
