@@ -11,33 +11,53 @@ continues from the old one's command and error).  A new kind is one more
 entry in ``REGISTRY``.
 """
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, Mapping, Optional, Tuple, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Tuple, Union
 
 from sma_control.core.controller import ControllerConfig, GainScheduledPI, validate_config
 from sma_control.core.hysteresis import HysteresisModel
+from sma_control.core.hysteresis_control import gain_range as hysteresis_gain_range
 from sma_control.core.hysteresis_control import (HysteresisControllerConfig, HysteresisPI,
+                                                 kp_warning as hysteresis_kp_warning,
                                                  validate_hysteresis_config)
 from sma_control.core.model import TvpModel
+from sma_control.core.operating_range import (gain_range as tvp_gain_range,
+                                              kp_warning_over as tvp_kp_warning,
+                                              validate_operating_range)
 from sma_control.core.wire_model import ModelError, WireModel
 
 
 @dataclass(frozen=True)
 class Kind:
-    """What one ``model.kind`` brings: its model, its law and the law's own options."""
+    """
+    What one ``model.kind`` brings: its model, its law and the law's own options and checks.
+
+    The checks over the operating range take (configuration, reference_limits [N]).
+    """
 
     model: type                                  # a WireModel class
     config: type                                 # the law's configuration
     controller: type                             # the law
     validate: Callable[[Any], Optional[str]]     # why a configuration is unusable, or None
+    range_check: Callable[[Any, Sequence[float]], Optional[str]]   # why it could overflow
+    kp_warning: Callable[[Any, Sequence[float]], Optional[str]]    # kp <= 0 somewhere
+    gain_range: Callable[[Any, Sequence[float]], str]              # the gains, for the log
     options: Tuple[str, ...] = ()                # law parameters beyond the common ones
+    required: Tuple[str, ...] = ()               # model entries without a usable default
 
 
 #: ``model.kind`` -> what it brings
 REGISTRY: Dict[str, Kind] = {
-    'tvp': Kind(TvpModel, ControllerConfig, GainScheduledPI, validate_config),
+    'tvp': Kind(TvpModel, ControllerConfig, GainScheduledPI, validate_config,
+                range_check=validate_operating_range, kp_warning=tvp_kp_warning,
+                gain_range=tvp_gain_range),
     'hysteresis': Kind(HysteresisModel, HysteresisControllerConfig, HysteresisPI,
                        validate_hysteresis_config,
-                       ('feedforward_pole', 'reference_lead', 'lead_step', 'slope_floor')),
+                       range_check=lambda config, reference_limits: None,  # bounded by its own
+                       kp_warning=hysteresis_kp_warning, gain_range=hysteresis_gain_range,
+                       options=('feedforward_pole', 'reference_lead', 'lead_step',
+                                'slope_floor'),
+                       required=('model.sample_time', 'model.tau', 'model.thresholds',
+                                 'model.weights', 'model.reversible_weights')),
 }
 
 #: the values of the ``model.kind`` parameter

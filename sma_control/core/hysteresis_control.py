@@ -105,14 +105,20 @@ def power_scaling(model: HysteresisModel) -> ModelUnits:
                       input=INPUT_CURRENT_SQUARED)
 
 
-def kp_warning(config: HysteresisControllerConfig) -> Optional[str]:
-    """Return a warning if kp <= 0 (poles faster than the thermal lag), else None."""
+def kp_warning(config: HysteresisControllerConfig, reference_limits=None) -> Optional[str]:
+    """Return a warning if kp <= 0 (poles faster than the thermal lag: at every reference)."""
     alpha = config.model.alpha
     l1, l2 = config.poles
     if alpha > l1 * l2:
         return None
     return (f'kp <= 0 at every operating point: the poles {list(config.poles)} are faster '
             f'than the thermal pole {alpha:.4g} (lambda1*lambda2 >= alpha)')
+
+
+def gain_range(config: HysteresisControllerConfig, reference_limits=None) -> str:
+    """Describe the law's gains: they follow the Preisach branch slope, so by its poles."""
+    return (f'{config.kind} model: thermal pole {config.model.alpha:.4g}, poles '
+            f'{list(config.poles)} (gains follow the branch slope)')
 
 
 class HysteresisPI:

@@ -1,5 +1,5 @@
 """
-Whether the law's per-sample arithmetic stays finite over the operating range.
+The tvp law over the operating range: finite arithmetic, and its gains there.
 
 The operating range is declared by ``reference_limits``: references inside
 them, and force samples inside them widened by half their span on each side
@@ -7,13 +7,21 @@ them, and force samples inside them widened by half their span on each side
 quantity of a sample is bounded there by its extremes, computed here from
 the ends of the ranges (y is linear in the force, the a1 term sum grows with
 chi), so the check covers every operating point, not a grid of them.  The
-bounds and why they are what they are: ``bounds.py``.
+bounds and why they are what they are: ``bounds.py``.  Also the gains the
+law places across ``reference_limits`` (the kp <= 0 warning, the gain range
+logged on a model change): the tvp kind's entries in ``controller_kinds``.
 """
 import math
 from typing import Optional, Sequence, Tuple
 
+import numpy as np
+
 from sma_control.core.bounds import A1_LIMIT, FORCE_LIMIT, MODEL_VALUE_LIMIT
+from sma_control.core.gains import kp_warning, pole_placement_gains
 from sma_control.core.model import finite_number, TvpModel
+
+#: Operating points (forces across reference_limits) checked for kp <= 0.
+KP_CHECK_POINTS = 64
 
 
 def validate_reference_limits(limits: Sequence[float]) -> Optional[str]:
@@ -100,6 +108,25 @@ def validate_operating_range(config, reference_limits: Sequence[float]) -> Optio
         if not all(math.isfinite(c) for c in currents):
             return f'the feedforward current overflows over reference_limits ({currents})'
     return None
+
+
+def _gains_over(config, reference_limits: Sequence[float]):
+    model: TvpModel = config.model
+    forces = np.linspace(reference_limits[0], reference_limits[1], KP_CHECK_POINTS)
+    return model.a1_of_y(model.units.force_to_y(forces)), model.b1
+
+
+def kp_warning_over(config, reference_limits: Sequence[float]) -> Optional[str]:
+    """Return a warning if the tvp law's kp <= 0 somewhere over ``reference_limits`` [N]."""
+    a1, b1 = _gains_over(config, reference_limits)
+    return kp_warning(a1, b1, config.poles)
+
+
+def gain_range(config, reference_limits: Sequence[float]) -> str:
+    """Describe the tvp law's gains over ``reference_limits``: ``kp 1992 .. 2046, kI 243.9``."""
+    a1, b1 = _gains_over(config, reference_limits)
+    kp, ki = pole_placement_gains(a1, b1, config.poles)
+    return f'kp {float(np.min(kp)):.4g} .. {float(np.max(kp)):.4g}, kI {float(ki):.4g}'
 
 
 def _bounded(what: str, value: float, where: str, suspect: str) -> Optional[str]:

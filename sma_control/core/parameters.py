@@ -11,9 +11,7 @@ from typing import Any, Dict, Mapping, Optional
 
 import yaml
 
-from sma_control.core.controller_kinds import AnyConfig, kind_of, validate_any_config
-from sma_control.core.hysteresis import KIND as HYSTERESIS
-from sma_control.core.operating_range import validate_operating_range
+from sma_control.core.controller_kinds import AnyConfig, kind_of, REGISTRY, validate_any_config
 from sma_control.core.supervisor import SupervisorConfig, validate_supervisor_config
 from sma_control.core.units import GRAM_FORCE
 from sma_control.core.wire_model import parameter_number as _number
@@ -47,10 +45,6 @@ DEFAULTS: Dict[str, Any] = {
     'lead_step': 0.1,
     'slope_floor': 10.0,
 }
-
-#: hysteresis model entries that have no usable default (unset: empty or 0)
-HYSTERESIS_REQUIRED = ('model.sample_time', 'model.tau', 'model.thresholds', 'model.weights',
-                       'model.reversible_weights')
 
 #: Names that are controller parameters but not part of ControllerConfig.
 NODE_DEFAULTS: Dict[str, Any] = {
@@ -90,17 +84,19 @@ def validate_model_parameters(values: Mapping[str, Any],
     """
     Return why the law's parameters in ``values`` (either kind) cannot run, or None.
 
-    The kind, the entries a hysteresis model cannot do without, the model
-    and the law's options; the node's own limits are checked by the node.
+    The kind, the entries its model cannot do without (a hysteresis model's
+    have no usable default), the model and the law's options; the node's own
+    limits are checked by the node.
     """
     v = dict(defaults)
     v.update(values)
-    if v['model.kind'] == HYSTERESIS:
-        unset = [name for name in HYSTERESIS_REQUIRED if _unset(v[name])]
-        if unset:
-            return (f"model.kind is {HYSTERESIS} but {', '.join(unset)} "
-                    f"{'is' if len(unset) == 1 else 'are'} not set: load a file written by "
-                    f'identify -p model:={HYSTERESIS}')
+    kind = v['model.kind']
+    required = REGISTRY[kind].required if isinstance(kind, str) and kind in REGISTRY else ()
+    unset = [name for name in required if _unset(v.get(name))]
+    if unset:
+        return (f"model.kind is {kind} but {', '.join(unset)} "
+                f"{'is' if len(unset) == 1 else 'are'} not set: load a file written by "
+                f'identify -p model:={kind}')
     try:
         config = config_from_parameters(v, {})
     except ValueError as exc:
@@ -116,8 +112,8 @@ def validate_parameters(values: Mapping[str, Any]) -> Optional[str]:
 
     One rule for the whole set, at start and for every change at run time:
     the law's configuration (either kind), the node's limits, and the
-    operating range (``operating_range.py``: no overflow over
-    reference_limits; for the tvp kind, whose arithmetic it bounds).
+    operating range (the kind's ``range_check``: for the tvp kind
+    ``operating_range.py``, no overflow over reference_limits).
     Missing names take their defaults.
     """
     values = {**DEFAULTS, **NODE_DEFAULTS, **values}
@@ -139,9 +135,7 @@ def validate_parameters(values: Mapping[str, Any]) -> Optional[str]:
     reason = validate_supervisor_config(supervisor)
     if reason:
         return reason
-    if config.kind == 'tvp':
-        return validate_operating_range(config, supervisor.reference_limits)
-    return None
+    return kind_of(config.kind).range_check(config, supervisor.reference_limits)
 
 
 def supervisor_config_from_parameters(values: Mapping[str, Any],

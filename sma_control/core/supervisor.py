@@ -33,12 +33,9 @@ from dataclasses import dataclass
 import math
 from typing import Dict, List, Optional, Tuple
 
-import numpy as np
-
 from sma_control.core.bounds import FORCE_LIMIT
-from sma_control.core.controller_kinds import AnyConfig, Controller, make_controller, reconfigure
-from sma_control.core.gains import kp_warning as tvp_kp_warning, pole_placement_gains
-from sma_control.core.hysteresis_control import kp_warning as hysteresis_kp_warning
+from sma_control.core.controller_kinds import (AnyConfig, Controller, kind_of, make_controller,
+                                               reconfigure)
 from sma_control.core.operating_range import validate_reference_limits
 
 #: status levels (the values of diagnostic_msgs/DiagnosticStatus)
@@ -68,8 +65,6 @@ COMMAND = STATE_FIELDS.index('command')
 
 #: The watchdog ticks this many times per force_timeout.
 WATCHDOG_TICKS = 4
-#: Operating points (forces across reference_limits) checked for kp <= 0.
-KP_CHECK_POINTS = 64
 
 #: event counters (keys of ``InputSupervisor.counts``)
 COUNTS = ('samples', 'nan_force', 'implausible_force', 'stale_force', 'nan_reference', 'clamped',
@@ -117,11 +112,7 @@ class Status:
 
 def kp_warning_over(config: AnyConfig, reference_limits: Tuple[float, float]) -> Optional[str]:
     """Return a warning if kp <= 0 somewhere over ``reference_limits`` [N], else None."""
-    if config.kind != 'tvp':
-        return hysteresis_kp_warning(config)
-    model = config.model
-    forces = np.linspace(reference_limits[0], reference_limits[1], KP_CHECK_POINTS)
-    return tvp_kp_warning(model.a1_of_y(model.units.force_to_y(forces)), model.b1, config.poles)
+    return kind_of(config.kind).kp_warning(config, reference_limits)
 
 
 def gain_range(config: AnyConfig, reference_limits: Tuple[float, float]) -> str:
@@ -132,14 +123,7 @@ def gain_range(config: AnyConfig, reference_limits: Tuple[float, float]) -> str:
     The hysteresis kind's gains follow the Preisach branch slope at every
     sample, so it is described by its poles and thermal pole instead.
     """
-    if config.kind != 'tvp':
-        return (f'{config.kind} model: thermal pole {config.model.alpha:.4g}, poles '
-                f'{list(config.poles)} (gains follow the branch slope)')
-    model = config.model
-    forces = np.linspace(reference_limits[0], reference_limits[1], KP_CHECK_POINTS)
-    kp, ki = pole_placement_gains(model.a1_of_y(model.units.force_to_y(forces)), model.b1,
-                                  config.poles)
-    return f'kp {float(np.min(kp)):.4g} .. {float(np.max(kp)):.4g}, kI {float(ki):.4g}'
+    return kind_of(config.kind).gain_range(config, reference_limits)
 
 
 class InputSupervisor:
