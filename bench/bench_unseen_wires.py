@@ -1,0 +1,110 @@
+"""
+Wires the package was never tuned on: record, identify and control each, in one process.
+
+    python bench/bench_unseen_wires.py [--wires 8] [--first-seed 1] [--csv FILE]
+
+Each wire is ``sma_loop.wire_trial.random_wire(seed)`` (the datasheet wire
+with its transformation temperatures, heat loss, preload, length and
+stiffness drawn at random); each trial records ``excite -p design:=auto``
+twice (seeds 0 and 1), identifies ``model:=auto`` on the first validated on
+the second, and runs the linear, TVP and hysteresis controllers identify
+would write on the demo's shapes scaled to the wire's range.  Prints one
+row per wire (range, hysteresis gap, validation R_T^2 of each kind, the
+kind ``auto`` writes), one row per controller pooled over the wires, and
+per-wire RMS errors.  Not a test: it prints.  Pure python, no DDS.
+"""
+import argparse
+import csv
+import math
+import time
+from typing import Dict, List
+
+import numpy as np
+
+from sma_hw.plant.characterize import branch_sweep
+from sma_loop.wire_trial import CONTROLLERS, random_wire, run_trial, TrialResult
+
+
+def _gap(result: TrialResult) -> float:
+    heating, cooling = branch_sweep(result.wire.params, seconds=40.0)
+    return max(abs(h - c) for h, c in zip(heating, cooling))
+
+
+def _f(value: float, fmt: str = '{:.3f}') -> str:
+    return '–' if value is None or (isinstance(value, float) and math.isnan(value)) \
+        else fmt.format(value)
+
+
+def main() -> None:
+    """Run the trials and print the tables."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
+    parser.add_argument('--wires', type=int, default=8)
+    parser.add_argument('--first-seed', type=int, default=1)
+    parser.add_argument('--csv', default='', help='also write every score row to this file')
+    args = parser.parse_args()
+    results: List[TrialResult] = []
+    print('| wire | range N | gap N | R_T^2 linear | R_T^2 tvp | R_T^2 hysteresis | auto '
+          'writes | refused | s |')
+    print('|---|---|---:|---:|---:|---:|---|---|---:|')
+    for seed in range(args.first_seed, args.first_seed + args.wires):
+        start = time.perf_counter()
+        result = run_trial(random_wire(seed))
+        elapsed = time.perf_counter() - start
+        results.append(result)
+        comp = result.comparison
+        refused = sorted({kind for (kind, _), why in result.failures.items()
+                          if why.startswith('refused')})
+        print(f'| {result.wire.name} | {result.span[0]:.2f}–{result.span[1]:.2f} | '
+              f'{_gap(result):.2f} | '
+              + ' | '.join(_f(comp.results[k].validation_rt2, '{:.4f}')
+                           for k in ('linear', 'tvp', 'hysteresis'))
+              + f' | {comp.chosen} | {", ".join(refused) or "none"} | {elapsed:.1f} |')
+    print()
+    print('Pooled over the wires (a refused controller counts no runs):')
+    print()
+    print('| controller | wires run | steps settled | worst overshoot % | mean settle s | '
+          'RMS steps N | RMS random N | RMS sine N | RMS triangle N | peak A | faults |')
+    print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
+    for kind in CONTROLLERS:
+        scores = [s for r in results for (k, _), s in r.scores.items() if k == kind]
+        wires = sum(1 for r in results if any(k == kind for (k, _) in r.scores))
+        if not scores:
+            print(f'| {kind} | 0 | – | – | – | – | – | – | – | – | – |')
+            continue
+        steps = [s for s in scores if s.settled != '-']
+        settled = sum(int(s.settled.split('/')[0]) for s in steps)
+        total = sum(int(s.settled.split('/')[1]) for s in steps)
+        rms: Dict[str, float] = {}
+        for name in ('steps', 'random_steps', 'sine_0.05Hz', 'triangle'):
+            rms[name] = float(np.mean([s.rms_error for s in scores if s.trajectory == name]))
+        faults = sum(r.control_faults for r in results)
+        print(f'| {kind} | {wires} | {settled}/{total} | '
+              f'{max(s.overshoot for s in steps):.1f} | '
+              f'{np.nanmean([s.settling_time for s in steps]):.2f} | '
+              + ' | '.join(f'{rms[n]:.3f}' for n in rms)
+              + f' | {max(s.peak_current for s in scores):.3f} | {faults} |')
+    print()
+    print('RMS error [N] per wire (sine 0.05 Hz / triangle):')
+    print()
+    print('| wire | ' + ' | '.join(CONTROLLERS) + ' |')
+    print('|---|' + '---:|' * len(CONTROLLERS))
+    for r in results:
+        cells = []
+        for kind in CONTROLLERS:
+            sine, tri = r.scores.get((kind, 'sine_0.05Hz')), r.scores.get((kind, 'triangle'))
+            cells.append(f'{sine.rms_error:.3f} / {tri.rms_error:.3f}' if sine and tri
+                         else 'refused')
+        print(f'| {r.wire.name} | ' + ' | '.join(cells) + ' |')
+    if args.csv:
+        with open(args.csv, 'w', newline='') as f:
+            writer = csv.writer(f)
+            writer.writerow(['wire', 'controller', 'trajectory', 'overshoot', 'settling_time',
+                             'settled', 'rms_error', 'max_error', 'peak_current'])
+            for r in results:
+                for (kind, name), s in r.scores.items():
+                    writer.writerow([r.wire.name, kind, name, s.overshoot, s.settling_time,
+                                     s.settled, s.rms_error, s.max_error, s.peak_current])
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,84 @@
+"""
+Wires the package was never tuned on: recorded, identified and controlled in one process.
+
+``sma_loop.wire_trial`` draws plausible hysteretic wires and runs what a user
+runs (excite design:=auto, identify model:=auto with a validation
+recording, each identified controller); these tests hold the package to
+what it must do on any such wire, whatever the presets say: identify a model
+that predicts a second recording, never command more than the rated
+current, and with the hysteresis law settle every step with little
+overshoot.  The figures over eight wires: bench/bench_unseen_wires.py.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from sma_loop import wire_trial
+from sma_loop.wire_trial import (MAX_CURRENT, MAX_TOP, MIN_SPAN, random_wire, record,
+                                 run_trial, wire_trajectories)
+
+#: two wires drawn for the tests (wire_1's linear fit has b1 < 0: the controller refuses it)
+SEEDS = (1, 2)
+
+
+@pytest.fixture(scope='module', params=SEEDS, ids=lambda s: f'wire_{s}')
+def trial(request):
+    return run_trial(random_wire(request.param))
+
+
+def test_wires_are_drawn_reproducibly_inside_their_bounds():
+    for seed in range(1, 6):
+        wire = random_wire(seed)
+        assert wire == random_wire(seed)
+        low, high = wire_trial.force_span(wire.params)
+        assert high - low >= MIN_SPAN and high <= MAX_TOP
+    assert random_wire(1).overrides != random_wire(2).overrides
+
+
+def test_the_recording_is_a_staircase_then_the_main_sequence_within_the_rating():
+    rec = record(random_wire(2), seed=0)
+    assert rec.staircase_samples > 0
+    force, current = rec.main_part()
+    assert len(force) == len(rec.force) - rec.staircase_samples > 1000
+    assert np.all((rec.current >= 0.0) & (rec.current <= MAX_CURRENT))
+    assert np.all(np.isfinite(rec.force))
+    # the staircase climbs to the rated current and back down
+    stairs = rec.current[:rec.staircase_samples]
+    assert stairs.max() == pytest.approx(MAX_CURRENT) and stairs[-1] == 0.0
+
+
+def test_references_stay_inside_the_wires_range():
+    for name, t in wire_trajectories(3.0, 9.0).items():
+        values = [t.waveform.value(x) for x in np.arange(0.0, t.duration, 0.05)]
+        assert 3.0 + 0.2 * 6.0 - 1e-9 <= min(values) and max(values) <= 3.0 + 0.8 * 6.0 + 1e-9
+
+
+def test_auto_writes_the_hysteresis_model_and_it_predicts_a_second_recording(trial):
+    comp = trial.comparison
+    assert comp.chosen == 'hysteresis'
+    assert comp.written.validation_rt2 >= 0.98
+    # the one-state models cannot describe these wires: that is why the kind exists
+    assert all(not comp.results[k].validation_rt2 > 0.5 for k in ('tvp', 'linear'))
+
+
+def test_no_run_commands_more_than_the_rated_current_or_faults(trial):
+    assert trial.peak_current <= MAX_CURRENT
+    assert trial.control_faults == 0
+    assert not [why for why in trial.failures.values() if not why.startswith('refused')]
+
+
+def test_an_unusable_identified_model_is_refused_with_its_reason_not_run(trial):
+    for (kind, _), why in trial.failures.items():
+        assert kind == 'linear' and 'b1 must be > 0' in why
+    if trial.wire.name == 'wire_1':
+        assert ('linear', 'steps') in trial.failures
+
+
+def test_the_hysteresis_law_settles_every_step_with_little_overshoot(trial):
+    for name in ('steps', 'random_steps'):
+        s = trial.scores[('hysteresis', name)]
+        done, total = (int(x) for x in s.settled.split('/'))
+        assert done == total >= 2, (name, s)
+        assert s.overshoot <= 5.0, (name, s)
+        assert math.isfinite(s.rms_error)
