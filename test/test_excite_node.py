@@ -26,6 +26,13 @@ pytestmark = pytest.mark.ros
 PERIOD_NS = 50_000_000
 
 
+def held(commands, planned):
+    """Return how many 0 A commands excite held before the experiment (run to its end)."""
+    n = len(commands) - planned - 1          # and the final 0 A
+    assert n >= 1 and commands[:n] == [0.0] * n, commands[:n + 3]
+    return n
+
+
 class Responder:
     """Lockstep: sample k at k*50 ms; force = gain * (last applied current)."""
 
@@ -73,8 +80,9 @@ def _run(tmp_path, params, stop_after=None, gain=10.0):
             assert ros.spin_until(plant.ready, 20.0), proc.output()
             ros.spin_for(0.3)
             plant.sample()
+            # + 1: excite holds 0 A until the responder's first current came (not recorded)
             done = (lambda: not proc.alive()) if stop_after is None else (
-                lambda: len(plant.commands) >= stop_after)
+                lambda: len(plant.commands) >= stop_after + 1)
             ok = ros.spin_until(lambda: done() or not proc.alive(), 60.0)
             if stop_after is not None:
                 proc.signal(signal.SIGINT)
@@ -89,13 +97,16 @@ def test_excite_lockstep_records_one_command_per_sample(tmp_path, storage):
     out, plant, code, log = _run(tmp_path, {'samples': 120, 'storage': storage, 'seed': 7})
     assert code == 0, log
     expected = prs_levels(120, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=7)
-    assert plant.commands[:120] == pytest.approx(list(expected))
+    # the responder publishes current only to answer a command: 0 A until one came
+    h = held(plant.commands, 120)
+    assert plant.commands[h:h + 120] == pytest.approx(list(expected))
     assert plant.commands[-1] == 0.0               # the run ends at 0 A
     assert (out / 'metadata.yaml').exists()
     assert 'version: 9' in (out / 'metadata.yaml').read_text()
     series = read_bag(str(out))
     assert series.storage == storage
-    assert len(series.force.value) == 120
+    assert len(series.force.value) == 120 and len(series.current.value) == 120
+    assert series.force.stamp_ns[0] == h * PERIOD_NS      # the held samples are not recorded
     assert np.all(np.diff(series.force.stamp_ns) == PERIOD_NS)
     # the force answering command k is 10*u[k]: the bag pairs them as the convention says
     from sma_control.ident.align import align
@@ -150,11 +161,60 @@ def test_first_command_waits_until_current_is_matched(tmp_path):
     series = read_bag(str(out))
     assert len(series.force.value) == 200
     assert len(series.current.value) == 200          # every answer recorded
-    assert len(plant.commands) == 201                 # and the final 0 A
+    held(plant.commands, 200)                        # 0 A until a current came, the final 0 A
+
+
+class DeafCurrent(Responder):
+    """A plant whose first ``current`` answers are lost, as before its publisher matched."""
+
+    def __init__(self, ros: RosTestNode, deaf: int = 3) -> None:
+        super().__init__(ros)
+        self.deaf = deaf
+
+    def _on_command(self, msg: Float64) -> None:
+        if self.deaf > 0:       # what a publisher not yet matched to excite does
+            self.deaf -= 1
+            self.commands.append(msg.data)
+            self.applied = msg.data
+            self.k += 1
+            self.sample()
+            return
+        super()._on_command(msg)
+
+
+@pytest.mark.parametrize('mode', ['event', 'timer'])
+def test_the_experiment_starts_only_once_a_current_answer_arrived(tmp_path, mode):
+    """The plant loses its first answers though excite sees it matched: 0 A till one came."""
+    from sma_control.ident.align import align
+
+    out = tmp_path / 'bag'
+    with RosTestNode('deaf_plant') as ros:
+        plant = DeafCurrent(ros)
+        # timer mode ticks on the wall clock (the responder's /clock moves only per command)
+        with NodeProcess('excite', params={'output': str(out), 'mode': mode, 'samples': 80,
+                                           'use_sim_time': mode == 'event',
+                                           'seed': 3}) as proc:
+            assert ros.spin_until(plant.ready, 20.0), proc.output()
+            ros.spin_for(0.3)
+            plant.sample()
+            assert ros.spin_until(lambda: not proc.alive(), 60.0), proc.output()
+            assert proc.proc.wait(10) == 0, proc.output()
+    assert plant.deaf == 0
+    h = held(plant.commands, 80)
+    assert h >= 4, plant.commands[:8]                   # 3 lost answers, then one that came
+    expected = prs_levels(80, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=3)
+    assert plant.commands[h:h + 80] == pytest.approx(list(expected))
+    series = read_bag(str(out))
+    assert len(series.current.value) >= 80 and series.current.value[0] == expected[0]
+    if mode == 'event':       # force-paced: every sample and every answer, on one grid
+        assert len(series.force.value) == len(series.current.value) == 80
+        a = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
+                  series.current.value)
+        assert (a.dropped, a.held, len(a.t)) == (0, 0, 80)
 
 
 def test_without_a_current_publisher_it_starts_after_the_match_timeout_and_says_so(tmp_path):
-    from sma_control.nodes.excite_node import MATCH_TIMEOUT
+    from sma_control.ident.excite_start import MATCH_TIMEOUT
     out = tmp_path / 'bag'
     with RosTestNode('late_plant') as ros:
         plant = LateCurrent(ros)            # never advertises current
@@ -274,17 +334,18 @@ def test_design_auto_sends_the_staircase_then_the_designed_prs(tmp_path):
     out, plant, code, log = _run(tmp_path, AUTO)
     assert code == 0, log
     stairs = StaircaseDesign(max_current=0.3, steps=2, hold=1.0).sequence()
-    assert plant.commands[:100] == pytest.approx(list(stairs))
+    h = held(plant.commands, 160)
+    assert plant.commands[h:h + 100] == pytest.approx(list(stairs))
     assert 'force moves in 0.000-0.300 A' in log and 'main sequence: levels' in log, log
     assert '160 commands (100 staircase + 60 main)' in log
     record = read_record(str(out))
     assert (record.design, record.staircase_samples, record.samples) == ('auto', 100, 60)
-    assert record.main_start_ns == 100 * PERIOD_NS    # the force sample main[0] answers
+    assert record.main_start_ns == (h + 100) * PERIOD_NS    # the sample main[0] answers
     assert record.findings['band'] == [0.0, 0.3] and record.error == ''
     assert record.levels == pytest.approx((0.0, 0.075, 0.15, 0.225, 0.3))   # levels ignored
     main = PrsDesign(samples=60, levels=record.levels, hold_min=record.hold_min,
                      hold_max=record.hold_max, sample_rate=20.0, seed=4).sequence()
-    assert plant.commands[100:160] == pytest.approx(list(main))
+    assert plant.commands[h + 100:h + 160] == pytest.approx(list(main))
     assert max(plant.commands) <= 0.3 and plant.commands[-1] == 0.0
     assert len(read_bag(str(out)).force.value) == 160
 
@@ -306,7 +367,7 @@ def test_design_auto_on_a_flat_plant_stops_with_the_reason_and_keeps_the_stairca
     record = read_record(str(out))
     assert 'did not move' in record.error and record.main_start_ns is None
     assert len(read_bag(str(out)).force.value) == 101
-    assert plant.commands[-1] == 0.0 and len(plant.commands) == 101
+    assert plant.commands[-1] == 0.0 and held(plant.commands, 100) >= 1
 
 
 def test_design_auto_interrupted_in_the_staircase_says_so(tmp_path):
@@ -354,11 +415,13 @@ def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, sett
     series = read_bag(str(out))
     aligned = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
                     series.current.value)
-    # every force sample is in the bag; align may drop a few leading ones whose
-    # `current` went out before sim_plant had matched excite's subscription
-    # (discovery is not symmetric), never one of the main part
-    assert len(aligned.t) + aligned.dropped == stairs + 1500
-    assert aligned.dropped < stairs
+    # excite held 0 A until sim_plant's current reached it: every force sample and the
+    # current answering it are in the bag, no leading sample dropped
+    assert (len(aligned.t), aligned.dropped) == (stairs + 1500, 0), log
+    assert len(series.current.value) == stairs + 1500
+    # a current that reaches excite after the next force sample is filed a sample late
+    # (align holds the previous value there): seen once in 8300 samples on a busy machine
+    assert aligned.held <= 3, aligned.notes
     main = main_part(aligned, record)
     assert len(main.t) == 1500
     assert set(np.round(main.current, 6)) <= set(np.round(record.levels, 6))
@@ -390,3 +453,35 @@ def test_design_auto_in_timer_mode_against_sim_plant_on_wall_time(tmp_path):
     assert len(series.current.value) == 250 + 25 + 1        # and the final 0 A
     stamps = series.force.stamp_ns
     assert stamps[0] < record.main_start_ns <= stamps[-1]
+
+
+@pytest.mark.parametrize('mode', ['event', 'timer'])
+def test_on_the_hardware_node_every_sample_and_answer_is_recorded(tmp_path, mode):
+    # hardware (serial driver, the rig emulator) publishes current for every command it
+    # applies: excite holds 0 A until one came, then records the whole experiment
+    from sma_control.ident.align import align
+    from sma_hw.emulator import RigEmulator
+
+    out = tmp_path / 'bag'
+    with RigEmulator('paper_rig') as emu:
+        s = emu.scales
+        rig = {'driver': 'serial', 'serial.port': emu.port, 'autostart': True,
+               'force_gain': 1.0 / s.counts_per_newton, 'force_offset': float(s.adc_zero),
+               'current_gain': s.counts_per_amp, 'max_current': 0.4, 'sample_rate': 20.0}
+        with NodeProcess('hardware', params=rig) as hw, \
+                NodeProcess('excite', params={'output': str(out), 'mode': mode,
+                                              'samples': 40, 'seed': 2}) as ex:
+            code = ex.proc.wait(60)
+            assert code == 0, ex.output() + hw.output()
+    series = read_bag(str(out))
+    commands = read_bag(str(out), current_topics=('current_command',)).current.value
+    expected = prs_levels(40, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=2)
+    assert list(commands[:40]) == pytest.approx(list(expected)) and commands[40] == 0.0
+    assert series.current.value[0] == pytest.approx(expected[0])   # the first answer is in
+    if mode == 'event':
+        assert len(series.force.value) == len(series.current.value) == 40
+        a = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
+                  series.current.value)
+        assert (a.dropped, len(a.t)) == (0, 40)
+    else:
+        assert len(series.current.value) >= 40

@@ -2,5 +2,5 @@
 
 #: the package's modules (``from sma_control.ident import *`` loads them all)
 __all__ = ['align', 'auto_design', 'bag_io', 'bag_writer', 'data', 'excitation', 'excite_record',
-           'experiment', 'hysteresis_fit', 'identify_bag', 'model_kinds', 'param_file',
-           'pipeline', 'report', 'sdp', 'sriv', 'staircase', 'structure_search']
+           'excite_start', 'experiment', 'hysteresis_fit', 'identify_bag', 'model_kinds',
+           'param_file', 'pipeline', 'report', 'sdp', 'sriv', 'staircase', 'structure_search']

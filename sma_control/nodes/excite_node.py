@@ -1,53 +1,31 @@
 """
 ``excite``: the paper's identification experiment, recorded to a rosbag2 bag.
 
-Open loop, it drives ``current_command`` with a multi-level pseudo-random
-sequence (``sma_control.ident.excitation``) and records ``force``,
-``current`` and ``current_command`` into a rosbag2 bag (mcap by default,
-sqlite3 on request) that ``ros2 bag`` and ``identify`` read.
+Open loop, it drives ``current_command`` and records ``force``, ``current``
+and ``current_command`` into a new rosbag2 bag (mcap or sqlite3) that
+``ros2 bag`` and ``identify`` read.  The node only translates topics,
+timers, parameters and the bag: the experiment (``design:=prs``: the PRS;
+``design:=auto``: a staircase, then a PRS designed from what it found) is
+``sma_control.ident.experiment``, the start (matching, then 0 A until the
+plant's first ``current`` arrives) ``sma_control.ident.excite_start``, the
+bag ``sma_control.ident.bag_writer`` and what ran, in the bag's
+``custom_data``, ``sma_control.ident.excite_record``.
 
 Two ways to pace the commands (``mode``):
 
 * ``event`` (default): one command per force sample, sent as soon as the
-  sample arrives, so it runs in lockstep with ``sim_plant lockstep:=true``
-  (which advances only when the command for the last sample came) and at the
-  rig's own rate on ``hardware``.  The force samples are the time base: a
-  force message is logged at its acquisition stamp and the current and
-  command that answer it just after that stamp.  On simulated time the
-  /clock update of the next sample can reach this node before the ``current``
-  message of this one, so the node clock would misfile it by a sample.
-* ``timer``: a command every 1/``sample_rate`` s of the node clock, whatever
-  the force source does; everything is logged at the node clock's time of
-  arrival, as ``ros2 bag record`` would.
+  sample arrives: lockstep with ``sim_plant lockstep:=true``, the rig's own
+  rate on ``hardware``.  A force message is logged at its acquisition stamp
+  and the current and command that answer it just after that stamp (on
+  simulated time the /clock of the next sample can reach this node before
+  this sample's ``current``: the node clock would misfile it by a sample).
+* ``timer``: a command every 1/``sample_rate`` s of the node clock; every
+  message is logged at the node clock's time of arrival, as ``ros2 bag
+  record`` would.
 
-Two experiments (``design``):
-
-* ``prs`` (default): the PRS over ``levels`` with holds of ``hold_min`` to
-  ``hold_max``, ``samples`` commands.
-* ``auto``: first a staircase from 0 to ``max_current`` and back
-  (``sma_control.ident.staircase``), recorded in the same bag; when it ends
-  the node finds where the force moves and how fast it settles, prints it,
-  designs the main PRS from it (``sma_control.ident.auto_design``: levels in
-  that band plus 0 A, holds of ``auto_holds`` settling times) and runs its
-  ``samples`` commands.
-
-The sequencing (which command answers which sample, the design from the
-staircase, when the run is complete, what the record says) is
-``sma_control.ident.experiment``; this node translates topics, timers,
-parameters and the bag to it.
-
-What ran (design, both parts' lengths, the stamp where the main part starts,
-the findings) is stored in the bag's ``metadata.yaml`` ``custom_data``
-(``sma_control.ident.excite_record``).  The bag is created at start (an
-existing one is never overwritten) and closed on completion, SIGINT or
-SIGTERM, so it is readable up to the interruption; the node then sends 0 A.
-
-The first command goes out only when it and its answers can be recorded:
-``current_command`` has a subscriber and the ``force`` and ``current``
-subscriptions are matched to a publisher (a ``current`` message published
-before discovery matched it would never reach the bag), or, for the
-latter, ``MATCH_TIMEOUT`` passed (then with a warning).  In event mode the
-force sample that arrived meanwhile is answered then.
+The bag is created at start (an existing one is never overwritten) and
+closed on completion, SIGINT or SIGTERM, so it is readable up to the
+interruption; the node then sends 0 A.
 """
 import time
 from typing import Optional
@@ -61,6 +39,7 @@ from sma_control.ident.auto_design import AutoOptions
 from sma_control.ident.bag_io import decode_force
 from sma_control.ident.bag_writer import BagWriteError, ExperimentBag, STORAGES
 from sma_control.ident.excitation import PrsDesign
+from sma_control.ident.excite_start import Discovery, StartGate
 from sma_control.ident.experiment import DesignError, Experiment, ExperimentPlan
 from sma_control.ident.staircase import StaircaseDesign
 from sma_control.rosutil import topics
@@ -70,9 +49,6 @@ from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError, main_for
 
 MODES = ('event', 'timer')
-#: wall time to wait, once a plant answers, for the force and current subscriptions to be
-#: matched to a publisher; then the experiment starts anyway, with a warning [s]
-MATCH_TIMEOUT = 5.0
 
 #: excite's experiment when no parameter says otherwise
 DEFAULT_DESIGN = PrsDesign()
@@ -163,11 +139,10 @@ class ExciteNode(Node):
         self.path = v['output'] or time.strftime('excite_%Y%m%d-%H%M%S')
         self.event_mode = v['mode'] == 'event'
         self.finished = False
-        self.started = False
-        self._force_seen = False        # a force sample arrived (start_timeout)
-        self._pending_force: Optional[bytes] = None   # event mode: sample k = 0, unanswered
-        self._match_since: Optional[float] = None
-        self._t0 = time.monotonic()
+        name = self.resolve_topic_name
+        self.start = StartGate(time.monotonic(), v['start_timeout'], name(topics.FORCE),
+                               name(topics.CURRENT_COMMAND))
+        self._pending_force: Optional[bytes] = None   # event mode: arrived while matching
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._open_bag(v['storage'])
         self.diagnostics = DiagnosticsPublisher(self)
@@ -213,18 +188,15 @@ class ExciteNode(Node):
     def _on_force(self, raw: bytes) -> None:
         if self.finished or not self._recording():
             return
-        self._force_seen = True
-        if self.event_mode:
-            if self.experiment.complete:
-                self._finish('done')
-                return
-            if not self.started:
-                if not self._ready_to_start():
-                    self._pending_force = raw    # answered once everything is matched
-                    return
-                self._pending_force = None
-                self._start()
-        elif not self.started:
+        self.start.on_force()
+        if self.event_mode and self.experiment.complete:
+            self._finish('done')
+            return
+        if not self._started():
+            if self.event_mode and self.start.phase == 'matching':
+                self._pending_force = raw    # answered once everything is matched
+            elif self.event_mode:
+                self._hold()
             return
         stamp = self.bag.write_force(raw, self._now_ns())
         force = decode_force(raw)[1] if self.experiment.designing else float('nan')
@@ -233,37 +205,34 @@ class ExciteNode(Node):
             self._next()
 
     def _on_current(self, raw: bytes) -> None:
-        if self.started and self._recording() and not self.finished:
+        self.start.on_current()
+        if self.start.started and self._recording() and not self.finished:
             self.bag.write_current(raw, self._now_ns())
             self.experiment.on_current()
 
     def _on_tick(self) -> None:
         if self.finished or not self._recording():
             return
-        if not self.started:
-            if not self._ready_to_start():
-                return
-            self._start()
+        if not self._started():
+            if self.start.phase == 'holding':
+                self._hold()
+            return
         self._next()
 
     def _on_wall_tick(self) -> None:
         """Start timeout, the wait for the last answer, progress diagnostics."""
         now = time.monotonic()
-        timeout = self.params.values['start_timeout']
-        if (self._pending_force is not None and not self.started and not self.finished
-                and self._ready_to_start()):
-            self._on_force(self._pending_force)
-        if not self.started and timeout > 0 and now - self._t0 > timeout:
-            if not self._force_seen:
-                self._abandon(f'no force samples on {self.resolve_topic_name(topics.FORCE)} '
-                              f'within {timeout:g} s: is hardware or sim_plant running?')
-            if self.pub.get_subscription_count() < 1:
-                self._abandon(f'force samples arrive, but nothing subscribes to '
-                              f'{self.resolve_topic_name(topics.CURRENT_COMMAND)} within '
-                              f'{timeout:g} s: is hardware or sim_plant running?')
+        if self._pending_force is not None and not self.finished:
+            self._started()
+            if self.start.phase != 'matching':
+                raw, self._pending_force = self._pending_force, None
+                self._on_force(raw)
+        reason = self.start.abandon_reason(now, self.pub.get_subscription_count() >= 1)
+        if reason:
+            self._abandon(reason)
         if not self.finished and self.experiment.last_answer_overdue(now):
             self._finish('done')
-        if self.started and not self.finished:
+        if self.start.started and not self.finished:
             e = self.experiment
             self.diagnostics.update_values(
                 sent=e.sent, samples=e.record.samples,
@@ -271,36 +240,31 @@ class ExciteNode(Node):
                 force_recorded=e.forces, current_recorded=e.currents)
 
     # -- experiment ------------------------------------------------------------------
-    def _ready_to_start(self) -> bool:
-        """
-        Return True once the first command can go out and its answers be recorded.
-
-        The command publisher must have a subscriber (else the command is
-        lost), and the force and current subscriptions a publisher: answers
-        published before discovery matched them never reach the bag.  After
-        MATCH_TIMEOUT without the latter, start anyway with a warning.
-        """
-        if self.pub.get_subscription_count() < 1:
-            return False
-        unmatched = [self.resolve_topic_name(topic) for topic, sub in
-                     ((topics.FORCE, self._force_sub), (topics.CURRENT, self._current_sub))
-                     if sub.get_publisher_count() < 1]
-        if not unmatched:
+    def _started(self) -> bool:
+        """Advance the start (matching, holding 0 A); return True once the experiment runs."""
+        gate = self.start
+        if gate.started:
             return True
-        now = time.monotonic()
-        if self._match_since is None:
-            self._match_since = now
-        if now - self._match_since < MATCH_TIMEOUT:
-            return False
-        self.get_logger().warning(
-            f'no publisher of {" and ".join(unmatched)} matched within {MATCH_TIMEOUT:g} s: '
-            f'starting anyway; what it publishes before it is matched is not recorded')
-        return True
+        before = gate.phase
+        current_matched = self._current_sub.get_publisher_count() >= 1
+        unmatched = [self.resolve_topic_name(topic) for topic, matched in
+                     ((topics.FORCE, self._force_sub.get_publisher_count() >= 1),
+                      (topics.CURRENT, current_matched)) if not matched]
+        warning = gate.poll(time.monotonic(), Discovery(
+            self.pub.get_subscription_count() >= 1, unmatched, current_matched))
+        if warning:
+            self.get_logger().warning(warning)
+        if gate.phase == 'holding' and before == 'matching':
+            self.diagnostics.set(OK, 'holding 0 A until the plant answers with current',
+                                 {'bag': self.path})
+        if gate.started:
+            self.diagnostics.set(OK, 'recording', {'bag': self.path})
+            self.get_logger().info('plant found: experiment starts')
+        return gate.started
 
-    def _start(self) -> None:
-        self.started = True
-        self.diagnostics.set(OK, 'recording', {'bag': self.path})
-        self.get_logger().info('plant found: experiment starts')
+    def _hold(self) -> None:
+        """Answer with 0 A, not recorded: the plant's answers do not reach excite yet."""
+        self.pub.publish(Float64(data=self.start.hold()))
 
     def _next(self) -> None:
         """Send the experiment's next command, or finish when it is complete."""
