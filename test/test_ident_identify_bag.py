@@ -16,6 +16,7 @@ from sma_control.core.parameters import (config_from_parameters, load_params_fil
 from sma_control.ident import report
 from sma_control.ident.align import AlignmentError
 from sma_control.ident.bag_io import BagError
+from sma_control.ident.data import DataError
 from sma_control.ident.identify_bag import (IdentifyError, IdentifyOptions, identify_bag,
                                             validate_request)
 from sma_control.ident.param_file import params_text
@@ -133,3 +134,29 @@ def test_validation_bag_at_another_rate_is_refused(bag, tmp_path):
     other = write_signal_bag(tmp_path / 'fast', force, current, period_ns=10_000_000)
     with pytest.raises(IdentifyError, match='validation_bag .* is sampled at 100 Hz'):
         identify_bag(str(bag), IdentifyOptions(model='linear', validation_bag=str(other)))
+
+
+@pytest.fixture(scope='module')
+def wire_1_bag(tmp_path_factory):
+    """Record a wire whose linear first-order fit has b1 < 0 (docs/hysteresis-control.md)."""
+    from sma_loop.wire_trial import random_wire, record
+    rec = record(random_wire(1), seed=0)
+    force, current = rec.main_part()
+    return write_signal_bag(tmp_path_factory.mktemp('wire') / 'wire_1', force, current)
+
+
+def test_a_model_the_controller_would_refuse_is_not_written(wire_1_bag):
+    with pytest.raises(DataError, match=r'the identified linear model cannot run the '
+                                        r'controller: kI = .* \(b1 must be > 0'):
+        identify_bag(str(wire_1_bag), IdentifyOptions(model='linear'))
+
+
+def test_auto_writes_the_best_kind_the_controller_accepts(wire_1_bag):
+    r = identify_bag(str(wire_1_bag), IdentifyOptions(model='auto'))
+    comp = r.comparison
+    assert comp.results['linear'].refused and 'b1 must be > 0' in comp.results['linear'].refused
+    assert comp.chosen != 'linear' and comp.written.refused is None
+    console = '\n'.join(report.console_lines(r))
+    assert 'linear: the controller would refuse it: kI' in console
+    assert 'best validation R_T^2 the controller accepts' in console
+    assert report.summary(r)['models']['linear']['refused'] == comp.results['linear'].refused

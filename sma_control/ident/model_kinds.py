@@ -22,7 +22,9 @@ from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
+from sma_control.core.controller_kinds import FILE_OPTIONS
 from sma_control.core.model import TvpModel
+from sma_control.core.parameters import validate_model_parameters
 from sma_control.core.wire_model import WireModel
 from sma_control.ident.data import DataError, check_series
 from sma_control.ident.hysteresis_fit import HysteresisFit, HysteresisOptions, fit_hysteresis
@@ -99,6 +101,7 @@ class KindResult:
     fit_rt2: float                 # simulation R_T^2 of ``model`` on the whole bag
     validation_rt2: float
     validation_force: np.ndarray   # the validated model's simulation of the scored samples
+    refused: Optional[str] = None  # why the controller would refuse this model, or None
 
 
 @dataclass
@@ -178,15 +181,40 @@ def compare(force: np.ndarray, current: np.ndarray, period: float, requested: st
                      else written.simulate(force, current))
         results[kind] = KindResult(kind, written, fit_rt2=_finite_rt2(force, simulated),
                                    validation_rt2=_finite_rt2(validation.force, sim),
-                                   validation_force=sim)
-    chosen = requested if requested != 'auto' else max(
-        kinds, key=lambda k: _rank(results[k].validation_rt2))
+                                   validation_force=sim, refused=controller_refusal(written))
+    chosen = _choose(requested, kinds, results)
     if whole.ident is not None and validated.ident is not None and \
             whole.ident.chosen != validated.ident.chosen and chosen in ('tvp', 'linear'):
         notes.append(f'input: the whole bag chose u = {whole.ident.chosen}, the validated fit '
                      f'u = {validated.ident.chosen}')
     return Comparison(results=results, chosen=chosen, validation=validation, ident=whole.ident,
                       hysteresis=whole.hysteresis, notes=notes)
+
+
+def controller_refusal(written: WrittenModel) -> Optional[str]:
+    """
+    Return why the controller would refuse ``written`` (with identify's file options), or None.
+
+    The model and its law only (any poles in (0, 1) give the same answer: the
+    sign of kI is b1's); the node's own limits are the user's to set.
+    """
+    return validate_model_parameters({**written.parameters, **FILE_OPTIONS[written.kind]})
+
+
+def _choose(requested: str, kinds: Sequence[str], results: Dict[str, KindResult]) -> str:
+    """Return the kind to write: the one asked for, or (auto) the best the controller accepts."""
+    if requested != 'auto':
+        refused = results[requested].refused
+        if refused:
+            raise DataError(f'the identified {requested} model cannot run the controller: '
+                            f'{refused}; nothing written (model:=auto writes the best kind the '
+                            f'controller accepts)')
+        return requested
+    usable = [k for k in kinds if not results[k].refused]
+    if not usable:
+        raise DataError('no identified model can run the controller: ' + '; '.join(
+            f'{k}: {results[k].refused}' for k in kinds) + '; nothing written')
+    return max(usable, key=lambda k: _rank(results[k].validation_rt2))
 
 
 def _finite_rt2(measured: np.ndarray, simulated: np.ndarray) -> float:

@@ -127,7 +127,8 @@ def summary(result: 'IdentifyResult') -> dict:
         'validation': {
             'rt2': _f(comp.written.validation_rt2), 'bag': val.bag, 'samples': val.samples,
             'held_out': val.held_out, 'first_sample': val.start, 'kind': comp.chosen},
-        'models': {k: {'rt2_fit': _f(r.fit_rt2), 'rt2_validation': _f(r.validation_rt2)}
+        'models': {k: {'rt2_fit': _f(r.fit_rt2), 'rt2_validation': _f(r.validation_rt2),
+                       'refused': r.refused}
                    for k, r in comp.results.items()},
     }
     if comp.ident is not None:
@@ -335,7 +336,12 @@ def console_lines(result: 'IdentifyResult') -> List[str]:
               '  model        R_T^2 fit (whole bag)   R_T^2 validation']
     for kind, res in comp.results.items():
         lines.append(f'  {kind:<12} {rt2_text(res.fit_rt2):<23} {rt2_text(res.validation_rt2)}')
-    why = 'best validation R_T^2' if requested == 'auto' else 'as requested'
+    lines += [f'  {kind}: the controller would refuse it: {res.refused}'
+              for kind, res in comp.results.items() if res.refused]
+    why = 'as requested'
+    if requested == 'auto':
+        why = 'best validation R_T^2' + (' the controller accepts' if any(
+            r.refused for r in comp.results.values()) else '')
     lines.append(f'writing model = {comp.chosen} ({why})')
     return lines
 
