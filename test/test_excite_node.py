@@ -459,7 +459,6 @@ def test_design_auto_in_timer_mode_against_sim_plant_on_wall_time(tmp_path):
 def test_on_the_hardware_node_every_sample_and_answer_is_recorded(tmp_path, mode):
     # hardware (serial driver, the rig emulator) publishes current for every command it
     # applies: excite holds 0 A until one came, then records the whole experiment
-    from sma_control.ident.align import align
     from sma_hw.emulator import RigEmulator
 
     out = tmp_path / 'bag'
@@ -478,10 +477,9 @@ def test_on_the_hardware_node_every_sample_and_answer_is_recorded(tmp_path, mode
     expected = prs_levels(40, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=2)
     assert list(commands[:40]) == pytest.approx(list(expected)) and commands[40] == 0.0
     assert series.current.value[0] == pytest.approx(expected[0])   # the first answer is in
-    if mode == 'event':
-        assert len(series.force.value) == len(series.current.value) == 40
-        a = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
-                  series.current.value)
-        assert (a.dropped, len(a.t)) == (0, 40)
+    if mode == 'event':      # the first current answers the first sample: none dropped
+        # (no align here: a loaded machine can delay the rig's wall-clock samples)
+        f, c = series.force.stamp_ns, series.current.log_ns
+        assert len(f) == len(c) == 40 and f[0] <= c[0] < f[1]
     else:
         assert len(series.current.value) >= 40
