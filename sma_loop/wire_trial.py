@@ -14,8 +14,9 @@ defaults, only without DDS:
 2. identify ``model:=auto`` on the main part (``model_kinds.compare``): the
    linear, TVP and hysteresis models, each validated on the second
    recording;
-3. run each identified model's controller (with identify's file options:
-   the hysteresis law's feedforward) on references scaled to this wire's
+3. run each identified model's controller as identify writes it by default
+   (the paper's poles [0.8, 0.8], the hysteresis law's feedforward) on
+   references scaled to this wire's
    force range (``wire_trajectories``) and score them (``report.score``).
 
 Everything is seeded: a trial is a function of its wire and its seed.
@@ -27,6 +28,7 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from sma_control.core.controller_kinds import FILE_OPTIONS
+from sma_control.core.gains import PAPER_POLES
 from sma_control.ident.experiment import Experiment, ExperimentPlan
 from sma_control.ident.excitation import PrsDesign
 from sma_control.ident.model_kinds import Comparison, compare
@@ -49,9 +51,8 @@ MIN_SPAN = 3.0
 MAX_TOP = 13.0
 #: the share of the wire's span the references stay in: clear of the preload and the top
 REFERENCE_SPAN = (0.2, 0.8)
-#: closed-loop poles of each law, as identify writes them by default and the shipped files have
-POLES: Dict[str, Tuple[float, float]] = {
-    'linear': (0.8, 0.8), 'tvp': (0.8, 0.8), 'hysteresis': (0.7, 0.8)}
+#: closed-loop poles of every law: what identify writes unless told otherwise
+POLES: Tuple[float, float] = PAPER_POLES
 #: the kinds whose controllers a trial runs
 CONTROLLERS = ('linear', 'tvp', 'hysteresis')
 
@@ -202,7 +203,7 @@ def controller_parameters(comparison: Comparison, kind: str,
                           span: Tuple[float, float]) -> Dict[str, object]:
     """Return a controller's parameters for the identified model of ``kind`` (identify's file)."""
     result = comparison.results[kind]
-    return {**result.model.parameters, 'poles': list(POLES[kind]), **FILE_OPTIONS[kind],
+    return {**result.model.parameters, 'poles': list(POLES), **FILE_OPTIONS[kind],
             'max_current': MAX_CURRENT, 'current_limits': [0.0, MAX_CURRENT],
             'reference_limits': [0.0, math.ceil(span[1] + 1.0)]}
 

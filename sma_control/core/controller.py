@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Dict, NamedTuple, Optional, Tuple
 
-from sma_control.core.gains import pole_placement_gains, validate_design
+from sma_control.core.gains import PAPER_POLES, pole_placement_gains, validate_design
 from sma_control.core.model import polyval, TvpModel
 from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
 
@@ -24,7 +24,7 @@ class ControllerConfig:
     """Everything the control law needs; the defaults are the paper's choices."""
 
     model: TvpModel
-    poles: Tuple[float, float] = (0.8, 0.8)             # closed-loop lambda1, lambda2
+    poles: Tuple[float, float] = PAPER_POLES            # closed-loop lambda1, lambda2
     current_limits: Tuple[float, float] = (0.0, 0.4)    # A
     error_deadband: float = 0.0                         # N; 0: the paper's law exactly
     feedforward: bool = False                           # model steady-state current

@@ -17,6 +17,9 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+#: the paper's closed-loop poles (section IV), every law's and identify's default
+PAPER_POLES: Tuple[float, float] = (0.8, 0.8)
+
 
 def pole_placement_gains(a1, b1: float, poles: Sequence[float]) -> Tuple[object, float]:
     """

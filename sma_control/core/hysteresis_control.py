@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from typing import Deque, Dict, Optional, Tuple
 
 from sma_control.core.controller import ControlStep, validate_common_options
-from sma_control.core.gains import pole_placement_gains, validate_poles
+from sma_control.core.gains import PAPER_POLES, pole_placement_gains, validate_poles
 from sma_control.core.hysteresis import HysteresisModel, HysteresisState, KIND
 from sma_control.core.model import INPUT_CURRENT_SQUARED, ModelUnits
 from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
@@ -57,7 +57,7 @@ class HysteresisControllerConfig:
     """The hysteresis model and the law's options; defaults as measured in docs/."""
 
     model: HysteresisModel
-    poles: Tuple[float, float] = (0.8, 0.8)             # closed-loop lambda1, lambda2
+    poles: Tuple[float, float] = PAPER_POLES            # closed-loop lambda1, lambda2
     current_limits: Tuple[float, float] = (0.0, 0.4)    # A
     error_deadband: float = 0.0                         # N: no integral increment inside
     feedforward: bool = False                           # inverse feedforward on

@@ -12,6 +12,7 @@ from typing import Any, Dict, Mapping, Optional
 import yaml
 
 from sma_control.core.controller_kinds import AnyConfig, kind_of, REGISTRY, validate_any_config
+from sma_control.core.gains import PAPER_POLES
 from sma_control.core.supervisor import SupervisorConfig, validate_supervisor_config
 from sma_control.core.units import GRAM_FORCE
 from sma_control.core.wire_model import parameter_number as _number
@@ -26,7 +27,7 @@ DEFAULTS: Dict[str, Any] = {
     'model.current_offset': 0.0,
     'model.current_scale': 1.0e-3,
     'model.input': 'current_squared',
-    'poles': [0.8, 0.8],
+    'poles': list(PAPER_POLES),
     'current_limits': [0.0, 0.4],
     'error_deadband': 0.0,
     'feedforward': False,

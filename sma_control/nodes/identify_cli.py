@@ -27,7 +27,7 @@ from typing import Optional, TYPE_CHECKING
 
 from rclpy.node import Node
 
-from sma_control.core.gains import validate_poles
+from sma_control.core.gains import PAPER_POLES, validate_poles
 from sma_control.ident.align import AlignmentError, DEFAULT_TOLERANCE
 from sma_control.ident.bag_io import BagError
 from sma_control.ident.data import DataError
@@ -81,7 +81,7 @@ SPECS = [
               "has that staircase: it is far from the PRS the models are fitted for and "
               "costs the tvp and linear fits most of their R_T^2)",
               constraints='auto | whole | main'),
-    ParamSpec('poles', [0.8, 0.8], 'closed-loop poles written to output (each in (0, 1))'),
+    ParamSpec('poles', list(PAPER_POLES), 'closed-loop poles written to output (each in (0, 1))'),
     ParamSpec('output', '', "controller parameter file to write ('' = none)"),
     ParamSpec('report', '', "folder for summary.json and the plots (the TVP fit adds "
               "sdp_a1.csv; docs/hysteresis.md lists them) ('' = none)"),
