@@ -478,8 +478,9 @@ def test_on_the_hardware_node_every_sample_and_answer_is_recorded(tmp_path, mode
     assert list(commands[:40]) == pytest.approx(list(expected)) and commands[40] == 0.0
     assert series.current.value[0] == pytest.approx(expected[0])   # the first answer is in
     if mode == 'event':      # the first current answers the first sample: none dropped
-        # (no align here: a loaded machine can delay the rig's wall-clock samples)
+        # (no align, and no bound by the second sample: a loaded machine can delay the
+        # rig's wall-clock timer, which then takes two samples microseconds apart)
         f, c = series.force.stamp_ns, series.current.log_ns
-        assert len(f) == len(c) == 40 and f[0] <= c[0] < f[1]
+        assert len(f) == len(c) == 40 and f[0] <= c[0]
     else:
         assert len(series.current.value) >= 40

@@ -126,7 +126,8 @@ def held_out_split(samples: int) -> int:
     return samples - int(math.ceil(HELD_OUT * samples))
 
 
-def _rank(value: float) -> float:
+def rt2_rank(value: float) -> float:
+    """Rank an R_T^2 for choosing: an undefined one (a diverging simulation) below all others."""
     return value if math.isfinite(value) else -math.inf
 
 
@@ -214,7 +215,7 @@ def _choose(requested: str, kinds: Sequence[str], results: Dict[str, KindResult]
     if not usable:
         raise DataError('no identified model can run the controller: ' + '; '.join(
             f'{k}: {results[k].refused}' for k in kinds) + '; nothing written')
-    return max(usable, key=lambda k: _rank(results[k].validation_rt2))
+    return max(usable, key=lambda k: rt2_rank(results[k].validation_rt2))
 
 
 def _finite_rt2(measured: np.ndarray, simulated: np.ndarray) -> float:

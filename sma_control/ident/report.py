@@ -24,7 +24,7 @@ import numpy as np
 
 from sma_control.core.hysteresis import first_order
 from sma_control.ident.hysteresis_fit import HysteresisFit
-from sma_control.ident.model_kinds import Comparison
+from sma_control.ident.model_kinds import Comparison, rt2_rank
 from sma_control.ident.pipeline import Identification, InputFit
 from sma_control.ident.sriv import SrivResult
 from sma_control.ident.structure_search import format_table, row_summary
@@ -363,7 +363,7 @@ def _tvp_console(ident: Identification, requested: str) -> List[str]:
     if ident.input_choice():
         lines += ['', ident.input_choice()]
     elif len(ident.fits) > 1:
-        better = max(ident.fits, key=lambda k: _ranked(ident.fits[k].tvp_rt2_sim))
+        better = max(ident.fits, key=lambda k: rt2_rank(ident.fits[k].tvp_rt2_sim))
         lines += ['', f'better input (TVP R_T^2 in simulation): {better}; writing input = '
                       f'{ident.options.input} as requested']
     return lines
@@ -455,8 +455,3 @@ def a1_text(coeffs) -> str:
     """Return a1(chi) as text: ``c0 + c1*chi + c2*chi^2``."""
     return ' + '.join(f'{c:.6g}' + (f'*chi^{i}' if i > 1 else '*chi' if i == 1 else '')
                       for i, c in enumerate(coeffs))
-
-
-def _ranked(value: float) -> float:
-    """Rank an undefined (diverging) R_T^2 below every finite one."""
-    return value if math.isfinite(value) else -math.inf
