@@ -27,7 +27,6 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from sma_control.core.controller_kinds import FILE_OPTIONS
 from sma_control.core.gains import PAPER_POLES
 from sma_control.ident.experiment import Experiment, ExperimentPlan
 from sma_control.ident.excitation import PrsDesign
@@ -201,9 +200,8 @@ class TrialResult:
 
 def controller_parameters(comparison: Comparison, kind: str,
                           span: Tuple[float, float]) -> Dict[str, object]:
-    """Return a controller's parameters for the identified model of ``kind`` (identify's file)."""
-    result = comparison.results[kind]
-    return {**result.model.parameters, 'poles': list(POLES), **FILE_OPTIONS[kind],
+    """Return a controller's parameters: identify's file for ``kind``, the rig's limits."""
+    return {**comparison.results[kind].model.file_parameters(POLES),
             'max_current': MAX_CURRENT, 'current_limits': [0.0, MAX_CURRENT],
             'reference_limits': [0.0, math.ceil(span[1] + 1.0)]}
 

@@ -50,7 +50,8 @@ class Loop:
         self.diagnostics: List[DiagnosticStatus] = []
         n.create_subscription(Float64, f'{ns}current_command',
                               lambda m: self.commands.append(m.data), SENSOR_QOS)
-        n.create_subscription(Float64MultiArray, f'{node}/state', self._on_state, SENSOR_QOS)
+        self.state_sub = n.create_subscription(Float64MultiArray, f'{node}/state',
+                                               self._on_state, SENSOR_QOS)
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, DIAGNOSTICS_QOS)
         self.force_pub = n.create_publisher(WrenchStamped, f'{ns}force', SENSOR_QOS)
         self.reference_pub = n.create_publisher(Float64, f'{ns}reference', SENSOR_QOS)
@@ -69,10 +70,14 @@ class Loop:
         self.diagnostics += [s for s in msg.status if s.name == self.node]
 
     def wait_connected(self) -> None:
+        # Both directions matched, then a moment for the node's side of the matching
+        # (seen once in CI: a module's first samples lost although force was matched).
         assert self.ros.spin_until(
             lambda: self.force_pub.get_subscription_count() > 0
             and self.reference_pub.get_subscription_count() > 0
-            and self.enable_client.service_is_ready(), TIMEOUT)
+            and self.state_sub.get_publisher_count() > 0
+            and self.enable_client.service_is_ready(), TIMEOUT), 'controller not connected'
+        self.ros.spin_for(0.2)
 
     def force(self, value: float) -> Dict[str, float]:
         """Publish one force sample (stamp = a fresh whole second); return its state."""

@@ -14,7 +14,6 @@ import os
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-from sma_control.core.controller_kinds import FILE_OPTIONS
 from sma_control.ident.align import Aligned, AlignmentError, DEFAULT_TOLERANCE, align
 from sma_control.ident.bag_io import BagError, BagSeries, read_bag
 from sma_control.ident.data import DataError
@@ -103,14 +102,11 @@ class IdentifyResult:
 
     def model_parameters(self) -> Dict[str, Any]:
         """Return the written model's ``model.*`` entries and its law's options (``apply_to``)."""
-        written = self.comparison.written.model
-        return {**written.parameters, **FILE_OPTIONS[written.kind]}
+        return self.comparison.written.model.law_parameters()
 
     def controller_parameters(self, poles: Sequence[float]) -> Dict[str, Any]:
-        """Return the parameter file's entries: the model, its law's options, the poles."""
-        return {**self.comparison.written.model.parameters,
-                'poles': [float(p) for p in poles],
-                **FILE_OPTIONS[self.comparison.written.model.kind]}
+        """Return the parameter file's entries: the model, the poles, its law's options."""
+        return self.comparison.written.model.file_parameters(poles)
 
 
 def identify_bag(path: str, options: IdentifyOptions = IdentifyOptions()) -> IdentifyResult:

@@ -23,6 +23,7 @@ from typing import Dict, List, Optional, Sequence, Union
 import numpy as np
 
 from sma_control.core.controller_kinds import FILE_OPTIONS
+from sma_control.core.gains import PAPER_POLES
 from sma_control.core.model import TvpModel
 from sma_control.core.parameters import validate_model_parameters
 from sma_control.core.wire_model import WireModel
@@ -57,6 +58,14 @@ class WrittenModel:
     def parameters(self) -> Dict[str, Value]:
         """Return the ``model.*`` controller parameters of the model."""
         return self.model.to_parameters()
+
+    def law_parameters(self) -> Dict[str, Value]:
+        """Return the ``model.*`` entries and the options of its law (what ``apply_to`` pushes)."""
+        return {**self.parameters, **FILE_OPTIONS[self.kind]}
+
+    def file_parameters(self, poles: Sequence[float] = PAPER_POLES) -> Dict[str, Value]:
+        """Return the entries of the controller file identify writes: the model, poles, options."""
+        return {**self.parameters, 'poles': [float(p) for p in poles], **FILE_OPTIONS[self.kind]}
 
     def simulate(self, force: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Return the force [N] this model simulates from the first sample (module docstring)."""
@@ -199,7 +208,7 @@ def controller_refusal(written: WrittenModel) -> Optional[str]:
     The model and its law only (any poles in (0, 1) give the same answer: the
     sign of kI is b1's); the node's own limits are the user's to set.
     """
-    return validate_model_parameters({**written.parameters, **FILE_OPTIONS[written.kind]})
+    return validate_model_parameters(written.law_parameters())
 
 
 def _choose(requested: str, kinds: Sequence[str], results: Dict[str, KindResult]) -> str:
