@@ -17,7 +17,6 @@ import math
 import os
 from typing import Any, Dict, List, Optional
 
-from rclpy.node import Node
 import yaml
 
 from sma_control.core.parameters import load_params_file, validate_parameters
@@ -25,8 +24,8 @@ from sma_control.ident.param_file import leading_comments, params_text
 from sma_control.nodes import controller_node
 from sma_control.output_files import check_outputs, NewFiles, OutputError
 from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
-from sma_control.rosutil.runner import main_once_for
+from sma_control.rosutil.params import ParamSpec, Values
+from sma_control.rosutil.runner import main_once_for, OneShotNode
 from sma_control.trajectories import paper_trajectories
 from sma_loop import tune_report
 from sma_loop.progress import ProgressBar
@@ -128,12 +127,11 @@ def _start_candidate(values: Dict[str, Any]) -> Candidate:
                      float(merged['error_deadband']), bool(merged['feedforward']))
 
 
-class TuneNode(Node):
+class TuneNode(OneShotNode):
     """Holds the parameters; ``run`` does the work once."""
 
     def __init__(self) -> None:
-        super().__init__('tune')
-        self.params = ParameterSet(self, SPECS, _validate, lambda _v: None)
+        super().__init__('tune', SPECS, _validate)
 
     def _check_outputs(self) -> None:
         """Every output path, before any work: usable, free, apart from each other."""

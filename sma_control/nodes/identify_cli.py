@@ -25,7 +25,6 @@ from __future__ import annotations
 import os
 from typing import Optional, TYPE_CHECKING
 
-from rclpy.node import Node
 
 from sma_control.core.gains import PAPER_POLES, validate_poles
 from sma_control.ident.align import AlignmentError, DEFAULT_TOLERANCE
@@ -33,8 +32,8 @@ from sma_control.ident.bag_io import BagError
 from sma_control.ident.data import DataError
 from sma_control.output_files import check_outputs, NewFiles, OutputError
 from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
-from sma_control.rosutil.runner import main_once_for
+from sma_control.rosutil.params import ParamSpec, Values
+from sma_control.rosutil.runner import main_once_for, OneShotNode
 
 if TYPE_CHECKING:
     from sma_control.ident.identify_bag import IdentifyOptions
@@ -124,12 +123,11 @@ def _validate(v: Values) -> Optional[str]:
     return validate_poles(v['poles']) or validate_request(v['bag'], _options(v))
 
 
-class IdentifyNode(Node):
+class IdentifyNode(OneShotNode):
     """Holds the parameters; ``run`` does the work once."""
 
     def __init__(self) -> None:
-        super().__init__('identify')
-        self.params = ParameterSet(self, SPECS, _validate, lambda _v: None)
+        super().__init__('identify', SPECS, _validate)
 
     def run(self) -> int:
         """Identify, print, write, apply; the errors of ``ERRORS`` say why not."""

@@ -11,10 +11,11 @@ that sets ``exit_requested`` (e.g. a lifecycle node finalized by its
 ``shutdown`` transition) ends the process after its pending replies went out.
 
 The one-shot tools (``identify``, ``tune``) run once and exit with a status
-that says who refused: ``main_once_for(SomeNode, errors)`` builds the node,
-calls its ``run()`` and maps the outcome to 0 (done), 1 (one of ``errors``:
-the data, a file or a peer refused), 2 (invalid parameters) or 130
-(interrupted; nothing written), each error as one line.
+that says who refused: ``main_once_for(SomeNode, errors)`` builds the node
+(a ``OneShotNode``: its validated parameters and ``run()``), calls ``run()``
+and maps the outcome to 0 (done), 1 (one of ``errors``: the data, a file or
+a peer refused), 2 (invalid parameters) or 130 (interrupted; nothing
+written), each error as one line.
 """
 import re
 import signal
@@ -30,7 +31,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from sma_control.rosutil import cli
 from sma_control.rosutil.errors import ConfigurationError
-from sma_control.rosutil.params import refuse_unknown_parameters
+from sma_control.rosutil.params import (ParameterSet, ParamSpec, refuse_unknown_parameters,
+                                        Validator)
 
 #: seconds between checks for SIGINT/SIGTERM while idle
 SIGNAL_LATENCY = 0.05
@@ -115,6 +117,23 @@ def main_for(factory: Callable[..., Node]) -> Callable[[], None]:
         cli.exit_on_help(module.__name__)
         sys.exit(run_node(factory))
     return main
+
+
+class OneShotNode(Node):
+    """
+    A tool that runs once: its options are validated parameters, ``run()`` does the work.
+
+    A node (not a script) so that its options are ROS parameters like every
+    other executable's and it can reach other nodes' services (``apply_to``).
+    """
+
+    def __init__(self, name: str, specs: Sequence[ParamSpec], validate: Validator) -> None:
+        super().__init__(name)
+        self.params = ParameterSet(self, specs, validate, lambda _values: None)
+
+    def run(self) -> int:
+        """Do the work; return the exit status or raise one of the tool's errors."""
+        raise NotImplementedError
 
 
 def run_once(factory: Callable[..., Node], errors: Sequence[Type[BaseException]],
