@@ -119,6 +119,30 @@ def test_the_lead_follows_a_ramp_and_ignores_a_step():
     assert ctrl._reference_rate(ramp[-1] + 2.0) == 0.0      # a step: no lead
 
 
+def test_a_moving_reference_is_tracked_with_the_tracking_poles_a_still_one_not():
+    ctrl = HysteresisPI(FF)
+    ctrl.idle(400, 0.33)
+    f = ctrl.model_force()
+    still = ctrl.step(f, f + 0.2)               # a step: the reference does not move yet
+    rising = ctrl.step(f, f + 0.2)              # held: still
+    assert (still.kp, still.ki) == pytest.approx(pole_placement_gains(
+        -WIRE.alpha, max(still.slope, FF.slope_floor) * (1 - WIRE.alpha), FF.poles))
+    assert (rising.kp, rising.ki) == pytest.approx(pole_placement_gains(
+        -WIRE.alpha, max(rising.slope, FF.slope_floor) * (1 - WIRE.alpha), FF.poles))
+    for k in range(1, 8):                       # 0.01 N a sample = 0.2 N/s > tracking_rate
+        moving = ctrl.step(f, f + 0.2 + 0.01 * k)
+    assert (moving.kp, moving.ki) == pytest.approx(pole_placement_gains(
+        -WIRE.alpha, max(moving.slope, FF.slope_floor) * (1 - WIRE.alpha), FF.tracking_poles))
+    assert moving.ki > rising.ki                 # faster poles: more integral action
+    slow = dataclasses.replace(FF, tracking_rate=1.0)         # 0.2 N/s is not moving now
+    ctrl = HysteresisPI(slow)
+    ctrl.idle(400, 0.33)
+    for k in range(8):
+        crawl = ctrl.step(f, f + 0.2 + 0.01 * k)
+    assert (crawl.kp, crawl.ki) == pytest.approx(pole_placement_gains(
+        -WIRE.alpha, max(crawl.slope, FF.slope_floor) * (1 - WIRE.alpha), FF.poles))
+
+
 def test_memory_follows_the_command_and_idle_cools_it():
     ctrl = HysteresisPI(FF)
     twin = WIRE.initial_state(0.0)
@@ -206,6 +230,10 @@ def test_switching_kinds_is_bumpless_both_ways():
     (dict(slope_floor=0.0), 'slope_floor'),
     (dict(slope_floor=math.nan), 'slope_floor'),
     (dict(poles=(1.0, 0.8)), 'poles'),
+    (dict(tracking_poles=(0.0, 0.3)), 'tracking_poles'),
+    (dict(tracking_poles=(0.2,)), 'tracking_poles'),
+    (dict(tracking_rate=0.0), 'tracking_rate'),
+    (dict(tracking_rate=math.inf), 'tracking_rate'),
     (dict(current_limits=(0.3, 0.1)), 'min < max'),
     (dict(error_deadband=-0.1), 'error_deadband'),
     (dict(model=dataclasses.replace(WIRE, weights=(-1.0,) + WIRE.weights[1:])), '>= 0'),

@@ -55,7 +55,7 @@ REGISTRY: Dict[str, Kind] = {
                        range_check=lambda config, reference_limits: None,  # bounded by its own
                        kp_warning=hysteresis_kp_warning, gain_range=hysteresis_gain_range,
                        options=('feedforward_pole', 'reference_lead', 'lead_step',
-                                'slope_floor'),
+                                'slope_floor', 'tracking_poles', 'tracking_rate'),
                        required=('model.sample_time', 'model.tau', 'model.thresholds',
                                  'model.weights', 'model.reversible_weights')),
 }

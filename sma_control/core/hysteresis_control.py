@@ -17,6 +17,13 @@ one grid interval, floored at ``slope_floor``: just after a reversal a
 Preisach branch is flat, and 1/s would be an enormous gain).  kp and kI are
 then placed as in ``gains.py``, every sample, and the incremental law of
 ``pi_law.py`` (saturation in amperes, no windup) advances in units of p.
+While the reference moves (|dr/dt| above ``tracking_rate``) the poles are
+``tracking_poles``, faster: tracking a moving reference on a hysteretic wire
+is lost at the reversals, where the wire must cross its band, and a stiffer
+loop starts the crossing sooner; after a step and during a hold the
+reference is still and the poles are ``poles``, so steps and holds keep
+their overshoot and ripple (docs/hysteresis-control.md).  The incremental
+law makes the switch bumpless.
 
 Feedforward through the inverse.  theta* is the thermal state at which the
 model's branch from its present memory gives the target force, the
@@ -50,6 +57,8 @@ RATE_WINDOW = 0.25
 #: largest reference_lead [s] and slope_floor [N per unit theta] accepted
 MAX_LEAD = 60.0
 MAX_SLOPE_FLOOR = 1.0e6
+#: largest tracking_rate [N/s] accepted (a thousand newtons a second is no wire's)
+MAX_TRACKING_RATE = 1.0e3
 
 
 @dataclass(frozen=True)
@@ -65,11 +74,14 @@ class HysteresisControllerConfig:
     reference_lead: float = 1.0                         # s: target = r + lead * dr/dt
     lead_step: float = 0.1                              # N per sample: a larger change is a step
     slope_floor: float = 10.0                           # N per unit theta
+    tracking_poles: Tuple[float, float] = (0.2, 0.3)    # poles while the reference moves
+    tracking_rate: float = 0.02                         # N/s: |dr/dt| above this is moving
 
     kind = KIND
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'poles', tuple(float(p) for p in self.poles))
+        object.__setattr__(self, 'tracking_poles', tuple(float(p) for p in self.tracking_poles))
         object.__setattr__(self, 'current_limits',
                            tuple(float(c) for c in self.current_limits))
 
@@ -91,6 +103,12 @@ def validate_hysteresis_config(config: HysteresisControllerConfig) -> Optional[s
     if not (_finite(config.slope_floor) and 0.0 < config.slope_floor <= MAX_SLOPE_FLOOR):
         return (f'slope_floor must be in (0, {MAX_SLOPE_FLOOR:g}] N per unit of thermal '
                 f'state, got {config.slope_floor}')
+    reason = validate_poles(config.tracking_poles)
+    if reason:
+        return 'tracking_' + reason
+    if not (_finite(config.tracking_rate) and 0.0 < config.tracking_rate <= MAX_TRACKING_RATE):
+        return (f'tracking_rate must be in (0, {MAX_TRACKING_RATE:g}] N/s, '
+                f'got {config.tracking_rate}')
     return None
 
 
@@ -264,8 +282,9 @@ class HysteresisPI:
         slope = self.branch_slope(error >= 0.0, model_force)
         s = slope if slope > config.slope_floor else config.slope_floor
         alpha = self._alpha
-        kp, ki = pole_placement_gains(-alpha, s * (1.0 - alpha), config.poles)
         rate = self._reference_rate(reference)
+        poles = config.tracking_poles if abs(rate) > config.tracking_rate else config.poles
+        kp, ki = pole_placement_gains(-alpha, s * (1.0 - alpha), poles)
         extra = ff = 0.0
         if config.feedforward:
             ff = self.feedforward_power(reference + config.reference_lead * rate)

@@ -45,6 +45,8 @@ DEFAULTS: Dict[str, Any] = {
     'reference_lead': 1.0,
     'lead_step': 0.1,
     'slope_floor': 10.0,
+    'tracking_poles': [0.2, 0.3],
+    'tracking_rate': 0.02,
 }
 
 #: Names that are controller parameters but not part of ControllerConfig.
@@ -76,7 +78,7 @@ def config_from_parameters(values: Mapping[str, Any],
         current_limits=tuple(_number(c) for c in v['current_limits']),
         error_deadband=_number(v['error_deadband']),
         feedforward=v['feedforward'],
-        **{name: _number(v[name]) for name in kind.options},
+        **{name: _option(v[name]) for name in kind.options},
     )
 
 
@@ -103,7 +105,7 @@ def validate_model_parameters(values: Mapping[str, Any],
     except ValueError as exc:
         return str(exc)
     except TypeError:
-        return 'poles and current_limits must be arrays of numbers'
+        return 'poles, current_limits and tracking_poles must be arrays of numbers'
     return validate_any_config(config)
 
 
@@ -206,3 +208,10 @@ def _unset(value: Any) -> bool:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return value == 0.0
     return hasattr(value, '__len__') and not isinstance(value, str) and len(value) == 0
+
+
+def _option(value: Any) -> Any:
+    """Read a law option: a number, or an array of numbers (as a tuple)."""
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+        return tuple(_number(x) for x in value)
+    return _number(value)

@@ -136,6 +136,12 @@ SPECS = (
               'hysteresis: least branch slope dF/dtheta the gains are placed on (a branch is '
               'flat just after a reversal)', unit='N', constraints='> 0',
               value_range=(0.0, 1.0e6)),
+    ParamSpec('tracking_poles', DEFAULTS['tracking_poles'],
+              'hysteresis: closed-loop poles while the reference moves (|d(reference)/dt| > '
+              'tracking_rate); poles otherwise (steps, holds)', constraints='each in (0, 1)'),
+    ParamSpec('tracking_rate', DEFAULTS['tracking_rate'],
+              'hysteresis: a reference changing faster than this is moving (tracking_poles)',
+              unit='N/s', constraints='> 0', value_range=(0.0, 1.0e3)),
     ParamSpec('max_current', NODE_DEFAULTS['max_current'],
               'rated current of the wire; caps current_limits',
               read_only=True, value_range=(0.0, 10.0), unit='A'),
