@@ -35,7 +35,6 @@ import time
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
-import yaml
 
 import benchlib  # noqa: I100 - sets the DDS domain first
 from sma_control.metrics import DEFAULT_SETTLING_BAND
@@ -200,17 +199,6 @@ def print_rows(title: str, rows) -> None:
         print('| ' + ' | '.join(str(c) for c in row) + ' |')
 
 
-def parse_overrides(items: Sequence[str]) -> Dict[str, object]:
-    """Turn ``NAME:=VALUE`` items into parameters (values read as YAML, as ROS reads them)."""
-    out = {}
-    for item in items:
-        name, sep, value = item.partition(':=')
-        if not sep:
-            raise SystemExit(f'-p needs NAME:=VALUE, got {item!r}')
-        out[name] = yaml.safe_load(value)
-    return out
-
-
 def main(argv: Optional[List[str]] = None) -> int:
     """Run and print."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -225,7 +213,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = parser.parse_args(argv)
     benchlib.print_machine()
     hysteresis = dict(item.split('=', 1) for item in args.hysteresis_file)
-    files = controller_files(parse_overrides(args.p), hysteresis)
+    files = controller_files(benchlib.parse_overrides(args.p), hysteresis)
     for preset in PRESETS:
         print(f'{preset} hysteresis file: '
               f'{model_file("hysteresis", preset, {"hysteresis_file": hysteresis.get(preset)})}')

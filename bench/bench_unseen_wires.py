@@ -2,6 +2,7 @@
 Wires the package was never tuned on: record, identify and control each, in one process.
 
     python bench/bench_unseen_wires.py [--wires 8] [--first-seed 1] [--csv FILE]
+        [-p NAME:=VALUE ...]
 
 Each wire is ``sma_loop.wire_trial.random_wire(seed)`` (the datasheet wire
 with its transformation temperatures, heat loss, preload, length and
@@ -11,7 +12,9 @@ the second, and runs the linear, TVP and hysteresis controllers identify
 would write on the demo's shapes scaled to the wire's range.  Prints one
 row per wire (range, hysteresis gap, validation R_T^2 of each kind, the
 kind ``auto`` writes), one row per controller pooled over the wires, and
-per-wire RMS errors.  Not a test: it prints.  Pure python, no DDS.
+per-wire RMS errors.  ``-p`` overrides a parameter of the hysteresis
+controller (e.g. ``-p tracking_poles:=[0.4,0.5]``), to try a variant.  Not
+a test: it prints.  Pure python, no DDS.
 """
 import argparse
 import csv
@@ -21,6 +24,7 @@ from typing import Dict, List
 
 import numpy as np
 
+import benchlib  # noqa: I100 - the shared bench helpers
 from sma_hw.plant.characterize import branch_sweep
 from sma_loop.wire_trial import CONTROLLERS, random_wire, run_trial, TrialResult
 
@@ -41,14 +45,17 @@ def main() -> None:
     parser.add_argument('--wires', type=int, default=8)
     parser.add_argument('--first-seed', type=int, default=1)
     parser.add_argument('--csv', default='', help='also write every score row to this file')
+    parser.add_argument('-p', action='append', default=[], metavar='NAME:=VALUE',
+                        help='override a parameter of the hysteresis controller')
     args = parser.parse_args()
+    overrides = {'hysteresis': benchlib.parse_overrides(args.p)}
     results: List[TrialResult] = []
     print('| wire | range N | gap N | R_T^2 linear | R_T^2 tvp | R_T^2 hysteresis | auto '
           'writes | refused | s |')
     print('|---|---|---:|---:|---:|---:|---|---|---:|')
     for seed in range(args.first_seed, args.first_seed + args.wires):
         start = time.perf_counter()
-        result = run_trial(random_wire(seed))
+        result = run_trial(random_wire(seed), overrides=overrides)
         elapsed = time.perf_counter() - start
         results.append(result)
         comp = result.comparison

@@ -13,6 +13,7 @@ import platform
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
+import yaml
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BENCH = os.path.join(REPO, 'bench')
@@ -103,3 +104,14 @@ class RigProbe:
         for status in msg.status:
             if status.name.endswith(self._rig_name):
                 self.diag.update({kv.key: kv.value for kv in status.values})
+
+
+def parse_overrides(items: Sequence[str]) -> Dict[str, object]:
+    """Turn ``NAME:=VALUE`` items into parameters (values read as YAML, as ROS reads them)."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition(':=')
+        if not sep:
+            raise SystemExit(f'-p needs NAME:=VALUE, got {item!r}')
+        out[name] = yaml.safe_load(value)
+    return out

@@ -207,8 +207,13 @@ def controller_parameters(comparison: Comparison, kind: str,
 
 
 def run_trial(wire: TrialWire, controllers: Sequence[str] = CONTROLLERS,
-              trajectories: Optional[Sequence[str]] = None) -> TrialResult:
-    """Record, identify and control ``wire``; a controller that fails is a result, not an error."""
+              trajectories: Optional[Sequence[str]] = None,
+              overrides: Optional[Mapping[str, Mapping[str, object]]] = None) -> TrialResult:
+    """
+    Record, identify and control ``wire``; a controller that fails is a result, not an error.
+
+    ``overrides``: controller parameters per kind over identify's file (a variant to try).
+    """
     span = force_span(wire.params)
     fit, validation = record(wire, seed=0), record(wire, seed=1)
     force, current = fit.main_part()
@@ -223,7 +228,8 @@ def run_trial(wire: TrialWire, controllers: Sequence[str] = CONTROLLERS,
     for kind in controllers:
         try:
             controller = LoopController.from_parameters(
-                controller_parameters(comparison, kind, span))
+                {**controller_parameters(comparison, kind, span),
+                 **(overrides or {}).get(kind, {})})
         except ValueError as exc:      # identify's model is unusable for this law
             failures.update({(kind, name): f'refused: {exc}' for name in names})
             continue

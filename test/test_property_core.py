@@ -16,15 +16,14 @@ from hypothesis import assume, given, HealthCheck, settings, strategies as st
 
 from controller_fuzz import (any_float, CoreController, plausible_sets, sample_runs,
                              set_sequences)
+from model_round_trip import assert_round_trip
 from sma_control.core.controller import ControllerConfig, GainScheduledPI, validate_config
-from sma_control.core.controller_kinds import model_from_parameters
 from sma_control.core.gains import pole_placement_gains
 from sma_control.core.model import ModelUnits, TvpModel
 from sma_control.core.operating_range import operating_forces
 from sma_control.core.parameters import (config_from_parameters, DEFAULTS, load_params_file,
                                          NODE_DEFAULTS, validate_parameters)
 from sma_control.ident.data import check_series, DataError
-from sma_control.ident.param_file import params_text
 from sma_control.ident.sriv import sriv, Structure
 
 SETTINGS = settings(max_examples=60, deadline=None,
@@ -91,14 +90,7 @@ def test_model_unit_maps_are_monotone_inverse_and_finite(model, current, force):
 @given(model=models())
 def test_a_tvp_model_survives_its_parameters_and_a_parameter_file(model, tmp_path_factory):
     """from_parameters(to_parameters(m)) == m, directly, by model.kind and through YAML."""
-    params = model.to_parameters()
-    assert params['model.kind'] == 'tvp'
-    assert TvpModel.from_parameters(params) == model
-    assert model_from_parameters(params) == model
-    assert config_from_parameters(params).model == model
-    path = tmp_path_factory.mktemp('tvp') / 'model.yaml'
-    path.write_text(params_text(params, ['round trip']))
-    assert model_from_parameters(load_params_file(str(path))) == model
+    assert_round_trip(model, TvpModel, tmp_path_factory.mktemp('tvp'))
 
 
 # --- gains and configuration ----------------------------------------------------------------

@@ -14,15 +14,15 @@ import math
 import numpy as np
 from hypothesis import given, HealthCheck, settings, strategies as st
 
-from sma_control.core.controller_kinds import make_controller, model_from_parameters, reconfigure
+from sma_control.core.controller_kinds import make_controller, reconfigure
 from sma_control.core.hysteresis import cell_count, HysteresisModel
 from sma_control.core.hysteresis_control import (HysteresisControllerConfig, HysteresisPI,
                                                  validate_hysteresis_config)
-from sma_control.core.parameters import (config_from_parameters, DEFAULTS, load_params_file,
+from sma_control.core.parameters import (config_from_parameters, DEFAULTS,
                                          validate_model_parameters)
-from sma_control.ident.param_file import params_text
 
 from hysteresis_models import wire_model  # noqa: I100 - test helper
+from model_round_trip import assert_round_trip  # noqa: I100 - test helper
 
 SETTINGS = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -73,13 +73,7 @@ def configs(draw):
 def test_a_hysteresis_model_survives_its_parameters_and_a_parameter_file(
         model, tmp_path_factory):
     """from_parameters(to_parameters(m)) == m, directly, by model.kind and through YAML."""
-    params = model.to_parameters()
-    assert HysteresisModel.from_parameters(params) == model
-    assert model_from_parameters(params) == model
-    assert config_from_parameters(params).model == model
-    path = tmp_path_factory.mktemp('hysteresis') / 'model.yaml'
-    path.write_text(params_text(params, ['round trip']))
-    assert model_from_parameters(load_params_file(str(path))) == model
+    assert_round_trip(model, HysteresisModel, tmp_path_factory.mktemp('hysteresis'))
 
 
 def check(ctrl, step, limits) -> None:
