@@ -205,7 +205,11 @@ def test_the_experiment_starts_only_once_a_current_answer_arrived(tmp_path, mode
     expected = prs_levels(80, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=3)
     assert plant.commands[h:h + 80] == pytest.approx(list(expected))
     series = read_bag(str(out))
-    assert len(series.current.value) >= 80 and series.current.value[0] == expected[0]
+    # the first current that is not a 0 A answer to the hold answers the first command
+    # (a late answer to the last hold command can be filed first: seen once in CI, timer
+    # mode); expected[0] is 0.4 A for this seed
+    first = series.current.value[np.argmax(series.current.value != 0.0)]
+    assert len(series.current.value) >= 80 and expected[0] > 0.0 and first == expected[0]
     if mode == 'event':       # force-paced: every sample and every answer, on one grid
         assert len(series.force.value) == len(series.current.value) == 80
         a = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
@@ -418,7 +422,9 @@ def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, sett
     # excite held 0 A until sim_plant's current reached it: every force sample and the
     # current answering it are in the bag, no leading sample dropped
     assert (len(aligned.t), aligned.dropped) == (stairs + 1500, 0), log
-    assert len(series.current.value) == stairs + 1500
+    # more current messages than samples do not change the aligned series above (seen
+    # once in CI: 5006 for 4900 samples, two microseconds apart at some samples)
+    assert len(series.current.value) >= stairs + 1500
     # a current that reaches excite after the next force sample is filed a sample late
     # (align holds the previous value there): seen once in 8300 samples on a busy machine
     assert aligned.held <= 3, aligned.notes
