@@ -1,10 +1,11 @@
 """
-The bag ``excite`` records: force, current and current_command, written with ``rosbags``.
+The bag ``excite`` records: force, current and current_command, on ``BagWriter``.
 
 ``ExperimentBag`` creates a new rosbag2 bag (mcap or sqlite3; an existing
 path is never overwritten), takes the serialized messages as they arrive
-and files each at its log time, and closes the bag so that it stays
-readable up to that moment.  Two time bases:
+and files each at its log time through the crash-safe ``rosbag_writer``
+(complete chunks on disk as the recording goes: a killed recorder keeps
+what it recorded), and closes the bag.  Two time bases:
 
 * ``stamps=True`` (excite's event mode): a force sample is logged at its
   acquisition stamp, and the current and command that answer it 1 us
@@ -14,20 +15,17 @@ readable up to that moment.  Two time bases:
 * ``stamps=False``: every message at its time of arrival (``now_ns``), as
   ``ros2 bag record`` would.
 
-Pure: rosbags and the CDR layouts of ``bag_io`` only, no rclpy.
+Pure: ``rosbag_writer`` and the CDR layouts of ``bag_io`` only, no rclpy.
 """
 import shutil
 from typing import Dict, Optional
 
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2.errors import WriterError
-
-from sma_control.ident.bag_io import (decode_force, encode_float64, FLOAT_TYPE, FORCE_TYPE,
-                                      typestore)
+from sma_control.ident.bag_io import decode_force, encode_float64, FLOAT_TYPE, FORCE_TYPE
+from sma_control.ident.rosbag_writer import BagWriter, BagWriterError, ChunkPolicy, STORAGE_NAMES
 from sma_control.output_files import check_new_folder, OutputError
 
-#: storage name -> rosbags' plugin
-STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+#: the storages excite offers
+STORAGES = STORAGE_NAMES
 #: log-time step between the messages filed after one force stamp [ns]
 ANSWER_STEP_NS = 1000
 
@@ -42,7 +40,7 @@ class ExperimentBag:
     """One new bag with the topics force, current and current_command (names as given)."""
 
     def __init__(self, path: str, storage: str, force_topic: str, current_topic: str,
-                 command_topic: str, stamps: bool) -> None:
+                 command_topic: str, stamps: bool, policy: ChunkPolicy = ChunkPolicy()) -> None:
         """Create the bag at ``path``; BagWriteError says why it cannot be."""
         if storage not in STORAGES:
             raise BagWriteError(f"storage must be one of {', '.join(STORAGES)}, got "
@@ -52,24 +50,31 @@ class ExperimentBag:
         except OutputError as exc:
             raise BagWriteError(str(exc)) from None
         try:
-            writer = Writer(path, version=9, storage_plugin=STORAGES[storage])
-            writer.open()
-        except (WriterError, OSError) as exc:
-            raise BagWriteError(f'cannot create bag {path}: {exc}') from exc
+            writer = BagWriter(path, storage, policy)
+        except BagWriterError as exc:
+            raise BagWriteError(str(exc)) from exc
         self.path = path
-        self._writer: Optional[Writer] = writer
+        self._writer = writer
         self._stamps = stamps
         self._last_stamp_ns: Optional[int] = None
         self._offset_ns = 0
-        ts = typestore()
-        self._force = writer.add_connection(force_topic, FORCE_TYPE, typestore=ts)
-        self._current = writer.add_connection(current_topic, FLOAT_TYPE, typestore=ts)
-        self._command = writer.add_connection(command_topic, FLOAT_TYPE, typestore=ts)
+        self._force = writer.add_connection(force_topic, FORCE_TYPE)
+        self._current = writer.add_connection(current_topic, FLOAT_TYPE)
+        self._command = writer.add_connection(command_topic, FLOAT_TYPE)
 
     @property
     def is_open(self) -> bool:
         """Tell whether messages can still be written."""
-        return self._writer is not None
+        return self._writer.is_open
+
+    @property
+    def writer(self) -> BagWriter:
+        """The underlying writer (its chunk statistics)."""
+        return self._writer
+
+    def tick(self) -> None:
+        """Put a chunk whose oldest message waits too long on disk; call it often."""
+        self._writer.tick()
 
     def write_force(self, raw: bytes, now_ns: int) -> int:
         """File one serialized WrenchStamped; return its stamp [ns]."""
@@ -99,15 +104,11 @@ class ExperimentBag:
 
     def set_custom_data(self, data: Dict[str, str]) -> None:
         """Store ``data`` in metadata.yaml's custom_data (written when the bag closes)."""
-        if self._writer is not None:
-            for key, value in data.items():
-                self._writer.set_custom_data(key, value)
+        self._writer.set_custom_data(data)
 
     def close(self) -> None:
         """Close the bag (readable afterwards); safe to call more than once."""
-        if self._writer is not None:
-            writer, self._writer = self._writer, None
-            writer.close()
+        self._writer.close()
 
     def discard(self) -> None:
         """Close the bag and remove its folder: nothing worth keeping was recorded."""
