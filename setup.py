@@ -28,6 +28,7 @@ setup(
             'reference = sma_control.nodes.reference_node:main',
             'excite = sma_control.nodes.excite_node:main',
             'identify = sma_control.nodes.identify_cli:main',
+            'reindex = sma_control.nodes.reindex_cli:main',
             'demo = sma_loop.demo:main',
             'tune = sma_loop.tune_cli:main',
             'sim_plant = sma_hw.nodes.sim_plant_node:main',

@@ -7,6 +7,11 @@ rosbags 0.11 can silently return zero messages from a folder whose
 read is checked against the count the bag declares; on a mismatch the storage
 files are read directly, and if the counts still disagree the bag is refused.
 
+A bag whose recorder died (a folder without ``metadata.yaml``, an MCAP file
+without summary or footer) is read up to its last complete chunk through
+``bag_recovery``, with a note ``bag ends early: ...``; one with nothing
+readable is refused.
+
 ``decode_force`` and ``encode_float64`` are the same layouts one message
 at a time, for ``excite``'s recorder (``bag_writer.py``).
 
@@ -20,12 +25,16 @@ anything else (another layout, big-endian data) goes through the deserializer.
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
+import tempfile
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.errors import ReaderError
 from rosbags.typesys import Stores, get_typestore
+
+from sma_control.ident.bag_recovery import (MAGIC, RecoveryError, scan_mcap, storage_files,
+                                            whole_mcap)
 
 FORCE_TYPE = 'geometry_msgs/msg/WrenchStamped'
 FLOAT_TYPE = 'std_msgs/msg/Float64'
@@ -259,10 +268,74 @@ def read_bag(path: str, force_topic: str = 'force',
     Read the force topic and the first of ``current_topics`` present; raise BagError.
 
     Forces come back in N with their stamps [ns], currents in A, log times in ns.
+    A bag whose recorder died is read up to its last complete chunk (a note says so).
     """
     p = Path(path)
     if not p.exists():
         raise BagError(f'bag not found: {path}')
+    unfinished = _unfinished_file(p)
+    if unfinished is not None:
+        return _read_unfinished(p, unfinished, force_topic, current_topics)
+    return _read_whole(p, path, force_topic, current_topics)
+
+
+def _has_footer(f: Path) -> bool:
+    with open(f, 'rb') as fh:
+        size = fh.seek(0, 2)
+        if size < 37 + len(MAGIC):
+            return False
+        fh.seek(size - 37)
+        tail = fh.read(37)
+    return tail[0] == 0x02 and tail[-8:] == MAGIC
+
+
+def _unfinished_file(p: Path) -> Optional[Path]:
+    """Return the storage file of a bag its recorder did not close, or None."""
+    if p.is_dir():
+        if (p / 'metadata.yaml').exists():
+            return None
+        files = storage_files(p)
+        if len(files) > 1:
+            raise BagError(f'{p} is a folder without metadata.yaml holding several storage '
+                           f'files {[f.name for f in files]}: make it whole with '
+                           f'ros2 run sma_control reindex --ros-args -p bag:={p}')
+        return files[0] if files else None
+    if p.suffix == '.mcap' and not _has_footer(p):
+        return p
+    return None
+
+
+def _read_unfinished(p: Path, f: Path, force_topic: str,
+                     current_topics: Sequence[str]) -> BagSeries:
+    """Read a bag whose recorder died up to its last complete chunk (MCAP) or commit."""
+    why = 'no metadata.yaml' if p.is_dir() else 'no MCAP footer'
+    if f.suffix == '.db3':
+        series = _read_whole(f, str(f), force_topic, current_topics)
+        t = [d.log_ns for d in (series.force, series.current) if len(d.log_ns)]
+        span = (max(x.max() for x in t) - min(x.min() for x in t)) / 1e9 if t else 0.0
+    else:
+        try:
+            scan = scan_mcap(f)
+        except RecoveryError as exc:
+            raise BagError(f'bag {p} has nothing readable ({why}): {exc}') from None
+        if scan.messages == 0:
+            raise BagError(f'bag {p} has nothing readable ({why}; {f.name}: {scan.stop}, '
+                           f'no complete chunk before it)')
+        with tempfile.TemporaryDirectory(prefix='sma_bag_') as tmp:
+            whole = Path(tmp) / 'recovered.mcap'
+            whole_mcap(scan, whole)
+            series = _read_whole(whole, str(whole), force_topic, current_topics)
+        span = (scan.end_ns - scan.start_ns) / 1e9
+    series.path = str(p)
+    series.notes.insert(0, f'bag ends early: recorder stopped at {span:.1f} s; '
+                           f'{len(series.force.value)} samples read ({why}: the recorder '
+                           f'did not close the bag; ros2 run sma_control reindex --ros-args -p bag:=FOLDER '
+                           f'makes it whole)')
+    return series
+
+
+def _read_whole(p: Path, path: str, force_topic: str,
+                current_topics: Sequence[str]) -> BagSeries:
     reader = _open(p)
     notes: List[str] = []
     try:

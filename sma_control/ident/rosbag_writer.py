@@ -30,9 +30,8 @@ import time
 from typing import Callable, Dict, IO, List, Optional, Sequence
 
 from mcap.writer import CompressionType, Writer as McapWriter
+from rosbags.typesys import get_typestore, Stores
 import yaml
-
-from sma_control.ident.bag_io import typestore
 
 #: storage names rosbag2 uses
 STORAGE_NAMES = ('mcap', 'sqlite3')
@@ -45,6 +44,16 @@ CUSTOM_DATA_RECORD = 'sma_control.custom_data'
 
 __all__ = ['BagWriter', 'BagWriterError', 'ChunkPolicy', 'Connection', 'CUSTOM_DATA_RECORD',
            'METADATA_VERSION', 'metadata_text', 'QOS_KEY', 'STORAGE_NAMES', 'TopicCount']
+
+
+_TYPESTORE = []
+
+
+def typestore():
+    """Return the (cached) ROS 2 Jazzy typestore the message definitions come from."""
+    if not _TYPESTORE:
+        _TYPESTORE.append(get_typestore(Stores.ROS2_JAZZY))
+    return _TYPESTORE[0]
 
 
 class BagWriterError(RuntimeError):

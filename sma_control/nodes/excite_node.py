@@ -25,7 +25,9 @@ Two ways to pace the commands (``mode``):
 
 The bag is created at start (an existing one is never overwritten) and
 closed on completion, SIGINT or SIGTERM, so it is readable up to the
-interruption; the node then sends 0 A.
+interruption; the node then sends 0 A.  Killed outright (SIGKILL, a power
+cut), it keeps what it recorded up to its last chunk, at most 300 messages
+or 0.5 s before the end (``rosbag_writer.ChunkPolicy``).
 """
 import time
 from typing import Optional
@@ -238,6 +240,8 @@ class ExciteNode(Node):
                 sent=e.sent, samples=e.record.samples,
                 staircase_samples=e.record.staircase_samples, phase=e.phase,
                 force_recorded=e.forces, current_recorded=e.currents)
+        if self._recording():
+            self.bag.tick()      # a chunk never waits long for the next message
 
     # -- experiment ------------------------------------------------------------------
     def _started(self) -> bool:
