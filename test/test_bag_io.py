@@ -116,8 +116,12 @@ def test_not_found_and_folder_without_metadata(tmp_path):
     with pytest.raises(BagError, match='bag not found'):
         read_bag(str(tmp_path / 'nope'))
     bag = write_project_bag(tmp_path / 'b')
-    (bag / 'metadata.yaml').unlink()
-    with pytest.raises(BagError, match='folder without metadata.yaml.*open a storage file'):
+    (bag / 'metadata.yaml').unlink()          # a closed storage file is read directly
+    series = read_bag(str(bag))
+    assert len(series.force.value) == 300
+    assert series.notes[0].startswith(f'{bag} has no metadata.yaml: read b.mcap directly')
+    (bag / 'b.mcap').unlink()
+    with pytest.raises(BagError, match='folder without metadata.yaml'):
         read_bag(str(bag))
 
 
@@ -127,11 +131,14 @@ def test_truncated_or_garbage_file_refused(tmp_path, storage):
     f = next(p for p in bag.iterdir() if p.suffix in ('.mcap', '.db3'))
     data = f.read_bytes()
     f.write_bytes(data[:len(data) // 2])
-    with pytest.raises(BagError, match='cannot read'):
+    # rosbags' writer keeps 1 MiB chunks: half of this file holds no complete one
+    refused = 'nothing readable' if storage == 'mcap' else 'cannot read'
+    with pytest.raises(BagError, match=refused):
         read_bag(str(f))
     garbage = tmp_path / f'garbage{f.suffix}'
     garbage.write_bytes(b'this is not a bag' * 100)
-    with pytest.raises(BagError, match='cannot read'):
+    with pytest.raises(BagError, match=refused + '.*' if storage == 'sqlite3'
+                       else 'nothing readable.*not an MCAP file'):
         read_bag(str(garbage))
 
 

@@ -41,6 +41,7 @@ FLOAT_TYPE = 'std_msgs/msg/Float64'
 _CDR_LE = b'\x00\x01\x00\x00'
 _BATCH = 1 << 18
 _TYPESTORE = None
+REINDEX_HINT = 'ros2 run sma_control reindex --ros-args -p bag:=FOLDER'
 # rosbags reads sqlite3 through apsw and mcap with struct/zstd: a damaged file can
 # raise ReaderError, OSError, struct.error, EOFError, zstd or apsw errors (plain
 # Exception subclasses), so any of them becomes a BagError naming the file
@@ -298,7 +299,7 @@ def _unfinished_file(p: Path) -> Optional[Path]:
         if len(files) > 1:
             raise BagError(f'{p} is a folder without metadata.yaml holding several storage '
                            f'files {[f.name for f in files]}: make it whole with '
-                           f'ros2 run sma_control reindex --ros-args -p bag:={p}')
+                           f'{REINDEX_HINT}')
         return files[0] if files else None
     if p.suffix == '.mcap' and not _has_footer(p):
         return p
@@ -309,6 +310,12 @@ def _read_unfinished(p: Path, f: Path, force_topic: str,
                      current_topics: Sequence[str]) -> BagSeries:
     """Read a bag whose recorder died up to its last complete chunk (MCAP) or commit."""
     why = 'no metadata.yaml' if p.is_dir() else 'no MCAP footer'
+    if f.suffix == '.mcap' and _has_footer(f):      # closed, but its metadata.yaml is gone
+        series = _read_whole(f, str(f), force_topic, current_topics)
+        series.path = str(p)
+        series.notes.insert(0, f'{p} has no metadata.yaml: read {f.name} directly '
+                               f'({REINDEX_HINT} writes it)')
+        return series
     if f.suffix == '.db3':
         series = _read_whole(f, str(f), force_topic, current_topics)
         t = [d.log_ns for d in (series.force, series.current) if len(d.log_ns)]
@@ -329,8 +336,7 @@ def _read_unfinished(p: Path, f: Path, force_topic: str,
     series.path = str(p)
     series.notes.insert(0, f'bag ends early: recorder stopped at {span:.1f} s; '
                            f'{len(series.force.value)} samples read ({why}: the recorder '
-                           f'did not close the bag; ros2 run sma_control reindex --ros-args -p bag:=FOLDER '
-                           f'makes it whole)')
+                           f'did not close the bag; {REINDEX_HINT} makes it whole)')
     return series
 
 
