@@ -56,7 +56,7 @@ def write_new(path: str, storage: str, raws, currents) -> float:
 
 
 def write_old(path: str, storage: str, raws, currents) -> float:
-    """rosbags' Writer as ExperimentBag used it before (same log times)."""
+    """Write with rosbags' Writer as ExperimentBag used it before (same log times)."""
     start = time.perf_counter()
     ts = typestore()
     plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3

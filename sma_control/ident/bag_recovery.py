@@ -257,7 +257,7 @@ def _sqlite_topics(path: Path) -> Tuple[List[TopicCount], Optional[int], Optiona
 
 
 def storage_files(folder: Path) -> List[Path]:
-    """The recorded storage files of a bag folder (not reindex's own copies)."""
+    """Return the recorded storage files of a bag folder (not reindex's own copies)."""
     return sorted(p for p in folder.iterdir() if p.suffix in ('.mcap', '.db3')
                   and not p.name.endswith(REINDEXED))
 

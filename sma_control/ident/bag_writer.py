@@ -69,7 +69,7 @@ class ExperimentBag:
 
     @property
     def writer(self) -> BagWriter:
-        """The underlying writer (its chunk statistics)."""
+        """Return the crash-safe writer underneath (its chunk statistics)."""
         return self._writer
 
     def tick(self) -> None:

@@ -305,7 +305,7 @@ class BagWriter:
 
     @property
     def connections(self) -> List[Connection]:
-        """The connections added so far, in order (their ids are 1, 2, ...)."""
+        """Return the connections added so far, in order (their ids are 1, 2, ...)."""
         return list(self._connections)
 
     def add_connection(self, topic: str, msgtype: str, *,
@@ -375,7 +375,7 @@ class BagWriter:
 
     @property
     def pending(self) -> int:
-        """Messages written but not yet on disk."""
+        """Return how many messages are written but not yet on disk."""
         return self._pending
 
     def set_custom_data(self, data: Dict[str, str]) -> None:
