@@ -269,3 +269,40 @@ def test_nothing_readable_is_refused_clearly(tmp_path, content):
         reindex(str(tmp_path / 'b'))
     assert (tmp_path / 'b' / 'b.mcap').read_bytes() == content
     assert not (tmp_path / 'b' / 'metadata.yaml').exists()
+
+
+def test_identify_fits_a_killed_bag_and_says_it_ends_early(tmp_path):
+    import json
+    from bag_factory import signals
+    from sma_control.ident import report
+    from sma_control.ident.identify_bag import IdentifyOptions, identify_bag
+    t, force, current = signals(1234)
+    ts = typestore()
+    bag = ExperimentBag(str(tmp_path / 'rec'), 'mcap', '/force', '/current',
+                        '/current_command', stamps=True)
+    for k in range(1234):
+        bag.write_force(bytes(ts.serialize_cdr(_wrench(int(t[k]), force[k]), FORCE_TYPE)), 0)
+        bag.write_current(encode_float64(current[k]), 0)
+    killed = tmp_path / 'killed'
+    killed.mkdir()
+    shutil.copy(tmp_path / 'rec' / 'rec.mcap', killed / 'rec.mcap')
+    result = identify_bag(str(killed), IdentifyOptions(model='tvp'))
+    note = result.notes[0]
+    # 2468 messages: eight chunks of 300 on disk, 68 waiting (34 samples) when it was killed
+    assert bag.writer.pending == 68
+    assert note.startswith('bag ends early: recorder stopped at 60.0 s; 1200 samples read')
+    assert result.samples == 1200
+    assert f'note: {note}' in '\n'.join(report.console_lines(result))
+    summary = json.loads(json.dumps(report.summary(result)))      # summary.json's content
+    assert note in summary['notes']
+    bag.close()
+
+
+def test_a_flipped_byte_inside_a_chunk_is_refused(tmp_path):
+    experiment_bag(tmp_path / 'b', 2000)
+    f = tmp_path / 'b' / 'b.mcap'
+    data = bytearray(f.read_bytes())
+    data[len(data) // 2] ^= 0x01         # inside a stored message: only the chunk CRC tells
+    f.write_bytes(bytes(data))
+    with pytest.raises(BagError, match='cannot read'):
+        read_bag(str(tmp_path / 'b'))
