@@ -15,6 +15,10 @@ excite's bag writer: its cost per message against rosbags' Writer, and what a ki
    on disk (the most a SIGKILL could have lost), and for rosbags' Writer
    (the same force messages, unpaced) the bytes on disk before close.
 
+3. Reading: ``read_bag`` (what identify does first) of ``--read-samples``
+   samples written by each writer, mcap: best of 3, and the same bag cut in
+   the middle of its last chunk (read through ``bag_recovery``).
+
 Pure files, no ROS: what excite adds around the writer is its callbacks.
 """
 import argparse
@@ -151,15 +155,48 @@ def bounds(seconds: float, rates) -> None:
                           'most messages waiting', 'longest wait [ms]'], rows))
 
 
+def reading(samples: int) -> None:
+    from sma_control.ident.bag_io import read_bag
+    raws = [force_raw(k, 1_000_000) for k in range(samples)]
+    currents = [encode_float64(0.001 * k) for k in range(samples)]
+    tmp = tempfile.mkdtemp(prefix='sma_bench_bag_')
+    rows = []
+    try:
+        new, old = os.path.join(tmp, 'new'), os.path.join(tmp, 'old')
+        write_new(new, 'mcap', raws, currents)
+        write_old(old, 'mcap', raws, currents)
+        cut = os.path.join(tmp, 'cut')
+        os.mkdir(cut)
+        with open(os.path.join(new, 'new.mcap'), 'rb') as f:
+            data = f.read()
+        with open(os.path.join(cut, 'cut.mcap'), 'wb') as f:
+            f.write(data[:len(data) - 2000])
+        for name, path in (('BagWriter (ExperimentBag)', new), ("rosbags' Writer", old),
+                           ('BagWriter, killed (no footer, no metadata.yaml)', cut)):
+            best = float('inf')
+            for _ in range(3):
+                t = time.perf_counter()
+                series = read_bag(path)
+                best = min(best, time.perf_counter() - t)
+            rows.append([name, len(series.force.value), f'{best:.2f}',
+                         f'{best / (2 * samples) * 1e6:.2f}'])
+    finally:
+        shutil.rmtree(tmp)
+    print(f'\n### Reading: read_bag of {samples} samples (force + current), mcap, best of 3\n')
+    print(benchlib.table(['written by', 'samples read', 'seconds', 'us / message'], rows))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     ap.add_argument('--samples', type=int, default=100_000)
     ap.add_argument('--paced-seconds', type=float, default=5.0)
     ap.add_argument('--rates', type=float, nargs='+', default=[1000.0, 100.0])
+    ap.add_argument('--read-samples', type=int, default=300_000)
     a = ap.parse_args()
     benchlib.print_machine()
     cost(a.samples)
     bounds(a.paced_seconds, a.rates)
+    reading(a.read_samples)
 
 
 if __name__ == '__main__':
