@@ -15,6 +15,7 @@ from typing import Dict, Optional
 
 from sma_hw.calibration import Calibration
 from sma_hw.drivers.base import RigDriver
+from sma_hw.plant.faults import FaultSpec, FaultyLoadCell
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.wire import SmaWire
 
@@ -104,13 +105,16 @@ class DriverRig(RigBackend):
 
 
 class SimulatedRig(RigBackend):
-    """The simulated wire of ``sma_hw.plant`` on a simulated load cell."""
+    """The simulated wire of ``sma_hw.plant`` on a simulated load cell (``fault``: injected)."""
 
-    def __init__(self, params: WireParams, seed: int = 0, name: str = 'wire') -> None:
+    def __init__(self, params: WireParams, seed: int = 0, name: str = 'wire',
+                 fault: FaultSpec = FaultSpec()) -> None:
         self.params = params
         self.seed = seed
         self.name = name
+        self.fault = fault
         self.wire: Optional[SmaWire] = None
+        self.load_cell = FaultyLoadCell(fault)
         self._current = 0.0
         self._time: Optional[float] = None
         self._full_scale = params.load_cell_capacity * (1.0 - 2.0 ** -params.adc_bits)
@@ -118,10 +122,13 @@ class SimulatedRig(RigBackend):
     def open(self) -> str:
         """Start a cold wire at 0 A."""
         self.wire = SmaWire(self.params, seed=self.seed)
+        self.load_cell = FaultyLoadCell(self.fault)
         self._current = 0.0
         self._time = None
+        fault = ('' if self.fault.kind == 'none'
+                 else f', fault {self.fault.kind} at {self.fault.at:g} s')
         return (f'simulated {self.name} wire (seed {self.seed}, '
-                f'max_current {self.params.max_current:g} A)')
+                f'max_current {self.params.max_current:g} A{fault})')
 
     def _advance(self, t: float) -> None:
         if self._time is not None and t > self._time:
@@ -134,7 +141,7 @@ class SimulatedRig(RigBackend):
     def sample(self, t: float) -> ForceSample:
         """Integrate the wire up to ``t`` and read the simulated load cell."""
         self._advance(t)
-        force = self.wire.measure()
+        force = self.load_cell.measure(self.wire)
         saturated = force <= 0.0 or force >= self._full_scale
         return ForceSample(force, saturated, force)
 
@@ -154,4 +161,6 @@ class SimulatedRig(RigBackend):
             return {}
         return {'sim_tension_N': f'{self.wire.tension:.4f}',
                 'sim_temperature_C': f'{self.wire.temperature:.2f}',
-                'sim_martensite': f'{self.wire.martensite:.4f}'}
+                'sim_martensite': f'{self.wire.martensite:.4f}',
+                'sim_fault': (self.fault.kind if self.load_cell.active(self.wire)
+                              else 'none')}

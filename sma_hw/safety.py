@@ -14,14 +14,23 @@ promises:
 * a force above ``max_force`` or a saturated load-cell reading -> 0 A and a
   latched fault that only :meth:`SafetySupervisor.reset_fault` clears (a
   saturated reading means the force is unknown, so it is treated as an
-  overload).
+  overload);
+* the current at or above ``heating_fraction * max_current`` for
+  ``heating_timeout`` while the force stays within ``heating_min_rise`` of
+  the wire's rest force -> 0 A and a latched fault (heating without effect,
+  :mod:`sma_hw.heating`).
+
+:meth:`SafetySupervisor.check_sample` is the one per-sample check: the rig
+node and the in-process engine (``sma_loop.engine``) both call it.
 """
 from dataclasses import dataclass, field
 import math
 from typing import Dict, Optional
 
+from sma_hw.heating import HeatingWatch
+
 #: event names counted by the supervisor (keys of ``SafetySupervisor.events``)
-EVENTS = ('clamped', 'rejected', 'watchdog', 'overload', 'saturation')
+EVENTS = ('clamped', 'rejected', 'watchdog', 'overload', 'saturation', 'heating')
 
 
 @dataclass(frozen=True)
@@ -31,14 +40,27 @@ class SafetyConfig:
     max_current: float = 0.4      # A, the wire's rating
     command_timeout: float = 0.5  # s without a command -> 0 A
     max_force: float = 15.0       # N, overload threshold
+    # heating without effect (docs/safety.md: why these defaults)
+    heating_fraction: float = 0.9     # of max_current: the watch runs at or above it
+    heating_timeout: float = 20.0     # s at high current without the force answering
+    heating_min_rise: float = 0.5     # N above the rest force that counts as an answer
 
     def validate(self) -> Optional[str]:
         """Return why these limits are unusable, or None."""
-        for name in ('max_current', 'command_timeout', 'max_force'):
+        for name in ('max_current', 'command_timeout', 'max_force', 'heating_fraction',
+                     'heating_timeout', 'heating_min_rise'):
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0.0:
                 return f'{name} must be a finite number > 0, got {value!r}'
+        if self.heating_fraction > 1.0:
+            return (f'heating_fraction must be in (0, 1] (of max_current), '
+                    f'got {self.heating_fraction!r}')
         return None
+
+    @property
+    def heating_threshold(self) -> float:
+        """Return the current [A] from which the heating watch runs."""
+        return self.heating_fraction * self.max_current
 
 
 @dataclass(frozen=True)
@@ -58,6 +80,7 @@ class SafetySupervisor:
     events: Dict[str, int] = field(default_factory=lambda: {e: 0 for e in EVENTS})
     fault: str = ''                   # non-empty while a fault is latched
     watchdog_tripped: bool = False
+    heating: HeatingWatch = field(default_factory=HeatingWatch)
     _last_command_time: Optional[float] = None
 
     def __post_init__(self) -> None:
@@ -127,6 +150,26 @@ class SafetySupervisor:
             return True
         return False
 
+    def check_sample(self, force: float, saturated: bool, current: float, now: float) -> bool:
+        """
+        Check one sample taken at ``now`` [s] with ``current`` [A] applied: the per-sample rule.
+
+        Overload and saturation first, then heating without effect.  Return
+        True if it *newly* latched a fault (then apply 0 A).
+        """
+        if self.check_force(force, saturated):
+            return True
+        if self.fault:
+            return False
+        config = self.config
+        reason = self.heating.update(force, current, now, config.heating_threshold,
+                                     config.heating_timeout, config.heating_min_rise)
+        if reason is None:
+            return False
+        self.events['heating'] += 1
+        self.fault = reason
+        return True
+
     def reset_fault(self, force: float, saturated: bool) -> Optional[str]:
         """Clear a latched fault if the latest sample is safe; return why not, or None."""
         if not self.fault:
@@ -136,6 +179,7 @@ class SafetySupervisor:
         if not math.isfinite(force) or force > self.config.max_force:
             return f'force {force:.3f} N still above max_force {self.config.max_force:.3f} N'
         self.fault = ''
+        self.heating.clear()       # the heating watch starts its clock again
         return None
 
     def reconfigure(self, config: SafetyConfig) -> None:

@@ -28,9 +28,10 @@ Timing is the nodes' in a lockstep run (``sma_loop.lockstep``):
   supervisor's force watchdog is not ticked: samples come every period, so
   it could never time out.
 
-A run stops early, with the reason, when the plant faults (an overload, a
-non-finite or runaway force: a candidate that diverges) or the control law
-cannot compute; that is a result, not an exception.
+A run stops early, with the reason, when the plant faults (an overload,
+heating without effect, a non-finite or runaway force: a candidate that
+diverges) or the control law cannot compute; that is a result, not an
+exception.
 """
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -78,8 +79,9 @@ class WirePlant(Plant):
     The simulated wire as ``sim_plant`` runs it: its backend and its safety rules.
 
     The calls are the rig node's, in its order: 0 A at activation, then per
-    sample the watchdog, the load cell, the overload check, and per command
-    the supervisor's limits before the backend.
+    sample the watchdog, the load cell, the supervisor's per-sample check
+    (``check_sample``: overload, saturation, heating without effect), and
+    per command the supervisor's limits before the backend.
     """
 
     def __init__(self, preset_name: str = 'paper_rig', seed: int = 0,
@@ -98,22 +100,24 @@ class WirePlant(Plant):
         self.supervisor = SafetySupervisor(self.safety)
         self.rig.apply(0.0, 0.0)
         self.supervisor.disarm_watchdog()
+        self.current = 0.0
         self.fault = ''
 
     def sample(self, t: float) -> float:
-        """Integrate to ``t``, read the load cell; an overload latches a fault and 0 A."""
+        """Integrate to ``t``, read the load cell; a fault (overload, heating) latches 0 A."""
         supervisor = self.supervisor
         if supervisor.watchdog_expired(t):
-            self.rig.apply(0.0, t)
+            self.current = self.rig.apply(0.0, t)
         reading = self.rig.sample(t)
-        if supervisor.check_force(reading.force, reading.saturated):
-            self.rig.apply(0.0, t)
+        if supervisor.check_sample(reading.force, reading.saturated, self.current, t):
+            self.current = self.rig.apply(0.0, t)
             self.fault = supervisor.fault
         return reading.force
 
     def apply(self, current: float, t: float) -> float:
         """Limit ``current`` as the rig does, then hold it from ``t``."""
-        return self.rig.apply(self.supervisor.command(current, t).current, t)
+        self.current = self.rig.apply(self.supervisor.command(current, t).current, t)
+        return self.current
 
 
 class ModelPlant(Plant):

@@ -108,9 +108,12 @@ class HardwareNode(RigNode):
         return None
 
     def apply_extra(self, values: Values) -> None:
-        """Use new load-cell calibration values at once."""
+        """Use new load-cell calibration values at once (the rest force is taken afresh)."""
         if self.backend is not None:
-            self.backend.calibration = self.calibration(values)
+            calibration = self.calibration(values)
+            if calibration != self.backend.calibration and self.supervisor is not None:
+                self.supervisor.heating.restart()   # forces in the old calibration
+            self.backend.calibration = calibration
 
     def _on_tare(self, request: Trigger.Request, response: Trigger.Response):
         """Average tare_samples readings with no load and store them as force_offset."""

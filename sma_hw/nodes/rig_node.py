@@ -9,8 +9,10 @@ on for safety is written once, here:
   shutdown, an error and SIGINT/SIGTERM write 0 A before anything else;
 * each ``current_command`` is limited by :class:`~sma_hw.safety.SafetySupervisor`
   and applied at once, and ``current`` is published at that instant;
-* the sampling loop reads the load cell, checks overload and saturation,
-  runs the watchdog and publishes ``force`` with the acquisition stamp;
+* the sampling loop reads the load cell, checks overload, saturation and
+  heating without effect (``SafetySupervisor.check_sample``, the rule the
+  in-process engine runs too), runs the watchdog and publishes ``force``
+  with the acquisition stamp;
 * ``/diagnostics`` reports rate, jitter, deadline misses, safety events and
   driver errors.
 
@@ -71,6 +73,18 @@ def common_specs(autostart: bool) -> List[ParamSpec]:
         ParamSpec('max_force', 15.0,
                   'overload: a force above this -> 0 A and ERROR until ~/reset_fault',
                   read_only=True, value_range=(0.0, 1000.0), unit='N'),
+        ParamSpec('heating_fraction', 0.9,
+                  'heating without effect: the watch runs while the current is at or above '
+                  'this fraction of max_current', read_only=True, value_range=(0.1, 1.0)),
+        ParamSpec('heating_timeout', 20.0,
+                  'heating without effect: current this long at or above heating_fraction x '
+                  'max_current, the force never heating_min_rise above its rest -> 0 A and '
+                  'ERROR until ~/reset_fault', read_only=True, value_range=(0.1, 3600.0),
+                  unit='s'),
+        ParamSpec('heating_min_rise', 0.5,
+                  'heating without effect: a force this far above the rest force (the lowest '
+                  'since configure) is the wire answering', read_only=True,
+                  value_range=(0.001, 1000.0), unit='N'),
         ParamSpec('max_driver_errors', 5,
                   'consecutive failed driver operations before the node gives up: '
                   '0 A, deactivate, ERROR', value_range=(1, 1000)),
@@ -195,7 +209,10 @@ class RigNode(LifecycleNode):
     def _safety_config(self, values: Values) -> SafetyConfig:
         return SafetyConfig(max_current=float(values['max_current']),
                             command_timeout=float(values['command_timeout']),
-                            max_force=float(values['max_force']))
+                            max_force=float(values['max_force']),
+                            heating_fraction=float(values['heating_fraction']),
+                            heating_timeout=float(values['heating_timeout']),
+                            heating_min_rise=float(values['heating_min_rise']))
 
     def _validate(self, values: Values) -> Optional[str]:
         problem = self._safety_config(values).validate()
@@ -389,7 +406,7 @@ class RigNode(LifecycleNode):
             stamp = Time(nanoseconds=(before.nanoseconds + after.nanoseconds) // 2,
                          clock_type=before.clock_type).to_msg()
         self.last_sample = sample
-        if self.supervisor.check_force(sample.force, sample.saturated):
+        if self.supervisor.check_sample(sample.force, sample.saturated, self.applied, now):
             self.get_logger().error(f'{self.supervisor.fault}: 0 A until ~/reset_fault')
             self.set_current(0.0, now)
         msg = self._force_msg                  # reused: building one costs more than the physics
@@ -444,6 +461,10 @@ class RigNode(LifecycleNode):
         if self.supervisor is not None:
             values.update({f'{e}_events': self.supervisor.events[e] for e in EVENTS})
             values['fault'] = self.supervisor.fault
+            heating = self.supervisor.heating
+            values['rest_force_N'] = ('none' if heating.rest is None
+                                      else f'{heating.rest:.4f}')
+            values['heating_unanswered_s'] = f'{heating.unanswered(self.control_time()):.2f}'
             age = self.supervisor.seconds_since_command(self.control_time())
             values['command_age_s'] = f'{age:.3f}'
         if self.rate is not None:

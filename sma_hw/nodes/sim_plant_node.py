@@ -36,6 +36,7 @@ from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError, main_for
 from sma_hw.backends import SimulatedRig
 from sma_hw.nodes.rig_node import common_specs, RigNode
+from sma_hw.plant.faults import FAULTS, FaultSpec
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import DEFAULT_PRESET, PRESETS, preset
 
@@ -55,6 +56,13 @@ def sim_specs() -> List[ParamSpec]:
         ParamSpec('lockstep_timeout', 1.0,
                   'lockstep: advance without a command after this much wall time',
                   value_range=(0.001, 60.0), unit='s'),
+        ParamSpec('fault', 'none',
+                  'injected rig fault from fault_at on (docs/simulated-wire.md#injected-faults)',
+                  read_only=True, constraints=f'one of {list(FAULTS)}'),
+        ParamSpec('fault_at', 0.0,
+                  "when the fault starts, in the wire's simulated time (lockstep: the force "
+                  'stamps; wall time: since activation)', read_only=True,
+                  value_range=(0.0, 1.0e6), unit='s'),
     ]
 
 
@@ -136,12 +144,20 @@ class SimPlantNode(RigNode):
             return str(exc)
         return None
 
+    @staticmethod
+    def fault_spec(values: Values) -> FaultSpec:
+        """Return the injected fault the parameters ask for."""
+        return FaultSpec(values['fault'], float(values['fault_at']))
+
     def validate_extra(self, values: Values) -> Optional[str]:
-        """Known preset; the sample period stays fixed during a lockstep run."""
+        """Known preset and fault; the sample period stays fixed during a lockstep run."""
         try:
             preset(values['preset'])
         except ValueError as exc:
             return str(exc)
+        problem = self.fault_spec(values).validate()
+        if problem:
+            return problem
         if (self._lockstep and self.active
                 and values['sample_rate'] != self.params.values['sample_rate']):
             return 'sample_rate cannot change during a lockstep run (deactivate first)'
@@ -158,7 +174,7 @@ class SimPlantNode(RigNode):
     def make_backend(self, values: Values) -> SimulatedRig:
         """Build a fresh wire from the preset, the plant.* overrides and the seed."""
         return SimulatedRig(self.wire_params(), seed=int(values['seed']),
-                            name=values['preset'])
+                            name=values['preset'], fault=self.fault_spec(values))
 
     # --- time -------------------------------------------------------------------------
     def _period_ns(self) -> int:

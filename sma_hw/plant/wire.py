@@ -231,8 +231,12 @@ class SmaWire:
     # --- sensor ---------------------------------------------------------------------
     def measure(self) -> float:
         """Load-cell reading [N]: drift and noise, 2 g resolution, then 12-bit ADC codes."""
+        return self.sense(self.tension)
+
+    def sense(self, force: float) -> float:
+        """Return what the load cell reads [N] when ``force`` pulls on it (the sensor chain)."""
         p = self.params
-        value = self.tension + p.drift_rate * self.time
+        value = force + p.drift_rate * self.time
         if p.noise_std > 0.0:
             value += self._rng.gauss(0.0, p.noise_std)
         value = round(value / p.load_cell_resolution) * p.load_cell_resolution

@@ -1,0 +1,105 @@
+"""
+How close normal operation comes to the rig's heating-without-effect rule.
+
+Prints, per preset, the time a cold wire held at the watch's threshold
+current (``heating_fraction`` x ``max_current``) takes to pull
+``heating_min_rise`` above its rest force, the figure the default
+``heating_timeout`` is derived from (docs/safety.md); then, for every demo
+run (both presets, every trajectory and controller, full length, on the
+in-process engine, which applies the rig's rule), the longest stretch of
+current at or above the threshold, the longest of those without the force
+answering, and whether the rule tripped.
+
+    python bench/heating_margin.py [--quick] [--fractions 0.9 0.95 1.0]
+"""
+import argparse
+import sys
+import time
+
+from sma_hw.plant.presets import preset
+from sma_hw.plant.wire import SmaWire
+from sma_hw.safety import SafetyConfig
+from sma_loop.demo import CONTROLLERS, controller_parameters, model_file, PRESETS
+from sma_loop.engine import LoopController, run_loop, WirePlant
+from sma_control.trajectories import paper_trajectories
+
+
+def time_to_answer(name: str, current: float, rise: float, limit: float = 300.0) -> float:
+    """Return the time [s] a cold wire at ``current`` takes to rise ``rise`` N (inf if never)."""
+    wire = SmaWire(preset(name), seed=0)
+    rest = wire.tension
+    t = 0.0
+    while t < limit:
+        wire.step(current, 0.05)
+        t += 0.05
+        if wire.tension >= rest + rise:
+            return t
+    return float('inf')
+
+
+class WatchedPlant(WirePlant):
+    """The engine's wire plant, recording the heating watch's longest stretches."""
+
+    def start(self) -> None:
+        """Start as the rig does, with empty records."""
+        super().start()
+        self.longest_high = 0.0
+        self.longest_unanswered = 0.0
+        self._high_since = None
+
+    def sample(self, t: float) -> float:
+        """Sample as the rig does, then record the watch's state."""
+        force = super().sample(t)
+        if self.current >= self.safety.heating_threshold:
+            if self._high_since is None:
+                self._high_since = t
+            self.longest_high = max(self.longest_high, t - self._high_since)
+        else:
+            self._high_since = None
+        self.longest_unanswered = max(self.longest_unanswered,
+                                      self.supervisor.heating.unanswered(t))
+        return force
+
+
+def main() -> None:
+    """Print the cold-wire rise times and the demo runs' margins."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--quick', action='store_true', help="the demo's quick trajectories")
+    parser.add_argument('--fractions', type=float, nargs='+', default=[0.9, 0.95, 1.0])
+    args = parser.parse_args()
+    safety = SafetyConfig()
+    print(f'defaults: heating_fraction {safety.heating_fraction}, heating_timeout '
+          f'{safety.heating_timeout} s, heating_min_rise {safety.heating_min_rise} N')
+    print('\ncold wire held at fraction x 0.4 A: time to rise heating_min_rise above rest [s]')
+    for name in PRESETS:
+        params = preset(name)
+        cells = [f'{f:g}: {time_to_answer(name, f * params.max_current, safety.heating_min_rise):.2f}'
+                 for f in args.fractions]
+        print(f'  {name:12s} thermal time constant {params.thermal_time_constant:.2f} s; '
+              + ', '.join(cells))
+    print('\ndemo runs (in-process engine, the rig\'s rule applied): longest stretch at '
+          '>= threshold / longest without answer [s]')
+    trajectories = paper_trajectories(args.quick)
+    worst = 0.0
+    started = time.monotonic()
+    for name in PRESETS:
+        for trajectory in trajectories.values():
+            for controller, (kind, deadband) in CONTROLLERS.items():
+                values = controller_parameters(model_file(kind, name, {}))
+                if deadband:
+                    values['error_deadband'] = 0.1
+                plant = WatchedPlant(name, 0, safety=safety)
+                result = run_loop(LoopController.from_parameters(values), plant,
+                                  trajectory.waveform, trajectory.duration)
+                worst = max(worst, plant.longest_unanswered)
+                print(f'  {name:12s} {trajectory.name:13s} {controller:24s} '
+                      f'{plant.longest_high:6.2f} / {plant.longest_unanswered:5.2f}  '
+                      f'{"TRIPPED: " + result.failure if result.failure else "ok"}')
+    print(f'\nlongest unanswered stretch over all runs: {worst:.2f} s '
+          f'(heating_timeout {safety.heating_timeout:g} s); '
+          f'{time.monotonic() - started:.0f} s')
+    sys.stdout.flush()
+
+
+if __name__ == '__main__':
+    main()
