@@ -27,6 +27,9 @@ from dataclasses import dataclass
 import math
 from typing import Optional
 
+#: A below the threshold still counted as at it (0.9 x 0.4 A is 0.36000000000000004)
+CURRENT_TOLERANCE = 1e-9
+
 
 @dataclass
 class HeatingWatch:
@@ -62,7 +65,7 @@ class HeatingWatch:
         rest = self.rest
         if rest is None or force < rest:
             self.rest = rest = force
-        if not current >= threshold:
+        if not current >= threshold - CURRENT_TOLERANCE:
             self.since = None
             return None
         if force >= rest + min_rise:

@@ -79,6 +79,7 @@ class SafetySupervisor:
     config: SafetyConfig
     events: Dict[str, int] = field(default_factory=lambda: {e: 0 for e in EVENTS})
     fault: str = ''                   # non-empty while a fault is latched
+    fault_time: Optional[float] = None  # s (the rig's control time) when it latched
     watchdog_tripped: bool = False
     heating: HeatingWatch = field(default_factory=HeatingWatch)
     _last_command_time: Optional[float] = None
@@ -158,6 +159,7 @@ class SafetySupervisor:
         True if it *newly* latched a fault (then apply 0 A).
         """
         if self.check_force(force, saturated):
+            self.fault_time = now
             return True
         if self.fault:
             return False
@@ -168,6 +170,7 @@ class SafetySupervisor:
             return False
         self.events['heating'] += 1
         self.fault = reason
+        self.fault_time = now
         return True
 
     def reset_fault(self, force: float, saturated: bool) -> Optional[str]:
@@ -179,6 +182,7 @@ class SafetySupervisor:
         if not math.isfinite(force) or force > self.config.max_force:
             return f'force {force:.3f} N still above max_force {self.config.max_force:.3f} N'
         self.fault = ''
+        self.fault_time = None
         self.heating.clear()       # the heating watch starts its clock again
         return None
 

@@ -47,6 +47,7 @@ from sma_control.core.wire_model import WireModel
 from sma_control.report import Trace
 from sma_control.trajectories import Waveform
 from sma_hw.backends import SimulatedRig
+from sma_hw.plant.faults import FaultSpec
 from sma_hw.plant.presets import preset
 from sma_hw.safety import SafetyConfig, SafetySupervisor
 
@@ -86,16 +87,19 @@ class WirePlant(Plant):
 
     def __init__(self, preset_name: str = 'paper_rig', seed: int = 0,
                  overrides: Optional[Mapping[str, float]] = None,
-                 safety: SafetyConfig = SafetyConfig()) -> None:
+                 safety: SafetyConfig = SafetyConfig(),
+                 fault: FaultSpec = FaultSpec()) -> None:
         self.params = preset(preset_name, **dict(overrides or {}))
         self.name = preset_name
         self.seed = int(seed)
         self.safety = safety
+        self.injected = fault           # sim_plant's fault:=, fault_at:=
         self.fault = ''
 
     def start(self) -> None:
         """Open a cold wire and apply 0 A at t = 0 (the node's activation)."""
-        self.rig = SimulatedRig(self.params, seed=self.seed, name=self.name)
+        self.rig = SimulatedRig(self.params, seed=self.seed, name=self.name,
+                                fault=self.injected)
         self.rig.open()
         self.supervisor = SafetySupervisor(self.safety)
         self.rig.apply(0.0, 0.0)

@@ -276,7 +276,8 @@ def test_the_status_values_count_every_event():
         'force samples', 'non-finite force samples ignored',
         'implausible force samples ignored', 'stale force samples ignored',
         'non-finite references ignored', 'references clamped', 'saturated samples',
-        'force timeouts', 'non-finite law samples (0 A)', 'enabled', 'reference [N]',
+        'force timeouts', 'non-finite law samples (0 A)', 'heating without effect warnings',
+        'high command without force rise [s]', 'enabled', 'reference [N]',
         'last command [A]', 'last kp', 'last ki', 'model kind'}
     assert values['reference [N]'] == 'none' and values['last command [A]'] == 'none'
 

@@ -54,6 +54,9 @@ NODE_DEFAULTS: Dict[str, Any] = {
     'max_current': 0.4,
     'reference_limits': [0.0, 12.0],
     'force_timeout': 0.5,
+    'heating_fraction': 0.9,
+    'heating_timeout': 20.0,
+    'heating_min_rise': 0.5,
 }
 
 
@@ -152,7 +155,10 @@ def supervisor_config_from_parameters(values: Mapping[str, Any],
     except TypeError:
         reference_limits = ()
     return SupervisorConfig(reference_limits=reference_limits,
-                            force_timeout=_number(v['force_timeout']))
+                            force_timeout=_number(v['force_timeout']),
+                            heating_fraction=_number(v['heating_fraction']),
+                            heating_timeout=_number(v['heating_timeout']),
+                            heating_min_rise=_number(v['heating_min_rise']))
 
 
 def load_params_file(path, node_name: str = 'controller', namespace: str = '/') -> Dict[str, Any]:

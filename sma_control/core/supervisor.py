@@ -24,7 +24,11 @@ the law; the node keeps parameters, topics and timers.  In the order applied:
   cools as the wire does;
 * otherwise the law's answer, or 0 A and ERROR with the reason if its
   arithmetic did not compute (the law resets; the next sample that computes
-  resumes from 0 A).
+  resumes from 0 A);
+* a command at or above ``heating_fraction`` of the top current limit for
+  ``heating_timeout`` while the force, short of the reference, rose less
+  than ``heating_min_rise``: WARN, heating without effect
+  (:mod:`sma_control.core.heating_watch`; the rig switches the current off).
 
 What the node should log comes back as :class:`Note` rows (``drain_notes``),
 and ``status_changed`` says when the status should be published at once.
@@ -36,6 +40,7 @@ from typing import Dict, List, Optional, Tuple
 from sma_control.core.bounds import FORCE_LIMIT
 from sma_control.core.controller_kinds import (AnyConfig, Controller, kind_of, make_controller,
                                                reconfigure)
+from sma_control.core.heating_watch import HeatingEffectWatch
 from sma_control.core.operating_range import validate_reference_limits
 
 #: status levels (the values of diagnostic_msgs/DiagnosticStatus)
@@ -68,7 +73,7 @@ WATCHDOG_TICKS = 4
 
 #: event counters (keys of ``InputSupervisor.counts``)
 COUNTS = ('samples', 'nan_force', 'implausible_force', 'stale_force', 'nan_reference', 'clamped',
-          'saturated', 'timeouts', 'faults')
+          'saturated', 'timeouts', 'faults', 'heating')
 
 _NAN = math.nan
 
@@ -79,6 +84,9 @@ class SupervisorConfig:
 
     reference_limits: Tuple[float, float] = (0.0, 12.0)   # N
     force_timeout: float = 0.5                            # s
+    heating_fraction: float = 0.9     # of the top current limit: the heating watch runs above
+    heating_timeout: float = 20.0     # s without heating_min_rise of force -> WARN
+    heating_min_rise: float = 0.5     # N
 
 
 def validate_supervisor_config(config: SupervisorConfig) -> Optional[str]:
@@ -89,6 +97,15 @@ def validate_supervisor_config(config: SupervisorConfig) -> Optional[str]:
     timeout = config.force_timeout
     if not isinstance(timeout, (int, float)) or not math.isfinite(timeout) or timeout <= 0.0:
         return f'force_timeout must be > 0 s, got {timeout}'
+    for name, unit in (('heating_fraction', ''), ('heating_timeout', ' s'),
+                       ('heating_min_rise', ' N')):
+        value = getattr(config, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value) or value <= 0.0:
+            return f'{name} must be > 0{unit}, got {value}'
+    if config.heating_fraction > 1.0:
+        return f'heating_fraction must be in (0, 1] (of current_limits max), got ' \
+               f'{config.heating_fraction}'
     return None
 
 
@@ -146,6 +163,8 @@ class InputSupervisor:
         self._last_fault = ''               # the reason of the last one, for the status
         self.last_step = None
         self._last_command: Optional[float] = None   # A, the last command of the law
+        self._heating = HeatingEffectWatch()
+        self._heat_threshold = math.inf               # A, set by configure
         self.counts: Dict[str, int] = {name: 0 for name in COUNTS}
         self._counts_at_tick = dict(self.counts)
         self.notes: List[Note] = []
@@ -187,6 +206,7 @@ class InputSupervisor:
         else:
             self._law = reconfigure(self._law, law_config)
         self._config = config
+        self._heat_threshold = config.heating_fraction * law_config.current_limits[1]
         self._kp_warning = kp_warning_over(law_config, config.reference_limits)
         if self._kp_warning:
             self._note('warning', f'over reference_limits: {self._kp_warning}')
@@ -227,6 +247,7 @@ class InputSupervisor:
         counts['samples'] += 1
         reference = self._reference
         if reference is None or not self._enabled:
+            self._end_heating()
             self._law.idle(1, 0.0)
             return (stamp, _NAN if reference is None else reference, force, _NAN, _NAN, _NAN,
                     _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0, _NAN, _NAN, _NAN)
@@ -243,6 +264,11 @@ class InputSupervisor:
             counts['saturated'] += 1
         self.last_step = step
         self._last_command = command
+        config = self._config
+        heating = self._heating.update(force, reference, command, stamp, self._heat_threshold,
+                                       config.heating_timeout, config.heating_min_rise)
+        if heating is not None:
+            self._heating_changed(heating)
         return (stamp, reference, force, step.error, step.chi, step.a1, step.kp, step.ki,
                 command, 1.0 if step.saturated else 0.0, 1.0, step.theta, step.slope,
                 step.model_force)
@@ -269,6 +295,23 @@ class InputSupervisor:
                    f'last one ({last:.6f} s): duplicated or out of order, no command for it',
                    'stale_force')
         return False
+
+    def _end_heating(self) -> None:
+        """Forget a stretch of high command (0 A given: disabled, no reference, timed out)."""
+        if self._heating.since is not None and self._heating.clear():
+            self._heating_changed(False)
+
+    def _heating_changed(self, started: bool) -> None:
+        """Report the start or the end of heating without effect."""
+        self.status_changed = True
+        if started:
+            self.counts['heating'] += 1
+            self._note('warning', f'{self._heating.warning} (slack wire, detached load cell or '
+                       'a reference out of reach? the rig switches off after its own '
+                       'heating_timeout)')
+        else:
+            self._note('info', 'heating has effect again: the force rises, or the command '
+                       'left the top of current_limits')
 
     def _fault_changed(self, fault: Optional[str]) -> None:
         """Count and report a sample the law could not compute, or the first one after."""
@@ -344,6 +387,7 @@ class InputSupervisor:
             self._timed_out = True
             counts['timeouts'] += 1
             self._law.reset(0.0)
+            self._end_heating()
             # normal while the force source starts: say it, without alarm
             self._note('error' if counts['samples'] else 'warning', self._timeout_text())
         status = self.status()
@@ -375,6 +419,8 @@ class InputSupervisor:
             level, message = ERROR, self._timeout_text()
         elif self._fault is not None or new['faults']:
             level, message = ERROR, self._fault or self._last_fault
+        elif self._heating.warning and self._enabled:
+            level, message = WARN, self._heating.warning
         elif not self._enabled:
             level, message = OK, 'disabled (~/enable false): commanding 0 A'
         elif self._reference is None:
@@ -406,6 +452,9 @@ class InputSupervisor:
             'saturated samples': counts['saturated'],
             'force timeouts': counts['timeouts'],
             'non-finite law samples (0 A)': counts['faults'],
+            'heating without effect warnings': counts['heating'],
+            'high command without force rise [s]':
+                f'{self._heating.elapsed(self._last_stamp):.2f}',
             'enabled': self._enabled,
             'reference [N]': 'none' if self._reference is None else f'{self._reference:g}',
             'last command [A]': 'none' if step is None else f'{self._last_command:.6g}',

@@ -116,6 +116,16 @@ SPECS = (
     ParamSpec('force_timeout', NODE_DEFAULTS['force_timeout'],
               'no finite force sample for this long -> 0 A and ERROR',
               value_range=(1e-3, 3600.0), unit='s'),
+    ParamSpec('heating_fraction', NODE_DEFAULTS['heating_fraction'],
+              'heating without effect: the watch runs while current_command is at or above '
+              'this fraction of current_limits max', value_range=(0.01, 1.0)),
+    ParamSpec('heating_timeout', NODE_DEFAULTS['heating_timeout'],
+              'heating without effect: a high command this long while the force, short of '
+              'the reference, rises less than heating_min_rise -> WARN',
+              value_range=(0.1, 3600.0), unit='s'),
+    ParamSpec('heating_min_rise', NODE_DEFAULTS['heating_min_rise'],
+              'heating without effect: the force rise that restarts the watch',
+              value_range=(0.001, 1000.0), unit='N'),
     ParamSpec('error_deadband', DEFAULTS['error_deadband'],
               'while |reference - force| is below this, the integral increment is skipped '
               '(0 = the paper\'s law)', value_range=(0.0, 100.0), unit='N'),

@@ -461,6 +461,8 @@ class RigNode(LifecycleNode):
         if self.supervisor is not None:
             values.update({f'{e}_events': self.supervisor.events[e] for e in EVENTS})
             values['fault'] = self.supervisor.fault
+            when = self.supervisor.fault_time
+            values['fault_time_s'] = '' if when is None else f'{when:.3f}'
             heating = self.supervisor.heating
             values['rest_force_N'] = ('none' if heating.rest is None
                                       else f'{heating.rest:.4f}')
