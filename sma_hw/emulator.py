@@ -10,7 +10,9 @@ ADC and a 12-bit current DAC.  Like real firmware it has its own watchdog:
 no valid frame for ``rig_timeout`` switches the current off.
 
 For tests it injects faults (garbage bytes, dropped and corrupted replies,
-error reports, a saturated ADC) and records every current it received.
+error reports, a saturated ADC, and the load-cell faults of
+``sma_hw.plant.faults`` from ``fault_at`` seconds after it started) and
+records every current it received.
 
 Run it for a manual session::
 
@@ -28,6 +30,7 @@ import tty
 from typing import List, Optional, Tuple
 
 from sma_control.ident.param_file import yaml_float
+from sma_hw.plant.faults import FAULTS, FaultSpec, FaultyLoadCell
 from sma_hw.plant.presets import PRESETS, preset
 from sma_hw.plant.wire import SmaWire
 from sma_hw.serial_protocol import (PROTOCOL_VERSION, FrameError, LineSplitter, decode,
@@ -64,8 +67,10 @@ class RigEmulator:
 
     def __init__(self, preset_name: str = 'paper_rig', seed: int = 0,
                  scales: RigScales = RigScales(), rig_timeout: float = 1.0,
-                 faults: Optional[Faults] = None, fault_seed: int = 1) -> None:
+                 faults: Optional[Faults] = None, fault_seed: int = 1,
+                 load_cell: FaultSpec = FaultSpec()) -> None:
         self.scales = scales
+        self.load_cell = FaultyLoadCell(load_cell)   # the wire's time: s since the start
         self.rig_timeout = rig_timeout
         self.faults = faults or Faults()
         self.wire = SmaWire(preset(preset_name), seed=seed)
@@ -206,7 +211,8 @@ class RigEmulator:
         s = self.scales
         if self.saturate:
             return s.adc_max, 1
-        counts = int(round(s.adc_zero + self.wire.measure() * s.counts_per_newton))
+        force = self.load_cell.measure(self.wire)
+        counts = int(round(s.adc_zero + force * s.counts_per_newton))
         clipped = min(max(counts, 0), s.adc_max)
         return clipped, int(clipped != counts or clipped in (0, s.adc_max))
 
@@ -254,9 +260,17 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help='probability of garbage before a reply')
     parser.add_argument('--drop', type=float, default=0.0,
                         help='probability of a dropped reply')
+    parser.add_argument('--fault', default='none', choices=FAULTS,
+                        help='load-cell fault from --fault-at on (docs/simulated-wire.md)')
+    parser.add_argument('--fault-at', type=float, default=0.0,
+                        help='seconds after the start when the load-cell fault begins')
     args = parser.parse_args(argv)
+    spec = FaultSpec(args.fault, args.fault_at)
+    problem = spec.validate()
+    if problem:
+        parser.error(problem)
     emu = RigEmulator(args.preset, args.seed, rig_timeout=args.rig_timeout,
-                      faults=Faults(garbage=args.garbage, drop=args.drop))
+                      faults=Faults(garbage=args.garbage, drop=args.drop), load_cell=spec)
     print(f'rig emulator on {emu.port}\n'
           f'  hardware parameters: {hardware_arguments(emu)}', flush=True)
     emu.start()

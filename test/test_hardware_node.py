@@ -18,6 +18,7 @@ from std_msgs.msg import Float64
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from rig_support import RigClient
 from sma_hw.emulator import Faults, RigEmulator
+from sma_hw.plant.faults import FaultSpec
 
 pytestmark = pytest.mark.ros
 
@@ -237,6 +238,41 @@ def test_overload_saturation_tare_and_driver_failure():
         emu.faults.drop = 0.0
         assert rig.transition('activate')
         assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 0, 3.0)
+
+
+@pytest.mark.parametrize('fault', ['none', 'slack_wire', 'dead_load_cell'])
+def test_heating_without_effect_trips_on_the_emulator_and_a_healthy_wire_does_not(fault):
+    """
+    Wall time, heating_timeout 2 s, max_current 0.3 A held by the test (threshold 0.27 A).
+
+    The emulator's ADC reads 0 N at 1000 counts, not at a rail: a dead load cell
+    there is caught by the heating rule, not the saturation latch.
+    """
+    with RigEmulator('paper_rig', load_cell=FaultSpec(fault, 0.0)) as emu, \
+            NodeProcess('hardware', params=rig_params(emu, autostart=True,
+                                                      heating_timeout=2.0)) as hw, \
+            RosTestNode() as ros:
+        rig = RigClient(ros, 'hardware')
+        assert rig.wait_connected(), hw.output()
+        assert ros.spin_until(lambda: len(rig.forces) >= 5, 5.0)
+        start = time.monotonic()
+        rig.command_until(MAX_CURRENT, lambda: time.monotonic() - start > 4.0, 5.0)
+        faulted = [d for d in rig.diagnostics if d[0] == 2]
+        if fault == 'none':
+            assert faulted == [], faulted[:1]
+            assert emu.current == pytest.approx(MAX_CURRENT, abs=1e-3)
+            assert (rig.last_force() or 0.0) > 4.0        # the wire pulls
+            return
+        assert faulted and faulted[0][1].startswith('heating without effect: 0.30 A for 2.'), \
+            (faulted[:1], hw.output())
+        assert emu.current == 0.0
+        tripped = float(faulted[0][2]['fault_time_s'])
+        first_high = min(t for t, a in emu.received if a >= 0.27)
+        assert 2.0 <= tripped - first_high <= 2.0 + 3.0 / RATE + 0.2   # a busy machine's lag
+        n = len(emu.received)
+        rig.command_until(MAX_CURRENT, lambda: False, 0.3)
+        assert all(a == 0.0 for _, a in emu.received[n:])     # latched
+        assert rig.trigger('reset_fault').success
 
 
 def test_the_log_says_how_to_start_and_each_transition_and_shutdown_ends_the_process(
