@@ -73,7 +73,8 @@ def main() -> None:
     print('\ncold wire held at fraction x 0.4 A: time to rise heating_min_rise above rest [s]')
     for name in PRESETS:
         params = preset(name)
-        cells = [f'{f:g}: {time_to_answer(name, f * params.max_current, safety.heating_min_rise):.2f}'
+        rise = safety.heating_min_rise
+        cells = [f'{f:g}: {time_to_answer(name, f * params.max_current, rise):.2f}'
                  for f in args.fractions]
         print(f'  {name:12s} thermal time constant {params.thermal_time_constant:.2f} s; '
               + ', '.join(cells))

@@ -268,6 +268,7 @@ def test_heating_without_effect_trips_on_the_emulator_and_a_healthy_wire_does_no
         assert emu.current == 0.0
         tripped = float(faulted[0][2]['fault_time_s'])
         first_high = min(t for t, a in emu.received if a >= 0.27)
+        print(f'\n{fault}: tripped {tripped - first_high:.3f} s after 0.27 A reached the emulator')
         assert 2.0 <= tripped - first_high <= 2.0 + 3.0 / RATE + 0.2   # a busy machine's lag
         n = len(emu.received)
         rig.command_until(MAX_CURRENT, lambda: False, 0.3)

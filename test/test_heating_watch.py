@@ -197,7 +197,7 @@ def test_bad_faults_are_refused(spec, text):
         FaultyLoadCell(spec)
 
 
-# --- the engine: the rig's rule on the demo and on a fault ------------------------------------------
+# --- the engine: the rig's rule on the demo and on a fault --------------------------------------
 def demo_loop(name: str, controller: str) -> LoopController:
     kind, deadband = CONTROLLERS[controller]
     values = controller_parameters(model_file(kind, name, {}))
@@ -227,7 +227,7 @@ def test_the_engine_stops_a_faulted_loop_within_the_timeout(fault):
     assert plant.current == 0.0
 
 
-# --- the controller's watch ------------------------------------------------------------------------
+# --- the controller's watch -----------------------------------------------------------------------
 def controller_supervisor(**kw) -> InputSupervisor:
     sup = InputSupervisor(config_from_parameters({}), SupervisorConfig(**kw))
     sup.reference(8.0)
