@@ -227,7 +227,7 @@ def test_the_engine_stops_a_faulted_loop_within_the_timeout(fault):
     assert plant.current == 0.0
 
 
-# --- the controller's watch -----------------------------------------------------------------------
+# --- the controller's watch --------------------------------------------------------------------
 def controller_supervisor(**kw) -> InputSupervisor:
     sup = InputSupervisor(config_from_parameters({}), SupervisorConfig(**kw))
     sup.reference(8.0)
