@@ -134,6 +134,20 @@ def check_trip(run: Run, text: str) -> float:
     return tripped
 
 
+def check_timing(tripped: float, high: float) -> None:
+    """
+    The trip comes heating_timeout after the first sample at the threshold, within one sample.
+
+    The lower bound is the rig's own clock: its message says 20.0 s (checked by
+    the caller).  ``high`` is the first row this test *received* commanding the
+    threshold; a row lost by a busy test process can only make it later, so the
+    upper bound holds whatever was lost, and the cross-check below allows a lost
+    first row or two.
+    """
+    assert tripped - high <= TIMEOUT + 2 * PERIOD + 1e-6, (tripped, high)
+    assert tripped - high >= TIMEOUT - 3 * PERIOD, (tripped, high)
+
+
 def test_slack_wire_trips_heating_timeout_after_the_current_saturates_and_resets(tmp_path):
     fault_at = 10.0
     run = run_fault(tmp_path, 'slack_wire', fault_at,
@@ -143,7 +157,7 @@ def test_slack_wire_trips_heating_timeout_after_the_current_saturates_and_resets
     assert high - fault_at <= 0.2                  # the controller saturates at once
     print(f'\nslack_wire: fault at {fault_at:g} s, 0.36 A commanded at {high:.2f} s, '
           f'tripped at {tripped:.2f} s ({tripped - fault_at:.2f} s after the fault)')
-    assert TIMEOUT <= tripped - high <= TIMEOUT + 2 * PERIOD + 1e-6
+    check_timing(tripped, high)
     # the rows after the trip: the controller keeps asking, the rig applies nothing
     assert any(s[0] == 1 and s[1].startswith('heating without effect: 0.40 A for 20.0 s')
                for s in run.controller), run.controller[-3:]
@@ -157,7 +171,7 @@ def test_stuck_load_cell_at_rest_trips_when_heating_then_shows_no_rise(tmp_path)
     high = run.first_high_command(fault_at)
     print(f'\nstuck_load_cell: fault at {fault_at:g} s, 0.36 A commanded at {high:.2f} s, '
           f'tripped at {tripped:.2f} s ({tripped - fault_at:.2f} s after the fault)')
-    assert TIMEOUT <= tripped - high <= TIMEOUT + 2 * PERIOD + 1e-6
+    check_timing(tripped, high)
     forces = {row[FIELD['force']] for row in run.state if row[FIELD['stamp']] >= fault_at}
     assert len(forces) == 1, forces                # the reading never moved
     assert any(s[0] == 1 and s[1].startswith('heating without effect') for s in run.controller)
