@@ -8,7 +8,11 @@ current (``heating_fraction`` x ``max_current``) takes to pull
 run (both presets, every trajectory and controller, full length, on the
 in-process engine, which applies the rig's rule), the longest stretch of
 current at or above the threshold, the longest of those without the force
-answering, and whether the rule tripped.
+answering, and whether the rule tripped; last, the same for ``excite``'s
+open-loop experiments on both presets (its default PRS, and ``design:=auto``:
+the staircase, then the main PRS designed from what it found), through the
+simulated rig and the rig's per-sample check, one command per sample as in
+lockstep.
 
     python bench/heating_margin.py [--quick] [--fractions 0.9 0.95 1.0]
 """
@@ -16,6 +20,10 @@ import argparse
 import sys
 import time
 
+from sma_control.ident.auto_design import design_from_findings
+from sma_control.ident.excitation import PrsDesign
+from sma_control.ident.staircase import analyse_staircase, StaircaseDesign
+from sma_hw.backends import SimulatedRig
 from sma_hw.plant.presets import preset
 from sma_hw.plant.wire import SmaWire
 from sma_hw.safety import SafetyConfig
@@ -61,6 +69,49 @@ class WatchedPlant(WirePlant):
         return force
 
 
+def open_loop(name: str, currents, safety: SafetyConfig):
+    """Run ``currents`` [A], one per 20 Hz sample, through the simulated rig and its check."""
+    from sma_hw.safety import SafetySupervisor
+    rig = SimulatedRig(preset(name), seed=0, name=name)
+    rig.open()
+    supervisor = SafetySupervisor(safety)
+    applied, forces, high, longest_high, longest = 0.0, [], None, 0.0, 0.0
+    for k, current in enumerate(currents):
+        t = k * 0.05
+        reading = rig.sample(t)
+        forces.append(reading.force)
+        if supervisor.check_sample(reading.force, reading.saturated, applied, t):
+            return forces, longest_high, longest, supervisor.fault
+        if applied >= safety.heating_threshold - 1e-9:
+            high = t if high is None else high
+            longest_high = max(longest_high, t - high)
+        else:
+            high = None
+        longest = max(longest, supervisor.heating.unanswered(t))
+        applied = rig.apply(supervisor.command(float(current), t).current, t)
+    return forces, longest_high, longest, ''
+
+
+def excite_margins(safety: SafetyConfig) -> float:
+    """Print excite's experiments' stretches on both presets; return the longest unanswered."""
+    worst = 0.0
+    for name in PRESETS:
+        runs = [('default PRS', PrsDesign().sequence())]
+        stairs = StaircaseDesign().sequence()
+        forces, *rest = open_loop(name, stairs, safety)
+        runs.append(('auto: staircase', stairs))
+        findings = analyse_staircase(stairs, forces, 20.0)
+        design = design_from_findings(findings, 0.4, PrsDesign().samples, 20.0)
+        runs.append((f'auto: main PRS, levels {list(design.levels)}, holds '
+                     f'{design.hold_min:g}-{design.hold_max:g} s', design.sequence()))
+        for label, currents in runs:
+            _, longest_high, longest, fault = open_loop(name, currents, safety)
+            worst = max(worst, longest)
+            print(f'  {name:12s} {label:70s} {longest_high:6.2f} / {longest:5.2f}  '
+                  f'{"TRIPPED: " + fault if fault else "ok"}')
+    return worst
+
+
 def main() -> None:
     """Print the cold-wire rise times and the demo runs' margins."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -96,6 +147,9 @@ def main() -> None:
                 print(f'  {name:12s} {trajectory.name:13s} {controller:24s} '
                       f'{plant.longest_high:6.2f} / {plant.longest_unanswered:5.2f}  '
                       f'{"TRIPPED: " + result.failure if result.failure else "ok"}')
+    print('\nexcite (open loop, the rig\'s rule applied): longest stretch at >= threshold / '
+          'longest without answer [s]')
+    worst = max(worst, excite_margins(safety))
     print(f'\nlongest unanswered stretch over all runs: {worst:.2f} s '
           f'(heating_timeout {safety.heating_timeout:g} s); '
           f'{time.monotonic() - started:.0f} s')
