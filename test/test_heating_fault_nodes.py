@@ -136,7 +136,7 @@ def check_trip(run: Run, text: str) -> float:
 
 def check_timing(tripped: float, high: float) -> None:
     """
-    The trip comes heating_timeout after the first sample at the threshold, within one sample.
+    Check that the trip came heating_timeout after the first sample at the threshold (+ 1).
 
     The lower bound is the rig's own clock: its message says 20.0 s (checked by
     the caller).  ``high`` is the first row this test *received* commanding the
