@@ -132,7 +132,8 @@ class ModelPlant(Plant):
     says its rate).  The rig's safety rules apply as on the wire: currents
     in [0, max_current]; a force above ``max_force``, at or below 0 N (the
     load cell's lower rail, a slack wire) or not finite is a fault: the
-    model has left the range it was identified on.  The model is any
+    model has left the range it was identified on; so is heating without
+    effect (the rig's per-sample check, ``check_sample``).  The model is any
     ``WireModel`` (a tvp model's state is its output, a hysteresis model's
     its memory), started settled at 0 A.
     """
@@ -160,7 +161,7 @@ class ModelPlant(Plant):
         if not math.isfinite(force) or force <= 0.0:
             self.fault = f'the model diverged: force {force:.6g} N'
             self.current = 0.0
-        elif self.supervisor.check_force(force, False):
+        elif self.supervisor.check_sample(force, False, self.current, t):
             self.fault = self.supervisor.fault
             self.current = 0.0
         return force
