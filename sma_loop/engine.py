@@ -28,9 +28,10 @@ Timing is the nodes' in a lockstep run (``sma_loop.lockstep``):
   supervisor's force watchdog is not ticked: samples come every period, so
   it could never time out.
 
-A run stops early, with the reason, when the plant faults (an overload, a
-non-finite or runaway force: a candidate that diverges) or the control law
-cannot compute; that is a result, not an exception.
+A run stops early, with the reason, when the plant faults (an overload,
+heating without effect, a non-finite or runaway force: a candidate that
+diverges) or the control law cannot compute; that is a result, not an
+exception.
 """
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -46,6 +47,7 @@ from sma_control.core.wire_model import WireModel
 from sma_control.report import Trace
 from sma_control.trajectories import Waveform
 from sma_hw.backends import SimulatedRig
+from sma_hw.plant.faults import FaultSpec
 from sma_hw.plant.presets import preset
 from sma_hw.safety import SafetyConfig, SafetySupervisor
 
@@ -78,42 +80,48 @@ class WirePlant(Plant):
     The simulated wire as ``sim_plant`` runs it: its backend and its safety rules.
 
     The calls are the rig node's, in its order: 0 A at activation, then per
-    sample the watchdog, the load cell, the overload check, and per command
-    the supervisor's limits before the backend.
+    sample the watchdog, the load cell, the supervisor's per-sample check
+    (``check_sample``: overload, saturation, heating without effect), and
+    per command the supervisor's limits before the backend.
     """
 
     def __init__(self, preset_name: str = 'paper_rig', seed: int = 0,
                  overrides: Optional[Mapping[str, float]] = None,
-                 safety: SafetyConfig = SafetyConfig()) -> None:
+                 safety: SafetyConfig = SafetyConfig(),
+                 fault: FaultSpec = FaultSpec()) -> None:
         self.params = preset(preset_name, **dict(overrides or {}))
         self.name = preset_name
         self.seed = int(seed)
         self.safety = safety
+        self.injected = fault           # sim_plant's fault:=, fault_at:=
         self.fault = ''
 
     def start(self) -> None:
         """Open a cold wire and apply 0 A at t = 0 (the node's activation)."""
-        self.rig = SimulatedRig(self.params, seed=self.seed, name=self.name)
+        self.rig = SimulatedRig(self.params, seed=self.seed, name=self.name,
+                                fault=self.injected)
         self.rig.open()
         self.supervisor = SafetySupervisor(self.safety)
         self.rig.apply(0.0, 0.0)
         self.supervisor.disarm_watchdog()
+        self.current = 0.0
         self.fault = ''
 
     def sample(self, t: float) -> float:
-        """Integrate to ``t``, read the load cell; an overload latches a fault and 0 A."""
+        """Integrate to ``t``, read the load cell; a fault (overload, heating) latches 0 A."""
         supervisor = self.supervisor
         if supervisor.watchdog_expired(t):
-            self.rig.apply(0.0, t)
+            self.current = self.rig.apply(0.0, t)
         reading = self.rig.sample(t)
-        if supervisor.check_force(reading.force, reading.saturated):
-            self.rig.apply(0.0, t)
+        if supervisor.check_sample(reading.force, reading.saturated, self.current, t):
+            self.current = self.rig.apply(0.0, t)
             self.fault = supervisor.fault
         return reading.force
 
     def apply(self, current: float, t: float) -> float:
         """Limit ``current`` as the rig does, then hold it from ``t``."""
-        return self.rig.apply(self.supervisor.command(current, t).current, t)
+        self.current = self.rig.apply(self.supervisor.command(current, t).current, t)
+        return self.current
 
 
 class ModelPlant(Plant):
@@ -124,7 +132,8 @@ class ModelPlant(Plant):
     says its rate).  The rig's safety rules apply as on the wire: currents
     in [0, max_current]; a force above ``max_force``, at or below 0 N (the
     load cell's lower rail, a slack wire) or not finite is a fault: the
-    model has left the range it was identified on.  The model is any
+    model has left the range it was identified on; so is heating without
+    effect (the rig's per-sample check, ``check_sample``).  The model is any
     ``WireModel`` (a tvp model's state is its output, a hysteresis model's
     its memory), started settled at 0 A.
     """
@@ -152,7 +161,7 @@ class ModelPlant(Plant):
         if not math.isfinite(force) or force <= 0.0:
             self.fault = f'the model diverged: force {force:.6g} N'
             self.current = 0.0
-        elif self.supervisor.check_force(force, False):
+        elif self.supervisor.check_sample(force, False, self.current, t):
             self.fault = self.supervisor.fault
             self.current = 0.0
         return force
