@@ -9,6 +9,9 @@ the node is destroyed whatever ended the spin (signal, exception, external
 shutdown), which is where the hardware and the simulator write 0 A.  A node
 that sets ``exit_requested`` (e.g. a lifecycle node finalized by its
 ``shutdown`` transition) ends the process after its pending replies went out.
+A factory may also return several nodes (``sim_plant -p wires:=[...]``): they
+spin in one executor, each gets its ``on_shutdown``, and the process ends
+when every one of them asked to exit.
 
 The one-shot tools (``identify``, ``tune``) run once and exit with a status
 that says who refused: ``main_once_for(SomeNode, errors)`` builds the node
@@ -21,7 +24,7 @@ import re
 import signal
 import sys
 import time
-from typing import Callable, List, Optional, Sequence, Type
+from typing import Callable, List, Optional, Sequence, Type, Union
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -55,33 +58,39 @@ def rcl_message(exc: Exception) -> str:
     return re.sub(r',? at \S+\.c:\d+', '', str(exc)).strip()
 
 
-def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None) -> int:
-    """Create the node from ``factory`` and spin it until shutdown; return an exit code."""
+def run_node(factory: Callable[..., Union[Node, Sequence[Node]]],
+             args: Optional[List[str]] = None) -> int:
+    """Create the node (or nodes) from ``factory`` and spin until shutdown; return an exit code."""
     argv = sys.argv if args is None else args
     try:
         init_ros(argv, signal_handler_options=SignalHandlerOptions.NO)
     except ConfigurationError as exc:
         cli.print_error(str(exc), cli.executable_name(argv))
         return 2
-    node = None
+    nodes: List[Node] = []
     code = 0
     stop = []
 
     def _stop(signum, _frame):
         stop.append(signum)
 
+    def _exit_requested() -> bool:
+        return all(getattr(n, 'exit_requested', False) for n in nodes)
+
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
     try:
-        node = factory()
-        refuse_unknown_parameters(node)   # done already by a node's last ParameterSet
+        made = factory()
+        nodes = list(made) if isinstance(made, (list, tuple)) else [made]
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        for node in nodes:
+            refuse_unknown_parameters(node)   # done already by a node's last ParameterSet
+            executor.add_node(node)
         # spin_once with a short timeout so that a signal is acted on within
         # SIGNAL_LATENCY even when no callback is due.
-        while not stop and rclpy.ok() and not getattr(node, 'exit_requested', False):
+        while not stop and rclpy.ok() and not _exit_requested():
             executor.spin_once(timeout_sec=SIGNAL_LATENCY)
-        if getattr(node, 'exit_requested', False) and rclpy.ok():
+        if _exit_requested() and rclpy.ok():
             end = time.monotonic() + EXIT_LINGER
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=SIGNAL_LATENCY)
@@ -93,10 +102,11 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None) -> 
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if node is not None:
+        for node in nodes:
             hook = getattr(node, 'on_shutdown', None)
             if callable(hook):
                 hook()
+        for node in nodes:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

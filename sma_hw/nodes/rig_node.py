@@ -81,12 +81,14 @@ class RigNode(LifecycleNode):
     """A lifecycle node that samples a load cell and drives a wire's current."""
 
     def __init__(self, name: str, extra_specs: List[ParamSpec], autostart: bool,
-                 more_parameters: bool = False, **node_kwargs) -> None:
+                 more_parameters: bool = False, hardware_id: str = '',
+                 **node_kwargs) -> None:
         """
         Declare the common and ``extra_specs`` parameters and the rig's topics.
 
         ``more_parameters``: the subclass declares another ParameterSet later
-        (which then refuses undeclared overrides).
+        (which then refuses undeclared overrides).  ``hardware_id`` of the
+        diagnostics: the node's name unless given (a wire of several).
         """
         super().__init__(name, **node_kwargs)
         self.backend: Optional[RigBackend] = None
@@ -109,7 +111,7 @@ class RigNode(LifecycleNode):
         self._last_log: Dict[str, float] = {}
         # the details are read when a status is sent (1 Hz, or a change of level),
         # not at every sample: building them cost more than the physics
-        self.diagnostics = DiagnosticsPublisher(self, hardware_id=name,
+        self.diagnostics = DiagnosticsPublisher(self, hardware_id=hardware_id or name,
                                                 values=self._status_values)
         self._force_pub = self.create_publisher(WrenchStamped, topics.FORCE, SENSOR_QOS)
         self._force_msg = WrenchStamped()

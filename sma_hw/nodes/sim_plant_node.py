@@ -20,7 +20,12 @@ Two time bases:
   has a subscriber and ``current_command`` a publisher, so the first sample
   is not lost to discovery.  With ``use_sim_time`` the node sets its own
   clock to the simulated time it makes, instead of taking back its own
-  ``/clock`` over DDS (a message and a callback per sample saved).
+  ``/clock`` over DDS (a message and a callback per sample saved).  Only a
+  lockstep node advertises ``/clock``; one that sees another publisher of
+  it before its simulated time starts refuses to start.
+
+``wires:=[left_wire, right_wire]``: one node per wire in this process,
+under one lockstep clock (``sma_hw.nodes.wire_set``).
 """
 from dataclasses import fields
 import time
@@ -35,6 +40,7 @@ from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError, main_for
 from sma_hw.backends import SimulatedRig
+from sma_hw.nodes import wire_set
 from sma_hw.nodes.rig_node import common_specs, RigNode
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import DEFAULT_PRESET, PRESETS, preset
@@ -55,7 +61,7 @@ def sim_specs() -> List[ParamSpec]:
         ParamSpec('lockstep_timeout', 1.0,
                   'lockstep: advance without a command after this much wall time',
                   value_range=(0.001, 60.0), unit='s'),
-    ]
+    ] + wire_set.wire_specs()
 
 
 def plant_specs(base: WireParams) -> List[ParamSpec]:
@@ -70,7 +76,9 @@ PURPOSE = ("The simulated SMA wire, a drop-in for hardware: same topics ('force'
            "'current_command' in, 'current' out, A), limits, watchdog and lifecycle, "
            'around a physical model of the wire. autostart:=true, so it just runs; '
            'lockstep:=true owns simulated time (/clock) and advances one sample per '
-           'command. plant.* defaults below are those of the default preset.')
+           'command; wires:=[left_wire, right_wire] simulates several wires under one '
+           'lockstep clock in this process. plant.* defaults below are those of the '
+           'default preset.')
 
 #: every parameter as the node declares them, plant.* with the default preset's values
 SPECS = tuple(common_specs(autostart=True) + sim_specs()
@@ -80,8 +88,14 @@ SPECS = tuple(common_specs(autostart=True) + sim_specs()
 class SimPlantNode(RigNode):
     """The rig node on the simulated wire."""
 
-    def __init__(self, **node_kwargs) -> None:
-        """Create the node; ``node_kwargs`` go to rclpy (context, parameter_overrides)."""
+    def __init__(self, shared_clock: Optional[wire_set.SharedClock] = None,
+                 hardware_id: str = '', **node_kwargs) -> None:
+        """
+        Create the node; ``node_kwargs`` go to rclpy (context, parameter_overrides).
+
+        ``shared_clock``: this node is one wire of several (``wire_set``).
+        """
+        self._shared = shared_clock
         self._lockstep = False
         self._sim_ns: Optional[int] = None     # stamp of the last lockstep sample
         self._waiting = False                  # lockstep: sample published, no command yet
@@ -93,7 +107,7 @@ class SimPlantNode(RigNode):
         self._plant: Optional[ParameterSet] = None
         self._own_clock = False
         super().__init__('sim_plant', sim_specs(), autostart=True, more_parameters=True,
-                         **node_kwargs)
+                         hardware_id=hardware_id, **node_kwargs)
         self._lockstep = bool(self.params.values['lockstep'])
         name = self.params.values['preset']
         try:
@@ -102,8 +116,11 @@ class SimPlantNode(RigNode):
             raise ConfigurationError(str(exc)) from exc
         self._plant = ParameterSet(self, plant_specs(base), self._validate_plant,
                                    lambda values: None)
-        self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, SENSOR_QOS)
+        self._clock_pub = (self.create_publisher(ClockMsg, topics.CLOCK, SENSOR_QOS)
+                           if self._lockstep else None)
         self._own_clock = self._lockstep and self._drive_own_clock()
+        if self._shared is not None:
+            self._shared.add(self)
         self.finish_startup()
 
     def _drive_own_clock(self) -> bool:
@@ -145,10 +162,16 @@ class SimPlantNode(RigNode):
         if (self._lockstep and self.active
                 and values['sample_rate'] != self.params.values['sample_rate']):
             return 'sample_rate cannot change during a lockstep run (deactivate first)'
+        if (self._lockstep and self._shared is not None
+                and values['sample_rate'] != self.params.values['sample_rate']):
+            return ('sample_rate is one for every wire of a lockstep clock: set it at '
+                    'start (-p sample_rate:=...)')
         return None
 
     def apply_extra(self, values: Values) -> None:
         """Restart the timeout timer with a new lockstep_timeout."""
+        if self._shared is not None:
+            self._shared.retime()
         if self._timeout_timer is not None:
             self.destroy_timer(self._timeout_timer)
             self._timeout_timer = self.create_timer(
@@ -175,24 +198,38 @@ class SimPlantNode(RigNode):
         if not self._lockstep:
             super().start_sampling()
             return
+        if self._shared is not None:
+            self._shared.join(self)
+            return
         self._handshake = self.create_timer(HANDSHAKE_POLL, self._try_start,
                                             clock=self._steady)
 
     def stop_sampling(self) -> None:
         """Stop whichever schedule runs."""
         super().stop_sampling()
+        if self._shared is not None:
+            self._shared.leave(self)
         for timer in (self._handshake, self._timeout_timer):
             if timer is not None:
                 self.destroy_timer(timer)
         self._handshake = self._timeout_timer = None
         self._waiting = False
 
+    def peers_connected(self) -> bool:
+        """Whether ``force`` has a subscriber and ``current_command`` a publisher."""
+        return (self._force_pub.get_subscription_count() >= 1
+                and self._command_sub.get_publisher_count() >= 1)
+
+    def lockstep_waiting(self, message: str) -> None:
+        """Show why simulated time has not started yet."""
+        self._set_status(self.diagnostics.level, message)
+
     def _try_start(self) -> None:
-        if (self._force_pub.get_subscription_count() < 1
-                or self._command_sub.get_publisher_count() < 1):
-            self._set_status(self.diagnostics.level,
-                             'lockstep: waiting for a force subscriber and a '
-                             'current_command publisher')
+        problem = wire_set.clock_conflict(self, [self.get_fully_qualified_name()])
+        if problem:
+            raise ConfigurationError(problem)
+        if not self.peers_connected():
+            self.lockstep_waiting(wire_set.NO_PEERS)
             return
         self.destroy_timer(self._handshake)
         self._handshake = None
@@ -200,17 +237,35 @@ class SimPlantNode(RigNode):
             float(self.params.values['lockstep_timeout']), self._on_lockstep_timeout,
             clock=self._steady)
         self._sim_ns = 0 if self._sim_ns is None else self._sim_ns + self._period_ns()
-        self._run_start = (time.monotonic(), self._sim_ns)
-        self.get_logger().info('lockstep: peers found, simulated time starts')
+        self.begin_run(self._sim_ns)
         self._publish_sample()
 
-    def _publish_sample(self) -> None:
-        stamp = TimeMsg(sec=self._sim_ns // 1_000_000_000, nanosec=self._sim_ns % 1_000_000_000)
+    def begin_run(self, sim_ns: int) -> None:
+        """Simulated time starts (or resumes) at ``sim_ns`` for this wire."""
+        self._run_start = (time.monotonic(), sim_ns)
+        self.get_logger().info('lockstep: peers found, simulated time starts')
+
+    def publish_clock(self, sim_ns: int) -> None:
+        """Publish ``/clock`` at ``sim_ns``."""
+        self._clock_pub.publish(ClockMsg(clock=TimeMsg(sec=sim_ns // 1_000_000_000,
+                                                       nanosec=sim_ns % 1_000_000_000)))
+
+    def sample_at(self, sim_ns: int) -> None:
+        """Take the lockstep sample of simulated time ``sim_ns``."""
+        self._sim_ns = sim_ns
+        stamp = TimeMsg(sec=sim_ns // 1_000_000_000, nanosec=sim_ns % 1_000_000_000)
         if self._own_clock:
-            self.get_clock().set_ros_time_override(Time(nanoseconds=self._sim_ns))
-        self._clock_pub.publish(ClockMsg(clock=stamp))
+            self.get_clock().set_ros_time_override(Time(nanoseconds=sim_ns))
         self._lockstep_samples += 1
         self.sample_once(self.control_time(), stamp)
+
+    def count_lockstep_timeout(self) -> None:
+        """Count a sample the clock advanced past without this wire's command."""
+        self._lockstep_timeouts += 1
+
+    def _publish_sample(self) -> None:
+        self.publish_clock(self._sim_ns)
+        self.sample_at(self._sim_ns)
         if self.active:
             self._waiting = True
             self._timeout_timer.reset()
@@ -222,7 +277,9 @@ class SimPlantNode(RigNode):
 
     def after_command(self) -> None:
         """Lockstep: the command for the last sample arrived, so advance one sample."""
-        if self._lockstep and self._waiting:
+        if self._lockstep and self._shared is not None:
+            self._shared.answered(self)
+        elif self._lockstep and self._waiting:
             self._advance()
 
     def _on_lockstep_timeout(self) -> None:
@@ -247,4 +304,9 @@ class SimPlantNode(RigNode):
         return values
 
 
-main = main_for(SimPlantNode)
+def sim_plant_nodes():
+    """Return the process's node, or one node per wire of ``wires``."""
+    return wire_set.make_nodes(SimPlantNode)
+
+
+main = main_for(sim_plant_nodes)
