@@ -51,8 +51,8 @@ NO_PEERS = 'lockstep: waiting for a force subscriber and a current_command publi
 def wire_specs() -> List[ParamSpec]:
     """The parameters that make a sim_plant process several wires (every sim_plant has them)."""
     return [
-        ParamSpec('wires', [], 'several wires in this process, one sim_plant node '
-                  '<namespace>/<wire>/sim_plant each, under one lockstep clock '
+        ParamSpec('wires', [], 'several wires in this process under one lockstep clock, '
+                  'one sim_plant node per wire in the namespace of its name '
                   '(empty: this node is the one wire)', read_only=True, element_type=str),
         ParamSpec('presets', [], "each wire's preset, aligned with wires (empty: preset "
                   'for every wire)', read_only=True, element_type=str),
