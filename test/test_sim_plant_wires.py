@@ -14,9 +14,10 @@ from geometry_msgs.msg import WrenchStamped
 from lifecycle_msgs.msg import Transition
 import pytest
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
-from ros_services import change_state
+from ros_services import change_state, ParamClient
+from sma_control.nodes.controller_node import STATE_FIELDS
 from sma_control.rosutil.errors import ConfigurationError
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.rosutil.qos import SENSOR_QOS
@@ -28,7 +29,10 @@ WIRES = {'left_wire': ('paper_rig', 1, 6.0), 'right_wire': ('flexinol_ht', 2, 5.
 SAMPLES = 150
 SIM = {'lockstep': True, 'use_sim_time': True, 'autostart': False, 'lockstep_timeout': 5.0}
 
-Trace = List[Tuple[float, float]]
+#: the columns of the controller's ~/state a trace keeps
+COLUMNS = [STATE_FIELDS.index(name) for name in ('stamp', 'force', 'command')]
+
+Trace = List[Tuple[float, ...]]
 
 
 def stamp_s(stamp) -> float:
@@ -38,13 +42,16 @@ def stamp_s(stamp) -> float:
 def closed_loops(plant: NodeProcess, wires: List[str],
                  ros: RosTestNode) -> Tuple[Dict[str, Trace], List[float], Dict[str, dict]]:
     """
-    Close each wire's loop with its own controller and record SAMPLES force samples.
+    Close each wire's loop with its own controller and record SAMPLES samples.
 
     The controllers get their constant reference before simulated time
     starts (checked on their diagnostics), so every answer uses it and the
-    trace depends only on the wire's preset, seed and reference.  Return the
-    (stamp, force) trace per wire, the /clock stamps and each wire's last
-    diagnostics (values plus 'hardware_id').
+    trace depends only on the wire's preset, seed and reference.  The trace
+    is the controller's own record (``~/state``: stamp, force, command per
+    sample): a test-side ``force`` subscriber would let the plant's start-up
+    handshake pass before the controller's subscription matched.  Return the
+    trace per wire, the /clock stamps and each wire's last diagnostics
+    (values plus 'hardware_id').
     """
     traces: Dict[str, Trace] = {w: [] for w in wires}
     clocks: List[float] = []
@@ -67,14 +74,13 @@ def closed_loops(plant: NodeProcess, wires: List[str],
     references = {}
     for wire in wires:
         node.create_subscription(
-            WrenchStamped, f'/{wire}/force',
-            lambda m, t=traces[wire]: t.append((stamp_s(m.header.stamp), m.wrench.force.z)),
-            SENSOR_QOS)
+            Float64MultiArray, f'/{wire}/controller/state',
+            lambda m, t=traces[wire]: t.append(tuple(m.data[i] for i in COLUMNS)), SENSOR_QOS)
         references[wire] = node.create_publisher(Float64, f'/{wire}/reference', SENSOR_QOS)
     assert ros.spin_until(lambda: all(
         references[w].get_subscription_count() > 0
         and node.count_publishers(f'/{w}/current_command') > 0
-        and node.count_subscribers(f'/{w}/force') > 1 for w in wires), 30.0), plant.output()
+        and node.count_subscribers(f'/{w}/force') > 0 for w in wires), 30.0), plant.output()
     for wire in wires:
         references[wire].publish(Float64(data=WIRES[wire][2]))
     assert ros.spin_until(lambda: not any(waiting.values()), 20.0), waiting
@@ -113,16 +119,19 @@ def test_two_wires_under_one_clock_give_each_wire_its_single_wire_trace():
     together, clocks, diags = run(wires, multi=True)
     period = [k / 20.0 for k in range(SAMPLES)]
     for wire in wires:
-        alone, _, _ = run([wire], multi=False)
-        assert together[wire] == alone[wire], wire
-        # one clock: sample k of every wire stamped k / sample_rate, none lost or repeated
-        assert [t for t, _ in together[wire]] == pytest.approx(period)
         assert diags[wire]['lockstep_timeouts'] == '0', diags[wire]
         assert diags[wire]['hardware_id'] == wire
+        alone, _, diags_alone = run([wire], multi=False)
+        assert diags_alone[wire]['lockstep_timeouts'] == '0', diags_alone[wire]
+        # the same forces and commands, sample by sample
+        assert together[wire] == alone[wire], wire
+        # one clock: sample k of every wire stamped k / sample_rate, none lost or repeated
+        assert [row[0] for row in together[wire]] == pytest.approx(period)
         # the loop did something physical: the force rose from the preload toward the reference
-        assert max(f for _, f in together[wire]) > 4.5, together[wire][-5:]
+        assert max(row[1] for row in together[wire]) > 4.5, together[wire][-5:]
     # the wires differ (preset, seed, reference), so the comparison above could fail
-    assert [f for _, f in together['left_wire']] != [f for _, f in together['right_wire']]
+    assert [row[1] for row in together['left_wire']] != \
+        [row[1] for row in together['right_wire']]
     # one clock: never a step backward, one message per sample
     assert clocks and all(b - a == pytest.approx(0.05) for a, b in zip(clocks, clocks[1:]))
 
@@ -187,3 +196,45 @@ def test_wire_plans_and_their_refusals():
         assert text in validate_wires(values)
         with pytest.raises(ConfigurationError, match='invalid parameters: '):
             plan_wires('/', values)
+
+
+@pytest.mark.ros
+def test_a_wire_leaves_and_rejoins_the_clock_through_its_lifecycle():
+    """The first wire (whose node carries the clock) deactivated: the other runs on."""
+    params = {'wires': ['l_wire', 'r_wire'], 'lockstep': True, 'lockstep_timeout': 5.0}
+    with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
+        stamps: Dict[str, List[float]] = {'l_wire': [], 'r_wire': []}
+        for wire, seen in stamps.items():
+            pub = ros.node.create_publisher(Float64, f'/{wire}/current_command', SENSOR_QOS)
+
+            def on_force(msg: WrenchStamped, seen=seen, pub=pub) -> None:
+                seen.append(stamp_s(msg.header.stamp))
+                pub.publish(Float64(data=0.2))
+
+            ros.node.create_subscription(WrenchStamped, f'/{wire}/force', on_force, SENSOR_QOS)
+        left, right = stamps['l_wire'], stamps['r_wire']
+        assert ros.spin_until(lambda: len(left) >= 20, 30.0), sim.output()
+        assert change_state(ros, '/l_wire/sim_plant', Transition.TRANSITION_DEACTIVATE)
+        n_left, n_right = len(left), len(right)
+        assert ros.spin_until(lambda: len(right) >= n_right + 40, 20.0), sim.output()
+        assert len(left) == n_left                         # the left wire takes no samples
+        assert change_state(ros, '/l_wire/sim_plant', Transition.TRANSITION_ACTIVATE)
+        assert ros.spin_until(lambda: len(left) >= n_left + 20, 20.0), sim.output()
+        ros.spin_for(0.2)
+        # one clock throughout: the right wire's samples one period apart, never repeated
+        assert all(b - a == pytest.approx(0.05) for a, b in zip(right, right[1:])), right
+        # the left wire rejoined at a later sample of that clock, then kept step with it
+        rejoined = left[n_left:]
+        assert rejoined[0] > left[n_left - 1] + 40 * 0.05
+        assert set(rejoined[:10]) <= set(right)
+        assert all(b - a == pytest.approx(0.05) for a, b in zip(rejoined, rejoined[1:]))
+        assert sim.alive() and 'lockstep: peers found' in sim.output()
+        # the set's parameters, as every wire reports them, fixed while it runs
+        params = ParamClient(ros, '/r_wire/sim_plant')
+        assert params.get_one('wires') == ['l_wire', 'r_wire']
+        assert params.get_one('seeds') == []
+        refused = params.set_one('wires', ['l_wire'])
+        assert not refused.successful and refused.reason == \
+            'wires is fixed at start (-p wires:=[...])'
+        refused = params.set_one('sample_rate', 50.0)
+        assert not refused.successful and 'one for every wire' in refused.reason

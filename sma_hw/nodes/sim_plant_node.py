@@ -159,13 +159,18 @@ class SimPlantNode(RigNode):
             preset(values['preset'])
         except ValueError as exc:
             return str(exc)
-        if (self._lockstep and self.active
-                and values['sample_rate'] != self.params.values['sample_rate']):
-            return 'sample_rate cannot change during a lockstep run (deactivate first)'
+        current = getattr(self, 'params', None)      # None while being declared
+        if current is not None:
+            fixed = wire_set.refuse_change(current.values, values)
+            if fixed:
+                return fixed
         if (self._lockstep and self._shared is not None
                 and values['sample_rate'] != self.params.values['sample_rate']):
             return ('sample_rate is one for every wire of a lockstep clock: set it at '
                     'start (-p sample_rate:=...)')
+        if (self._lockstep and self.active
+                and values['sample_rate'] != self.params.values['sample_rate']):
+            return 'sample_rate cannot change during a lockstep run (deactivate first)'
         return None
 
     def apply_extra(self, values: Values) -> None:
@@ -241,7 +246,7 @@ class SimPlantNode(RigNode):
         self._publish_sample()
 
     def begin_run(self, sim_ns: int) -> None:
-        """Simulated time starts (or resumes) at ``sim_ns`` for this wire."""
+        """Start (or resume) simulated time at ``sim_ns`` for this wire."""
         self._run_start = (time.monotonic(), sim_ns)
         self.get_logger().info('lockstep: peers found, simulated time starts')
 

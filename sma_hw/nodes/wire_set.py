@@ -24,7 +24,7 @@ A lockstep ``sim_plant`` that sees another publisher of its ``/clock``
 before its simulated time starts refuses to start (:func:`clock_conflict`).
 """
 import re
-from typing import Dict, Iterable, List, Optional, Set, Tuple, TYPE_CHECKING, Union
+from typing import Dict, Iterable, List, Optional, Set, Tuple, Union
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -35,8 +35,8 @@ from sma_control.rosutil.errors import ConfigurationError
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_hw.plant.presets import PRESETS
 
-if TYPE_CHECKING:   # pragma: no cover - the node class imports this module
-    from sma_hw.nodes.sim_plant_node import SimPlantNode
+#: a wire: a ``SimPlantNode`` (whose module imports this one, hence no import here)
+SimPlantNode = Node
 
 #: wall-time poll period of the shared clock's start-up handshake [s]
 HANDSHAKE_POLL = 0.01
@@ -46,19 +46,36 @@ WIRE_NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 SHARED = ('lockstep', 'sample_rate')
 #: the status of a wire whose own peers are missing (as a single sim_plant's)
 NO_PEERS = 'lockstep: waiting for a force subscriber and a current_command publisher'
+#: the node name rmw reports for an endpoint whose participant's names are not known yet
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+#: the constraint shown for wires, presets and seeds
+FIXED = 'set at start'
 
 
 def wire_specs() -> List[ParamSpec]:
-    """The parameters that make a sim_plant process several wires (every sim_plant has them)."""
+    """
+    Return the parameters that make a sim_plant process several wires (every sim_plant has them).
+
+    Fixed at start (``refuse_change``), but not declared read-only: rclpy
+    could then not give the empty default its array type.
+    """
     return [
         ParamSpec('wires', [], 'several wires in this process under one lockstep clock, '
                   'one sim_plant node per wire in the namespace of its name '
-                  '(empty: this node is the one wire)', read_only=True, element_type=str),
+                  '(empty: this node is the one wire)', constraints=FIXED, element_type=str),
         ParamSpec('presets', [], "each wire's preset, aligned with wires (empty: preset "
-                  'for every wire)', read_only=True, element_type=str),
+                  'for every wire)', constraints=FIXED, element_type=str),
         ParamSpec('seeds', [], "each wire's noise seed, aligned with wires (empty: seed "
-                  'for every wire)', read_only=True, element_type=int),
+                  'for every wire)', constraints=FIXED, element_type=int),
     ]
+
+
+def refuse_change(old: Values, new: Values) -> Optional[str]:
+    """Return why a run-time change of ``wires``, ``presets`` or ``seeds`` is refused."""
+    for spec in wire_specs():
+        if list(new[spec.name]) != list(old[spec.name]):
+            return f'{spec.name} is fixed at start (-p {spec.name}:=[...])'
+    return None
 
 
 def validate_wires(values: Values) -> Optional[str]:
@@ -158,9 +175,11 @@ def clock_conflict(node: Node, own: Iterable[str]) -> Optional[str]:
     ``--clock``, a simulator).
     """
     topic = node.resolve_topic_name(topics.CLOCK)
-    own = set(own)
+    publishers = node.get_publishers_info_by_topic(topic)
+    if any(i.node_name == UNKNOWN_NODE for i in publishers):
+        return None          # discovered before its node's name: known at a later poll
     others = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                     for i in node.get_publishers_info_by_topic(topic)} - own)
+                     for i in publishers} - set(own))
     if not others:
         return None
     return (f'lockstep: {", ".join(others)} already publishes {topic}; a second lockstep '
@@ -172,8 +191,8 @@ class SharedClock:
     """One simulated time for several wires: a sample advances when every wire answered."""
 
     def __init__(self) -> None:
-        self.wires: List['SimPlantNode'] = []      # every wire of the set, in order
-        self._joined: List['SimPlantNode'] = []    # the active wires that take samples
+        self.wires: List[SimPlantNode] = []      # every wire of the set, in order
+        self._joined: List[SimPlantNode] = []    # the active wires that take samples
         self._waiting: Set[int] = set()            # id() of the wires that owe a command
         self._fresh: Set[int] = set()              # joined while running: no sample yet
         self._sim_ns: Optional[int] = None
@@ -183,16 +202,16 @@ class SharedClock:
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
     @property
-    def host(self) -> 'SimPlantNode':
-        """The wire whose node carries the clock's publisher and timers (the first)."""
+    def host(self) -> SimPlantNode:
+        """Return the wire whose node carries the clock's publisher and timers (the first)."""
         return self.wires[0]
 
     @property
     def running(self) -> bool:
-        """Whether simulated time runs (after the handshake, until every wire left)."""
+        """Return whether simulated time runs (after the handshake, until every wire left)."""
         return self._timeout is not None
 
-    def add(self, wire: 'SimPlantNode') -> None:
+    def add(self, wire: SimPlantNode) -> None:
         """Register a wire (before it may start); every wire shares lockstep and sample_rate."""
         if self.wires:
             first = self.wires[0]
@@ -206,8 +225,8 @@ class SharedClock:
         self.wires.append(wire)
 
     # --- a wire's lifecycle -------------------------------------------------------------
-    def join(self, wire: 'SimPlantNode') -> None:
-        """The wire became active: it takes samples from the start, or from the next one."""
+    def join(self, wire: SimPlantNode) -> None:
+        """Take an activated wire: it samples from the start, or from the next sample."""
         if any(w is wire for w in self._joined):
             return
         self._joined = [w for w in self.wires if w is wire or any(w is j for j in self._joined)]
@@ -217,8 +236,8 @@ class SharedClock:
             self._handshake = self.host.create_timer(HANDSHAKE_POLL, self._try_start,
                                                      clock=self._steady)
 
-    def leave(self, wire: 'SimPlantNode') -> None:
-        """The wire stopped sampling: the clock no longer waits for it."""
+    def leave(self, wire: SimPlantNode) -> None:
+        """Let a wire that stopped sampling go: the clock no longer waits for it."""
         if not any(w is wire for w in self._joined):
             return
         self._joined = [w for w in self._joined if w is not wire]
@@ -229,8 +248,8 @@ class SharedClock:
         elif self.running and not self._waiting and not self._stepping:
             self._advance()          # the others had answered: do not wait for a timeout
 
-    def answered(self, wire: 'SimPlantNode') -> None:
-        """The command for the current sample reached ``wire``; advance once all answered."""
+    def answered(self, wire: SimPlantNode) -> None:
+        """Note that ``wire`` got its command for the sample; advance once all answered."""
         if id(wire) in self._waiting:
             self._waiting.discard(id(wire))
             if not self._waiting:
@@ -268,7 +287,7 @@ class SharedClock:
             wire.begin_run(self._sim_ns)
         self._step()
 
-    def _report_waiting(self, pending: List['SimPlantNode']) -> None:
+    def _report_waiting(self, pending: List[SimPlantNode]) -> None:
         missing = '; '.join(f'{wire_name(w)} {"without peers" if w.active else "inactive"}'
                             for w in pending)
         for wire in self._joined:
