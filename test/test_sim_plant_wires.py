@@ -238,3 +238,10 @@ def test_a_wire_leaves_and_rejoins_the_clock_through_its_lifecycle():
             'wires is fixed at start (-p wires:=[...])'
         refused = params.set_one('sample_rate', 50.0)
         assert not refused.successful and 'one for every wire' in refused.reason
+        # a wire's shutdown ends that wire; the process ends with the last one
+        assert change_state(ros, '/l_wire/sim_plant', Transition.TRANSITION_ACTIVE_SHUTDOWN)
+        n_right = len(right)
+        assert ros.spin_until(lambda: len(right) >= n_right + 20, 20.0), sim.output()
+        assert sim.alive()
+        assert change_state(ros, '/r_wire/sim_plant', Transition.TRANSITION_ACTIVE_SHUTDOWN)
+        assert sim.proc.wait(10) == 0, sim.output()
