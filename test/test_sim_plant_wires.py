@@ -167,13 +167,25 @@ def test_a_second_lockstep_clock_is_refused_at_start(second):
 
 
 @pytest.mark.ros
-def test_wire_parameters_that_do_not_fit_are_refused_at_start():
+def test_wire_parameters_that_do_not_fit_are_refused_at_start(tmp_path):
     params = {'wires': ['left_wire', 'right_wire'], 'seeds': [1]}
     with NodeProcess('sim_plant', params=params) as sim:
         sim.proc.wait(20)
         assert sim.proc.returncode == 2, sim.output()
         assert ('[sim_plant] error: invalid parameters: seeds has 1 values for 2 wires'
                 in sim.output())
+    # one wire keyed by its node name in a params file, at another sample rate
+    params_file = tmp_path / 'wires.yaml'
+    params_file.write_text('/right_wire/sim_plant:\n  ros__parameters:\n'
+                           '    sample_rate: 50.0\n')
+    with NodeProcess('sim_plant', params={'wires': ['left_wire', 'right_wire'],
+                                          'lockstep': True},
+                     ros_args=['--params-file', str(params_file)]) as sim:
+        sim.proc.wait(20)
+        assert sim.proc.returncode == 2, sim.output()
+        assert ('[sim_plant] error: invalid parameters: wires: every wire of one sim_plant '
+                'has the same sample_rate (left_wire: 20.0, right_wire: 50.0); set it once '
+                'for all wires') in sim.output()
 
 
 def test_wire_plans_and_their_refusals():
