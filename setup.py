@@ -29,6 +29,7 @@ setup(
             'excite = sma_control.nodes.excite_node:main',
             'identify = sma_control.nodes.identify_cli:main',
             'reindex = sma_control.nodes.reindex_cli:main',
+            'record = sma_control.nodes.record_node:main',
             'demo = sma_loop.demo:main',
             'tune = sma_loop.tune_cli:main',
             'sim_plant = sma_hw.nodes.sim_plant_node:main',
