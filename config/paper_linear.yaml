@@ -15,6 +15,7 @@
 /**/controller:  # any namespace (-r __ns:=/left_wire); "controller:" matches only /controller
   ros__parameters:
     model:
+      kind: tvp
       b1: 0.0284
       a1: [-0.9656]
       force_offset: 2.89296175

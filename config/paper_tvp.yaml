@@ -18,6 +18,7 @@
 /**/controller:  # any namespace (-r __ns:=/left_wire); "controller:" matches only /controller
   ros__parameters:
     model:
+      kind: tvp
       b1: 1.64e-4
       a1: [-0.9665, -3.0e-4]
       force_offset: 2.89296175

@@ -21,3 +21,9 @@
       current_scale: 0.4
     poles: [0.7, 0.8]
     feedforward: true
+    feedforward_pole: 0.95
+    reference_lead: 1.0
+    lead_step: 0.1
+    slope_floor: 10.0
+    tracking_poles: [0.2, 0.3]
+    tracking_rate: 0.02

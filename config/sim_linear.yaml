@@ -11,6 +11,7 @@
 /**:
   ros__parameters:
     model:
+      kind: tvp
       b1: 0.02558072408244322
       a1: [-0.962132713249135]
       force_offset: 2.8850130004882812
@@ -19,3 +20,4 @@
       current_scale: 0.4
       input: current
     poles: [0.8, 0.8]
+    feedforward: false

@@ -12,6 +12,7 @@
 /**:
   ros__parameters:
     model:
+      kind: tvp
       b1: 0.023942356405559036
       a1: [-0.9098323900055788, -0.1480647309774752, 0.08339929422289116]
       force_offset: 2.8850130004882812
@@ -20,3 +21,4 @@
       current_scale: 0.4
       input: current_squared
     poles: [0.8, 0.8]
+    feedforward: false

@@ -19,7 +19,8 @@ from typing import Any, Dict, List, Optional
 
 import yaml
 
-from sma_control.core.parameters import load_params_file, validate_parameters
+from sma_control.core.parameters import (DEFAULTS, law_entries, load_params_file,
+                                         validate_parameters)
 from sma_control.ident.param_file import leading_comments, params_text
 from sma_control.nodes import controller_node
 from sma_control.output_files import check_outputs, NewFiles, OutputError
@@ -120,6 +121,19 @@ def read_start_file(path: str) -> Dict[str, Any]:
     return values
 
 
+def whole_law(start_values: Dict[str, Any], tuned: Dict[str, Any]) -> Dict[str, Any]:
+    """
+    Return the output file's entries: the start file's, tuned, as a whole law of its kind.
+
+    ``model.kind`` first and every entry of the kind's law (``law_entries``,
+    the defaults where the start file had none), so that the file loads
+    whole into a running controller of any kind (``ros2 param load``).
+    """
+    kind = start_values.get('model.kind', DEFAULTS['model.kind'])
+    law = {name: DEFAULTS[name] for name in law_entries(kind)}
+    return {**law, **start_values, 'model.kind': kind, **tuned}
+
+
 def _start_candidate(values: Dict[str, Any]) -> Candidate:
     defaults = {s.name: s.default for s in controller_node.SPECS}
     merged = dict(defaults, **values)
@@ -193,7 +207,7 @@ class TuneNode(OneShotNode):
                                          best, start, traces or {'start file': start_trace},
                                          title, trajectory.warmup)
             if write_output:
-                params = dict(start_values, **best.candidate.parameters())
+                params = whole_law(start_values, best.candidate.parameters())
                 files.text(v['output'], params_text(params, self._comments(
                     setup, best, start_outcome, result, len(failed))))
             files.commit()     # every file, or (a name taken meanwhile) none

@@ -116,9 +116,10 @@ def test_switching_to_tvp_and_back_is_bumpless(rig):
     states = close_loop(loop, core, plant, [6.5] * 5)
     tvp = load_params_file(share_config('sim_tvp.yaml'))
     switch = {k.replace('.', '__'): v for k, v in tvp.items()}
-    (result,) = loop.set(atomic=True, model__kind='tvp', **switch)
+    assert switch['model__kind'] == 'tvp'    # the shipped file states its kind
+    (result,) = loop.set(atomic=True, **switch)
     assert result.successful, result.reason
-    core = reconfigure(core, config_from_parameters({**values, **tvp, 'model.kind': 'tvp'}))
+    core = reconfigure(core, config_from_parameters({**values, **tvp}))
     state = loop.force(plant.force)
     expect = core.step(plant.force, 6.5)
     assert state['command'] == pytest.approx(expect.command, abs=1e-12)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from bag_factory import write_signal_bag
-from sma_control.core.controller_kinds import FILE_OPTIONS
+from sma_control.core.parameters import law_options
 from sma_control.core.hysteresis import PARAMETERS, HysteresisModel
 from sma_control.core.parameters import config_from_parameters, load_params_file
 from sma_control.ident.align import align
@@ -65,7 +65,7 @@ def test_hysteresis_file_and_its_validation_on_a_second_bag(bags, tmp_path):
     assert 'model: hysteresis, Preisach on' in res.stdout
     assert f'validation: {second}, {SAMPLES} samples' in res.stdout
     values = load_params_file(str(out))
-    assert set(values) == set(PARAMETERS) | {'poles'} | set(FILE_OPTIONS['hysteresis'])
+    assert set(values) == set(PARAMETERS) | {'poles'} | set(law_options('hysteresis'))
     assert values['feedforward'] is True          # the hysteresis law's inverse feedforward
     model = HysteresisModel.from_parameters(values)
     assert model.validate() is None and model.sample_time == pytest.approx(0.05)

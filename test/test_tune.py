@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from ros_services import ParamClient
-from sma_control.core.parameters import load_params_file
+from sma_control.core.parameters import law_entries, load_params_file
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
 from sma_loop.demo import controller_parameters, model_file
 from sma_loop.progress import ProgressBar
@@ -118,6 +118,8 @@ def test_tune_writes_a_file_the_controller_loads_and_a_report(tmp_path):
     written, start = load_params_file(str(out)), shipped()
     for key in MODEL_KEYS:
         assert written[key] == start[key], key           # the model entries unchanged
+    # a whole law of its kind, model.kind first: it loads whole (ros2 param load)
+    assert list(written)[0] == 'model.kind' and set(law_entries('tvp')) <= set(written)
     summary = json.loads((rep / 'summary.json').read_text())
     chosen = summary['chosen']
     assert written['poles'] == chosen['poles'] and set(chosen['poles']) <= set(pole_grid(3))

@@ -15,11 +15,12 @@ from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Tuple, Unio
 
 from sma_control.core.controller import ControllerConfig, GainScheduledPI, validate_config
 from sma_control.core.hysteresis import HysteresisModel
+from sma_control.core.hysteresis import PARAMETERS as HYSTERESIS_PARAMETERS
 from sma_control.core.hysteresis_control import gain_range as hysteresis_gain_range
 from sma_control.core.hysteresis_control import (HysteresisControllerConfig, HysteresisPI,
                                                  kp_warning as hysteresis_kp_warning,
                                                  validate_hysteresis_config)
-from sma_control.core.model import TvpModel
+from sma_control.core.model import PARAMETERS as TVP_PARAMETERS, TvpModel
 from sma_control.core.operating_range import (gain_range as tvp_gain_range,
                                               kp_warning_over as tvp_kp_warning,
                                               validate_operating_range)
@@ -43,13 +44,14 @@ class Kind:
     gain_range: Callable[[Any, Sequence[float]], str]              # the gains, for the log
     options: Tuple[str, ...] = ()                # law parameters beyond the common ones
     required: Tuple[str, ...] = ()               # model entries without a usable default
+    entries: Tuple[str, ...] = ()                # the model's parameters (model.kind first)
 
 
 #: ``model.kind`` -> what it brings
 REGISTRY: Dict[str, Kind] = {
     'tvp': Kind(TvpModel, ControllerConfig, GainScheduledPI, validate_config,
                 range_check=validate_operating_range, kp_warning=tvp_kp_warning,
-                gain_range=tvp_gain_range),
+                gain_range=tvp_gain_range, entries=tuple(TVP_PARAMETERS)),
     'hysteresis': Kind(HysteresisModel, HysteresisControllerConfig, HysteresisPI,
                        validate_hysteresis_config,
                        range_check=lambda config, reference_limits: None,  # bounded by its own
@@ -57,16 +59,17 @@ REGISTRY: Dict[str, Kind] = {
                        options=('feedforward_pole', 'reference_lead', 'lead_step',
                                 'slope_floor', 'tracking_poles', 'tracking_rate'),
                        required=('model.sample_time', 'model.tau', 'model.thresholds',
-                                 'model.weights', 'model.reversible_weights')),
+                                 'model.weights', 'model.reversible_weights'),
+                       entries=tuple(HYSTERESIS_PARAMETERS)),
 }
 
 #: the values of the ``model.kind`` parameter
 KINDS = tuple(REGISTRY)
 
-#: law options a controller file of each model kind is written with (``identify``):
-#: the hysteresis law is its inverse feedforward plus the local PI, so it is on
-FILE_OPTIONS: Dict[str, Dict[str, object]] = {'tvp': {}, 'linear': {},
-                                              'hysteresis': {'feedforward': True}}
+#: ``feedforward`` as a controller file of each model kind is written (``identify``):
+#: the hysteresis law is its inverse feedforward plus the local PI, so it is on;
+#: every other option of the kind is written with its default (``law_options``)
+FILE_FEEDFORWARD: Dict[str, bool] = {'tvp': False, 'linear': False, 'hysteresis': True}
 
 AnyConfig = Union[ControllerConfig, HysteresisControllerConfig]
 Controller = Union[GainScheduledPI, HysteresisPI]

@@ -7,11 +7,12 @@ ROS), so that a name or a default is written once.  No ROS imports here.
 """
 import math
 import re
-from typing import Any, Dict, Mapping, Optional
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import yaml
 
-from sma_control.core.controller_kinds import AnyConfig, kind_of, REGISTRY, validate_any_config
+from sma_control.core.controller_kinds import (AnyConfig, FILE_FEEDFORWARD, kind_of, REGISTRY,
+                                               validate_any_config)
 from sma_control.core.gains import PAPER_POLES
 from sma_control.core.supervisor import SupervisorConfig, validate_supervisor_config
 from sma_control.core.units import GRAM_FORCE
@@ -55,6 +56,31 @@ NODE_DEFAULTS: Dict[str, Any] = {
     'reference_limits': [0.0, 12.0],
     'force_timeout': 0.5,
 }
+
+
+def law_options(kind: str) -> Dict[str, Any]:
+    """
+    Return every option of the law of identify's ``kind`` (tvp, linear, hysteresis), as written.
+
+    ``feedforward`` as identify writes it for the kind, the kind's own
+    options at their defaults: a file or an ``apply_to`` push carries them
+    all, so the law that runs is the written one, whatever ran before.
+    """
+    model_kind = 'tvp' if kind == 'linear' else kind
+    return {'feedforward': FILE_FEEDFORWARD[kind],
+            **{name: DEFAULTS[name] for name in kind_of(model_kind).options}}
+
+
+def law_entries(kind: str) -> Tuple[str, ...]:
+    """
+    Return the names of a whole law of ``model.kind`` ``kind``: model, poles, options.
+
+    Every parameter file the package ships or writes holds them all
+    (``model.kind`` first); the controller applies a file that arrives one
+    entry at a time (``ros2 param load``) only once all of them are there.
+    """
+    k = kind_of(kind)
+    return k.entries + ('poles', 'feedforward') + k.options
 
 
 def config_from_parameters(values: Mapping[str, Any],

@@ -22,10 +22,9 @@ from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
-from sma_control.core.controller_kinds import FILE_OPTIONS
 from sma_control.core.gains import PAPER_POLES
 from sma_control.core.model import TvpModel
-from sma_control.core.parameters import validate_model_parameters
+from sma_control.core.parameters import law_options, validate_model_parameters
 from sma_control.core.wire_model import WireModel
 from sma_control.ident.data import DataError, check_series
 from sma_control.ident.hysteresis_fit import HysteresisFit, HysteresisOptions, fit_hysteresis
@@ -60,12 +59,12 @@ class WrittenModel:
         return self.model.to_parameters()
 
     def law_parameters(self) -> Dict[str, Value]:
-        """Return the ``model.*`` entries and the options of its law (what ``apply_to`` pushes)."""
-        return {**self.parameters, **FILE_OPTIONS[self.kind]}
+        """Return the ``model.*`` entries and every option of its law (what apply_to pushes)."""
+        return {**self.parameters, **law_options(self.kind)}
 
     def file_parameters(self, poles: Sequence[float] = PAPER_POLES) -> Dict[str, Value]:
         """Return the entries of the controller file identify writes: the model, poles, options."""
-        return {**self.parameters, 'poles': [float(p) for p in poles], **FILE_OPTIONS[self.kind]}
+        return {**self.parameters, 'poles': [float(p) for p in poles], **law_options(self.kind)}
 
     def simulate(self, force: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Return the force [N] this model simulates from the first sample (module docstring)."""

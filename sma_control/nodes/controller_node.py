@@ -18,10 +18,11 @@ parameter look-ups and builds no configuration.
 import math
 import time
 from array import array
-from typing import Dict, Optional
+from typing import Dict, List, Optional
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 
@@ -32,12 +33,13 @@ from sma_control.core.model import INPUTS
 from sma_control.core.parameters import (config_from_parameters, DEFAULTS, NODE_DEFAULTS,
                                          supervisor_config_from_parameters,
                                          validate_parameters)
+from sma_control.core.staged_load import abandoned_note, opening_note, StagedLoad
 from sma_control.core.supervisor import (COMMAND, ERROR as STATUS_ERROR, gain_range,
                                          InputSupervisor, OK as STATUS_OK, STATE_FIELDS,
                                          Status, WARN as STATUS_WARN)
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.params import ParameterSet, ParamSpec, USE_SIM_TIME, Values
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 
@@ -169,7 +171,10 @@ class ControllerNode(Node):
         self._publish_state = self._state_pub.publish
         self._diagnostics = DiagnosticsPublisher(self)
 
-        self._params = ParameterSet(self, SPECS, validate_parameters, self._apply)
+        self._staged: Optional[StagedLoad] = None     # a law file arriving entry by entry
+        self._setting: Optional[StagedLoad] = None    # the held file being set together
+        self._params = ParameterSet(self, SPECS, self._validate, self._apply)
+        self.add_pre_set_parameters_callback(self._pre_set)
         # The reference subscription first: when a reference and a force sample
         # are both waiting, the executor takes them in creation order, so the
         # command uses the newest reference.
@@ -182,7 +187,55 @@ class ControllerNode(Node):
         self._flush()
 
     # -- parameters ---------------------------------------------------------
+    def _pre_set(self, params: List[Parameter]) -> List[Parameter]:
+        """
+        Hold a law file that arrives one entry at a time; set it whole (staged_load.py).
+
+        A lone ``model.kind`` opens the file; a held entry is answered by
+        setting its current value again (nothing changes); the entry that
+        completes the kind's law is replaced by every held entry, set together.
+        """
+        self._setting = None
+        staged = self._staged
+        if len(params) != 1:           # an atomic set of several: whole by itself
+            if staged is not None:
+                self._drop('an atomic set of several parameters came first')
+            return params
+        param = params[0]
+        if param.name == 'model.kind' and param.value in KINDS:
+            if staged is not None:
+                self._drop('model.kind was set again')
+            self._staged = staged = StagedLoad(param.value)
+            staged.hold(param.name, param)
+            self.get_logger().info(opening_note(staged.kind, staged.missing()))
+            return [self.get_parameter(param.name)]
+        if (staged is None or param.name == USE_SIM_TIME
+                or param.name not in self._params.names()):
+            return params
+        if staged.repeats(param.name):
+            self._drop(f'{param.name} came a second time')
+            return params
+        if not staged.hold(param.name, param):
+            return [self.get_parameter(param.name)]
+        self._staged, self._setting = None, staged
+        return staged.items()
+
+    def _drop(self, why: str) -> None:
+        self.get_logger().warning(abandoned_note(self._staged, why))
+        self._staged = None
+
+    def _validate(self, values: Values) -> Optional[str]:
+        reason = validate_parameters(values)
+        if reason and self._setting is not None:
+            return (f'the {self._setting.kind} law file, its {len(self._setting.held)} '
+                    f'entries set together, is refused and nothing changed: {reason}')
+        return reason
+
     def _apply(self, values: Values) -> None:
+        if self._setting is not None:
+            self.get_logger().info(f'applied the {self._setting.kind} law file: its '
+                                   f'{len(self._setting.held)} entries set together')
+            self._setting = None
         law, limits = config_from_parameters(values), supervisor_config_from_parameters(values)
         if self._supervisor is None:
             self._supervisor = InputSupervisor(law, limits,
