@@ -5,12 +5,13 @@ import subprocess
 import time
 
 import pytest
+from ament_index_python.packages import get_package_share_directory
 from rcl_interfaces.msg import SetParametersResult
 
 from bag_factory import write_project_bag
 from ros_services import ParamClient
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
-from sma_control.core.parameters import load_params_file
+from sma_control.core.parameters import law_entries, load_params_file
 
 pytestmark = pytest.mark.ros
 MODEL_KEYS = ('model.b1', 'model.a1', 'model.force_offset', 'model.force_scale',
@@ -112,7 +113,7 @@ def test_apply_to_running_controller(bag, tmp_path):
         res = identify(f'bag:={bag}', f'output:={out}', 'apply_to:=controller',
                        'input:=current')
         assert res.returncode == 0, res.stderr + ctrl.output()
-        assert 'applied 8 model parameters to controller atomically' in res.stdout
+        assert 'applied 9 model parameters to controller atomically' in res.stdout
         assert ros.spin_until(lambda: '[controller]: model changed (model.b1, model.a1' in
                               ctrl.output(), 5.0), ctrl.output()
         got = params.get(MODEL_KEYS)
@@ -122,13 +123,36 @@ def test_apply_to_running_controller(bag, tmp_path):
     assert got['model.input'] == written['model.input']
 
 
+def test_apply_to_a_hysteresis_controller_pushes_the_whole_tvp_law(bag, tmp_path):
+    """From hysteresis to tvp: feedforward (on for hysteresis) is pushed off with the model."""
+    out = tmp_path / 'model.yaml'
+    start = os.path.join(get_package_share_directory('sma_control'), 'config',
+                         'sim_hysteresis.yaml')
+    with NodeProcess('controller', ros_args=['--params-file', start]) as ctrl, \
+            RosTestNode('probe') as ros:
+        params = ParamClient(ros, '/controller')
+        assert params.ready(), ctrl.output()
+        before = params.get(['model.kind', 'feedforward'])
+        assert before == {'model.kind': 'hysteresis', 'feedforward': True}
+        res = identify(f'bag:={bag}', f'output:={out}', 'apply_to:=controller',
+                       'model:=tvp', 'input:=current')
+        assert res.returncode == 0, res.stderr + ctrl.output()
+        names = [n for n in law_entries('tvp') if n != 'poles']   # the poles stay the user's
+        got = params.get(names)
+    written = load_params_file(str(out))
+    assert list(written)[0] == 'model.kind' and set(names) <= set(written)
+    assert got['model.kind'] == 'tvp' and got['feedforward'] is False
+    assert got == {n: written[n] for n in names}
+
+
 def test_apply_to_refused_changes_nothing(bag, tmp_path):
     """A controller that refuses: identify reports it and exits 1; all or none."""
     with RosTestNode('controller') as ros:
         before = {'model.kind': 'tvp', 'model.b1': 1.0, 'model.a1': [-0.5],
                   'model.force_offset': 0.0,
                   'model.force_scale': 1.0, 'model.current_offset': 0.0,
-                  'model.current_scale': 1.0, 'model.input': 'current'}
+                  'model.current_scale': 1.0, 'model.input': 'current',
+                  'feedforward': False}
         ros.node.declare_parameters('', list(before.items()))
         ros.node.add_on_set_parameters_callback(
             lambda params: SetParametersResult(successful=False, reason='test says no'))
