@@ -26,6 +26,7 @@ import yaml
 
 from sma_control.core.gains import validate_poles
 from sma_control.core.parameters import load_params_file
+from sma_control.output_files import check_folder, NewFiles
 from sma_control.report import format_table, plot_runs, Score, score, Trace, write_csv
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil import cli
@@ -54,7 +55,10 @@ PURPOSE = ('Linear against gain-scheduled PI and the hysteresis-model controller
            'and one PNG per preset and trajectory to output_dir.')
 
 SPECS = (
-    ParamSpec('output_dir', 'demo_output', 'directory for the table, CSV, traces and PNGs'),
+    ParamSpec('output_dir', 'demo_output', 'directory for the table, CSV, traces and PNGs '
+              '(created if missing; refused if it holds a demo result, unless overwrite)'),
+    ParamSpec('overwrite', False, "replace the demo results in output_dir (and remove an "
+              "earlier run's PNGs this run does not write)"),
     ParamSpec('presets', list(PRESETS), f'plant presets to run: {", ".join(PRESETS)}'),
     ParamSpec('trajectories', list(TRAJECTORIES),
               f'trajectories to run: {", ".join(TRAJECTORIES)}'),
@@ -193,8 +197,24 @@ def _runs(options: Values) -> List[Tuple[str, Trajectory, str]]:
             for controller in options['controllers']]
 
 
+#: what the demo writes into output_dir besides one PNG per preset and trajectory
+RESULT_FILES = ('table.md', 'metrics.csv', 'traces.npz')
+
+
+def plot_name(preset: str, trajectory: str) -> str:
+    """Return the file name of the PNG of ``preset`` and ``trajectory``."""
+    return f'{preset}_{trajectory}.png'
+
+
+#: every name a demo run may write (what an existing output_dir is checked for)
+EVERY_FILE = RESULT_FILES + tuple(plot_name(p, t) for p in PRESETS for t in TRAJECTORIES)
+
+
 def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     """Run every preset x trajectory x controller, print the table, write the files."""
+    out = options['output_dir']
+    # before any run: an earlier run's results are not replaced unless asked
+    check_folder(out, EVERY_FILE, options['overwrite'], what='output_dir')
     runs = _runs(options)
     models = {}
     for preset in options['presets']:
@@ -206,8 +226,6 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
             if options['poles'] != [0.0]:
                 params['poles'] = [float(p) for p in options['poles']]
             models[preset, controller] = params
-    out = options['output_dir']
-    os.makedirs(out, exist_ok=True)
     progress = Progress(len(runs))
     scores: List[Score] = []
     traces: Dict[Tuple[str, str], Dict[str, Trace]] = {}
@@ -241,16 +259,22 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     stream.write(f'{len(scores)} runs, {samples} samples ({samples * 0.05:.0f} s simulated at '
                  f'20 Hz) in {wall:.0f} s of wall time; tracking metrics leave out each '
                  'run\'s warm-up (the pull from the preload to the first level)\n')
-    with open(os.path.join(out, 'table.md'), 'w') as f:
-        f.write(table + '\n')
-    write_csv(scores, os.path.join(out, 'metrics.csv'))
-    _save_traces(traces, os.path.join(out, 'traces.npz'))
-    if options['plots']:
+    plots = [plot_name(*key) for key in traces] if options['plots'] else []
+    names = list(RESULT_FILES) + plots
+    with NewFiles(options['overwrite'], prefix='.demo_') as files:
+        staging = files.folder(out, names)
+        with open(os.path.join(staging, 'table.md'), 'w') as f:
+            f.write(table + '\n')
+        write_csv(scores, os.path.join(staging, 'metrics.csv'))
+        _save_traces(traces, os.path.join(staging, 'traces.npz'))
         chosen = paper_trajectories(options['quick'])
-        for (preset, name), by_controller in traces.items():
-            path = os.path.join(out, f'{preset}_{name}.png')
-            plot_runs(by_controller, f'{chosen[name].title} - {preset}', path,
-                      chosen[name].warmup)
+        for (preset, name), by_controller in traces.items() if plots else ():
+            plot_runs(by_controller, f'{chosen[name].title} - {preset}',
+                      os.path.join(staging, plot_name(preset, name)), chosen[name].warmup)
+        files.commit()         # every file, or (a name taken meanwhile) none
+    for name in set(EVERY_FILE) - set(names):     # an earlier run's (overwrite:=true)
+        if os.path.isfile(os.path.join(out, name)):
+            os.remove(os.path.join(out, name))
     stream.write(f'wrote {out}/table.md, metrics.csv, traces.npz'
                  + (' and one PNG per preset and trajectory' if options['plots'] else '')
                  + '\n')

@@ -84,6 +84,35 @@ def test_the_hysteresis_row_runs_each_preset_on_its_own_model(tmp_path):
     assert model_file('linear', 'flexinol_ht', {}).endswith('sim_linear.yaml')
 
 
+def run_demo(params):
+    with NodeProcess('demo', params=params) as demo:
+        demo.proc.wait(120)
+        return demo.proc.returncode, demo.output()
+
+
+def test_an_earlier_result_is_refused_unless_overwrite(tmp_path):
+    out = tmp_path / 'demo'
+    params = {'output_dir': str(out), 'quick': True, 'presets': ['paper_rig'],
+              'trajectories': ['steps', 'sine_0.1Hz'], 'controllers': ['linear'],
+              'engine': 'inprocess'}
+    code, text = run_demo(params)
+    assert code == 0, text
+    first = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert set(first) == {'table.md', 'metrics.csv', 'traces.npz', 'paper_rig_steps.png',
+                          'paper_rig_sine_0.1Hz.png'}
+    code, text = run_demo(dict(params, trajectories=['steps']))
+    assert code == 1, text
+    assert f'[demo] error: output_dir folder {out} already has' in text
+    assert '(set overwrite:=true to replace them)' in text and '[ 1/1]' not in text
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == first
+    code, text = run_demo(dict(params, trajectories=['steps'], overwrite=True))
+    assert code == 0, text
+    # the earlier run's sine plot is gone: no result beside a table that lacks it
+    assert sorted(p.name for p in out.iterdir()) == [
+        'metrics.csv', 'paper_rig_steps.png', 'table.md', 'traces.npz']
+    assert len((out / 'metrics.csv').read_text().splitlines()) == 2
+
+
 @pytest.mark.parametrize('params,message', [
     ({'presets': ['nope']}, "unknown presets ['nope']: choose from paper_rig, flexinol_ht"),
     ({'trajectories': []}, 'trajectories must name at least one of'),

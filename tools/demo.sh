@@ -7,4 +7,6 @@ repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$repo/tools/setup.sh"
 # shellcheck disable=SC1091
 source "$repo/tools/env.sh"
-exec "$repo/install/sma_control/lib/sma_control/demo" "$@"
+# A second run replaces the first one's results: the demo itself refuses an existing
+# result in output_dir unless overwrite:=true, which this script passes.
+exec "$repo/install/sma_control/lib/sma_control/demo" "$@" --ros-args -p overwrite:=true
