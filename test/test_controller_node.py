@@ -40,8 +40,9 @@ def share_config(name: str) -> str:
 class Loop:
     """The test's side of the controller: force and reference out, commands in."""
 
-    def __init__(self, ros: RosTestNode, namespace: str = '') -> None:
+    def __init__(self, ros: RosTestNode, namespace: str = '', period: float = 1.0) -> None:
         self.ros = ros
+        self.period = period     # s between the stamps of successive force samples
         ns = f'{namespace}/' if namespace else ''
         self.node = node = f'{ns}controller'
         n = ros.node
@@ -64,7 +65,7 @@ class Loop:
     def _on_state(self, msg: Float64MultiArray) -> None:
         self.labels = msg.layout.dim[0].label
         state = dict(zip(STATE_FIELDS, msg.data))
-        self.states[int(round(state['stamp']))] = state
+        self.states[int(round(state['stamp'] / self.period))] = state
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         self.diagnostics += [s for s in msg.status if s.name == self.node]
@@ -80,11 +81,12 @@ class Loop:
         self.ros.spin_for(0.2)
 
     def force(self, value: float) -> Dict[str, float]:
-        """Publish one force sample (stamp = a fresh whole second); return its state."""
+        """Publish one force sample (stamped ``period`` after the last); return its state."""
         self.stamp += 1
         stamp = self.stamp
         msg = WrenchStamped()
-        msg.header.stamp.sec = stamp
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
+            int(round(stamp * self.period * 1e9)), 1_000_000_000)
         msg.wrench.force.z = value
         self.force_pub.publish(msg)
         assert self.ros.spin_until(lambda: stamp in self.states, TIMEOUT), 'no state'

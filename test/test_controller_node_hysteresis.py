@@ -17,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sma_control.core.controller_kinds import reconfigure
 from sma_control.core.hysteresis_control import HysteresisPI
 from sma_control.core.parameters import config_from_parameters, load_params_file
+from sma_control.core.supervisor import PERIOD_WINDOW
 from sma_control.ident.param_file import params_text
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 
@@ -54,7 +55,7 @@ def rig(tmp_path_factory):
                         dict(WIRE.to_parameters(), **OPTIONS))
     with RosTestNode() as ros, NodeProcess('controller', params={'force_timeout': 3.0},
                                            ros_args=['--params-file', path]) as proc:
-        loop = Loop(ros)
+        loop = Loop(ros, period=WIRE.sample_time)   # stamped at the model's rate
         loop.wait_connected()
         values = dict(load_params_file(path), force_timeout=3.0)
         yield loop, HysteresisPI(config_from_parameters(values)), proc, values
@@ -186,3 +187,20 @@ def test_the_hysteresis_file_names_every_entry_the_node_declares(rig):
     for name in ('feedforward_pole', 'reference_lead', 'lead_step', 'slope_floor'):
         assert got[name] == defaults[name]
     loop.wait_diagnostic(DiagnosticStatus.OK, 'controlling')
+
+
+def test_force_samples_at_another_rate_than_the_models_get_0_A_and_error(tmp_path):
+    """A rig sampling at 50 Hz under a model identified at 20 Hz: 0 A, ERROR, and why."""
+    path = write_params(tmp_path / 'wire.yaml', dict(WIRE.to_parameters(), **OPTIONS))
+    with RosTestNode() as ros, NodeProcess('controller', params={'force_timeout': 3.0},
+                                           ros_args=['--params-file', path]) as proc:
+        loop = Loop(ros, period=0.02)
+        loop.wait_connected()
+        loop.reference(8.0)
+        states = [loop.force(4.0) for _ in range(PERIOD_WINDOW + 5)]
+        assert states[1]['command'] > 0.0                # not judged before the window is full
+        assert [s['command'] for s in states[PERIOD_WINDOW + 1:]] == [0.0] * 4
+        loop.wait_diagnostic(DiagnosticStatus.ERROR,
+                             'force period off model.sample_time: commanding 0 A')
+        assert ('force samples come every 0.02 s (50 Hz), the model was identified at 0.05 s '
+                '(model.sample_time): 60% off') in proc.output()

@@ -16,7 +16,7 @@ from sma_control.core.parameters import (config_from_parameters, supervisor_conf
                                          validate_parameters)
 from sma_control.core.supervisor import (COMMAND, ERROR, InputSupervisor, OK, STATE_FIELDS,
                                          SupervisorConfig, validate_supervisor_config,
-                                         WARN, WATCHDOG_TICKS)
+                                         PERIOD_WINDOW, WARN, WATCHDOG_TICKS)
 
 from hysteresis_models import wire_model  # noqa: I100 - test helper
 
@@ -54,6 +54,9 @@ def run_ticks(sup: InputSupervisor, n: int):
     (dict(reference_limits=(0.0,)), 'two finite numbers'),
     (dict(force_timeout=0.0), 'force_timeout must be > 0 s'),
     (dict(force_timeout=math.nan), 'force_timeout must be > 0 s'),
+    (dict(sample_period_tolerance=0.5, sample_period_limit=0.5), '0 < tolerance < limit'),
+    (dict(sample_period_tolerance=0.0), '0 < tolerance < limit'),
+    (dict(sample_period_limit=math.inf), '0 < tolerance < limit'),
 ])
 def test_unusable_limits_are_refused_with_their_reason_and_change_nothing(limits, words):
     bad = dataclasses.replace(LIMITS, **limits)
@@ -277,7 +280,8 @@ def test_the_status_values_count_every_event():
         'implausible force samples ignored', 'stale force samples ignored',
         'non-finite references ignored', 'references clamped', 'saturated samples',
         'force timeouts', 'non-finite law samples (0 A)', 'enabled', 'reference [N]',
-        'last command [A]', 'last kp', 'last ki', 'model kind'}
+        'last command [A]', 'last kp', 'last ki', 'model kind', 'force period [s]',
+        'force period off model.sample_time (0 A)'}
     assert values['reference [N]'] == 'none' and values['last command [A]'] == 'none'
 
 
@@ -321,3 +325,69 @@ def test_gain_range_over_the_reference_limits_of_the_papers_model():
     assert gain_range(config, (0.0, 12.0)) == \
         f'kp {min(kp):.4g} .. {max(kp):.4g}, kI {ki:.4g}'
     assert gain_range(config, (0.0, 12.0)).startswith('kp 1991 .. 2047, kI 243.9')
+
+
+# --- the force period against the model's sample time -----------------------------------------
+def hysteresis_supervisor() -> InputSupervisor:
+    law = config_from_parameters(dict(wire_model().to_parameters(), feedforward=True))
+    sup = InputSupervisor(law, LIMITS, '/force')
+    sup.reference(8.0)
+    sup.drain_notes()
+    sup.status()
+    return sup
+
+
+def feed(sup: InputSupervisor, start: float, period: float, n: int):
+    """Send n samples every ``period`` s after ``start``; return the rows and the last stamp."""
+    rows = [sup.force_sample(4.0, start + k * period) for k in range(1, n + 1)]
+    return rows, start + n * period
+
+
+def test_force_samples_at_another_rate_than_the_models_warn_then_stop_the_current():
+    sup = hysteresis_supervisor()
+    dt = sup.law.sample_time
+    rows, t = feed(sup, 100.0, dt, 3 * PERIOD_WINDOW)
+    assert all(r[COMMAND] > 0.0 for r in rows[1:])           # heating towards 8 N
+    assert sup.status().level == OK and sup.measured_period == pytest.approx(dt)
+    assert texts(sup) == []
+    # the rig's sample_rate raised by 25 %: WARN, control goes on
+    rows, t = feed(sup, t, dt / 1.25, PERIOD_WINDOW)
+    notes = texts(sup)
+    assert [level for level, _ in notes] == ['warning'], notes
+    assert 'more than sample_period_tolerance 10%' in notes[0][1]
+    assert sup.status().level == WARN and rows[-1][COMMAND] > 0.0
+    # 20 Hz -> 50 Hz: 60 % off, beyond sample_period_limit: 0 A and ERROR
+    rows, t = feed(sup, t, 0.02, PERIOD_WINDOW)
+    notes = texts(sup)
+    assert [level for level, _ in notes] == ['error']
+    assert ('force samples come every 0.02 s (50 Hz), the model was identified at 0.05 s '
+            '(model.sample_time): 60% off, more than sample_period_limit 50%: commanding '
+            '0 A') in notes[0][1]
+    assert rows[-1][COMMAND] == 0.0 and sup.status().level == ERROR
+    assert sup.status().values['force period off model.sample_time (0 A)'] == 1
+    # back at the model's rate: control resumes
+    rows, t = feed(sup, t, dt, PERIOD_WINDOW)
+    assert ('info', "force samples every 0.05 s again, within sample_period_limit of the "
+            "model's 0.05 s: control resumes from 0 A") in texts(sup)
+    assert rows[-1][COMMAND] > 0.0 and sup.status().level == OK
+
+
+def test_one_lost_sample_or_jitter_is_not_a_rate_change():
+    sup = hysteresis_supervisor()
+    dt = sup.law.sample_time
+    rng = np.random.default_rng(3)
+    for k in range(1, 5 * PERIOD_WINDOW):       # stamps jitter by up to 5 ms; every 15th lost
+        if k % 15 == 7:
+            continue
+        row = sup.force_sample(4.0, 100.0 + k * dt + rng.uniform(-0.1, 0.1) * dt)
+        assert row[COMMAND] > 0.0 or k == 1
+    assert sup.status().level == OK and texts(sup) == []
+
+
+def test_a_tvp_model_has_no_sample_time_and_no_period_check():
+    sup = supervisor()
+    sup.reference(6.0)
+    sup.drain_notes()
+    rows, _ = feed(sup, 100.0, 0.005, 3 * PERIOD_WINDOW)
+    assert all(math.isfinite(r[COMMAND]) for r in rows) and rows[-1][COMMAND] > 0.0
+    assert sup.status().level == OK and sup.measured_period == pytest.approx(0.005)

@@ -142,6 +142,11 @@ def test_wall_time_default_lifecycle_limits_and_plant_overrides():
         assert rig.get_param('plant.diameter') == pytest.approx(0.203e-3)  # preset value
         refused = rig.set_param('plant.preload', 5.0)
         assert not refused.successful and 'read-only' in refused.reason
+        # the rate a running controller's model was identified at: fixed while active
+        refused = rig.set_param('sample_rate', 50.0)
+        assert not refused.successful and refused.reason.startswith(
+            'sample_rate cannot change while active (sampling at 20 Hz): deactivate first')
+        assert rig.get_param('sample_rate') == 20.0
         assert not rig.set_param('max_current', 2.0).successful
 
         for _ in range(10):
@@ -160,6 +165,11 @@ def test_wall_time_default_lifecycle_limits_and_plant_overrides():
         rig.command(0.3)
         ros.spin_for(0.3)
         assert len(rig.currents) == n                       # inactive: nothing applied
+        assert rig.set_param('sample_rate', 50.0).successful   # inactive: it may change
+        assert rig.transition('activate')
+        n = len(rig.forces)
+        ros.spin_for(1.0)
+        assert 35 <= len(rig.forces) - n <= 65         # 50 Hz on wall time
         sim.signal(signal.SIGTERM)
         sim.proc.wait(10)
         assert sim.proc.returncode == 0

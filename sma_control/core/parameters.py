@@ -55,6 +55,8 @@ NODE_DEFAULTS: Dict[str, Any] = {
     'max_current': 0.4,
     'reference_limits': [0.0, 12.0],
     'force_timeout': 0.5,
+    'sample_period_tolerance': 0.1,
+    'sample_period_limit': 0.5,
 }
 
 
@@ -178,7 +180,9 @@ def supervisor_config_from_parameters(values: Mapping[str, Any],
     except TypeError:
         reference_limits = ()
     return SupervisorConfig(reference_limits=reference_limits,
-                            force_timeout=_number(v['force_timeout']))
+                            force_timeout=_number(v['force_timeout']),
+                            sample_period_tolerance=_number(v['sample_period_tolerance']),
+                            sample_period_limit=_number(v['sample_period_limit']))
 
 
 def load_params_file(path, node_name: str = 'controller', namespace: str = '/') -> Dict[str, Any]:

@@ -19,6 +19,13 @@ the law; the node keeps parameters, topics and timers.  In the order applied:
 * before the first reference, and while disabled: 0 A;
 * no force sample for ``force_timeout`` (``WATCHDOG_TICKS`` ticks) -> 0 A and
   ERROR until samples are back; control then resumes from 0 A;
+* a law whose model was identified at a sampling time (``hysteresis``:
+  ``model.sample_time``) runs only at that rate: the period of the force
+  stamps (the median of the last ``PERIOD_WINDOW`` intervals, so one lost or
+  late sample does not count) more than ``sample_period_tolerance`` off it ->
+  WARN, more than ``sample_period_limit`` off -> 0 A and ERROR until it is
+  back within the limit (a rig's ``sample_rate`` changed under a running
+  model); control then resumes from 0 A;
 * a law with memory (``hysteresis``) follows every sample answered with 0 A
   here, and the samples a force timeout missed (``idle``), so its model
   cools as the wire does;
@@ -29,6 +36,7 @@ the law; the node keeps parameters, topics and timers.  In the order applied:
 What the node should log comes back as :class:`Note` rows (``drain_notes``),
 and ``status_changed`` says when the status should be published at once.
 """
+from collections import deque
 from dataclasses import dataclass
 import math
 from typing import Dict, List, Optional, Tuple
@@ -68,7 +76,10 @@ WATCHDOG_TICKS = 4
 
 #: event counters (keys of ``InputSupervisor.counts``)
 COUNTS = ('samples', 'nan_force', 'implausible_force', 'stale_force', 'nan_reference', 'clamped',
-          'saturated', 'timeouts', 'faults')
+          'saturated', 'timeouts', 'faults', 'off_rate')
+
+#: force-stamp intervals whose median is the measured sample period
+PERIOD_WINDOW = 21
 
 _NAN = math.nan
 
@@ -79,6 +90,10 @@ class SupervisorConfig:
 
     reference_limits: Tuple[float, float] = (0.0, 12.0)   # N
     force_timeout: float = 0.5                            # s
+    #: relative deviation of the force period from the model's sample time: WARN above
+    sample_period_tolerance: float = 0.1
+    #: ... 0 A and ERROR above
+    sample_period_limit: float = 0.5
 
 
 def validate_supervisor_config(config: SupervisorConfig) -> Optional[str]:
@@ -89,6 +104,11 @@ def validate_supervisor_config(config: SupervisorConfig) -> Optional[str]:
     timeout = config.force_timeout
     if not isinstance(timeout, (int, float)) or not math.isfinite(timeout) or timeout <= 0.0:
         return f'force_timeout must be > 0 s, got {timeout}'
+    tolerance, limit = config.sample_period_tolerance, config.sample_period_limit
+    if not (isinstance(tolerance, (int, float)) and isinstance(limit, (int, float))
+            and 0.0 < tolerance < limit and math.isfinite(limit)):
+        return (f'sample_period_tolerance and sample_period_limit must be finite with '
+                f'0 < tolerance < limit, got {tolerance} and {limit}')
     return None
 
 
@@ -141,6 +161,9 @@ class InputSupervisor:
         self._timed_out = False
         self._silent_ticks = 0
         self._last_stamp = 0.0   # s, newest accepted force stamp (0: none / unstamped)
+        self._intervals: deque = deque(maxlen=PERIOD_WINDOW)   # s, between stamped samples
+        self._period = _NAN        # s, their median once the window is full
+        self._rate_level = OK      # OK, WARN (beyond the tolerance) or ERROR (beyond the limit)
         self._kp_warning: Optional[str] = None
         self._fault: Optional[str] = None   # the law's last non-finite sample, until one computes
         self._last_fault = ''               # the reason of the last one, for the status
@@ -187,6 +210,7 @@ class InputSupervisor:
         else:
             self._law = reconfigure(self._law, law_config)
         self._config = config
+        self._check_period()
         self._kp_warning = kp_warning_over(law_config, config.reference_limits)
         if self._kp_warning:
             self._note('warning', f'over reference_limits: {self._kp_warning}')
@@ -217,6 +241,11 @@ class InputSupervisor:
         previous = self._last_stamp
         if not self._is_new_sample(stamp):
             return None
+        if previous > 0.0 and stamp > previous:
+            self._intervals.append(stamp - previous)
+            if len(self._intervals) == PERIOD_WINDOW:
+                self._period = sorted(self._intervals)[PERIOD_WINDOW // 2]
+                self._check_period()
         self._silent_ticks = 0
         if self._timed_out:
             self._timed_out = False
@@ -226,7 +255,7 @@ class InputSupervisor:
         counts = self.counts
         counts['samples'] += 1
         reference = self._reference
-        if reference is None or not self._enabled:
+        if reference is None or not self._enabled or self._rate_level == ERROR:
             self._law.idle(1, 0.0)
             return (stamp, _NAN if reference is None else reference, force, _NAN, _NAN, _NAN,
                     _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0, _NAN, _NAN, _NAN)
@@ -246,6 +275,48 @@ class InputSupervisor:
         return (stamp, reference, force, step.error, step.chi, step.a1, step.kp, step.ki,
                 command, 1.0 if step.saturated else 0.0, 1.0, step.theta, step.slope,
                 step.model_force)
+
+    def _check_period(self) -> None:
+        """Compare the measured force period with the model's sample time (module docstring)."""
+        expected = self._law.sample_time
+        level = OK
+        if expected and self._period == self._period:     # a sample time, and a measured period
+            off = abs(self._period - expected) / expected
+            config = self._config
+            level = (ERROR if off > config.sample_period_limit
+                     else WARN if off > config.sample_period_tolerance else OK)
+        if level == self._rate_level:
+            return
+        was, self._rate_level = self._rate_level, level
+        self.status_changed = True
+        if level == ERROR:
+            self.counts['off_rate'] += 1
+            self._law.reset(0.0)
+            self._note('error', self._rate_text())
+        elif level == WARN:
+            self._note('warning', self._rate_text())
+        if was == ERROR and level != ERROR:
+            self._note('info', f'force samples every {self._period:.4g} s again, within '
+                       f'sample_period_limit of the model\'s {expected:g} s: control resumes '
+                       'from 0 A')
+
+    def _rate_text(self) -> str:
+        expected = self._law.sample_time
+        off = abs(self._period - expected) / expected
+        if self._rate_level == ERROR:
+            return (f'force samples come every {self._period:.4g} s ({1.0 / self._period:.4g} '
+                    f'Hz), the model was identified at {expected:g} s (model.sample_time): '
+                    f'{off:.0%} off, more than sample_period_limit '
+                    f'{self._config.sample_period_limit:.0%}: commanding 0 A (restore the '
+                    "rig's sample_rate, or load a model identified at this rate)")
+        return (f'force samples come every {self._period:.4g} s, the model was identified at '
+                f'{expected:g} s (model.sample_time): {off:.0%} off, more than '
+                f'sample_period_tolerance {self._config.sample_period_tolerance:.0%}')
+
+    @property
+    def measured_period(self) -> float:
+        """Return the median force-stamp interval [s] (NaN until PERIOD_WINDOW intervals)."""
+        return self._period
 
     def _missed_samples(self, previous: float, t: float) -> int:
         """Return how many samples a force timeout missed between stamps ``previous`` and ``t``."""
@@ -375,6 +446,8 @@ class InputSupervisor:
             level, message = ERROR, self._timeout_text()
         elif self._fault is not None or new['faults']:
             level, message = ERROR, self._fault or self._last_fault
+        elif self._rate_level == ERROR:
+            level, message = ERROR, 'force period off model.sample_time: commanding 0 A'
         elif not self._enabled:
             level, message = OK, 'disabled (~/enable false): commanding 0 A'
         elif self._reference is None:
@@ -388,6 +461,8 @@ class InputSupervisor:
         elif new['stale_force']:
             level, message = WARN, (f"ignored duplicated or out-of-order force samples: "
                                     f"{counts['stale_force']} so far")
+        elif self._rate_level == WARN:
+            level, message = WARN, 'force period off model.sample_time (within the limit)'
         elif self._clamped:
             level, message = WARN, (f'reference {self._reference_raw:g} N clamped to '
                                     f'{self._reference:g} N (reference_limits)')
@@ -406,6 +481,9 @@ class InputSupervisor:
             'saturated samples': counts['saturated'],
             'force timeouts': counts['timeouts'],
             'non-finite law samples (0 A)': counts['faults'],
+            'force period [s]': 'not measured yet' if self._period != self._period
+            else f'{self._period:.6g}',
+            'force period off model.sample_time (0 A)': counts['off_rate'],
             'enabled': self._enabled,
             'reference [N]': 'none' if self._reference is None else f'{self._reference:g}',
             'last command [A]': 'none' if step is None else f'{self._last_command:.6g}',

@@ -91,8 +91,9 @@ SPECS = (
               'hysteresis: always heating power v^2 (this entry is not used)',
               constraints=' | '.join(INPUTS)),
     ParamSpec('model.sample_time', DEFAULTS['model.sample_time'],
-              'hysteresis: sampling time the model was identified at (the controller must run '
-              'at this rate; 0: not set)', unit='s', value_range=(0.0, 1.0e6)),
+              'hysteresis: sampling time the model was identified at (the force samples must '
+              'come at this rate: sample_period_tolerance, sample_period_limit; 0: not set)',
+              unit='s', value_range=(0.0, 1.0e6)),
     ParamSpec('model.tau', DEFAULTS['model.tau'],
               'hysteresis: thermal time constant (0: not set)', unit='s',
               value_range=(0.0, 1.0e6)),
@@ -118,6 +119,15 @@ SPECS = (
     ParamSpec('force_timeout', NODE_DEFAULTS['force_timeout'],
               'no finite force sample for this long -> 0 A and ERROR',
               value_range=(1e-3, 3600.0), unit='s'),
+    ParamSpec('sample_period_tolerance', NODE_DEFAULTS['sample_period_tolerance'],
+              'the period of the force stamps (median of the last 21 intervals) may be this '
+              'fraction off model.sample_time before WARN (a model with a sample time: '
+              'hysteresis)', constraints='0 < tolerance < sample_period_limit',
+              value_range=(0.0, 100.0)),
+    ParamSpec('sample_period_limit', NODE_DEFAULTS['sample_period_limit'],
+              'beyond this fraction off model.sample_time: 0 A and ERROR until the period is '
+              'back within it', constraints='> sample_period_tolerance',
+              value_range=(0.0, 100.0)),
     ParamSpec('error_deadband', DEFAULTS['error_deadband'],
               'while |reference - force| is below this, the integral increment is skipped '
               '(0 = the paper\'s law)', value_range=(0.0, 100.0), unit='N'),

@@ -59,8 +59,8 @@ def common_specs(autostart: bool) -> List[ParamSpec]:
         ParamSpec('autostart', autostart,
                   'configure and activate at start (else drive the lifecycle services)',
                   read_only=True),
-        ParamSpec('sample_rate', 20.0, 'force sampling rate', value_range=(0.1, 1000.0),
-                  unit='Hz'),
+        ParamSpec('sample_rate', 20.0, 'force sampling rate (fixed while active: deactivate, '
+                  'set, activate)', value_range=(0.1, 1000.0), unit='Hz'),
         ParamSpec('frame_id', 'sma_wire', 'header.frame_id of the force messages'),
         ParamSpec('max_current', 0.4,
                   'largest current ever applied; commands are clamped to [0, max_current]',
@@ -203,17 +203,17 @@ class RigNode(LifecycleNode):
             return problem
         if not 0.0 < values['sample_rate'] <= 1000.0:
             return f'sample_rate must be in (0, 1000] Hz, got {values["sample_rate"]!r}'
+        if self.active and values['sample_rate'] != self.params.values['sample_rate']:
+            # a controller's model was identified at one rate: no silent change under it
+            return (f'sample_rate cannot change while active (sampling at '
+                    f'{self.params.values["sample_rate"]:g} Hz): deactivate first, set it, '
+                    f'activate; a model identified at the old rate no longer fits')
         return self.validate_extra(values)
 
     def _apply(self, values: Values) -> None:
         if self.supervisor is not None:
             self.supervisor.reconfigure(self._safety_config(values))
-        restart = (self.active and self.rate is not None
-                   and abs(self.rate.period - 1.0 / values['sample_rate']) > 1e-12)
-        self.apply_extra(values)
-        if restart:
-            self.stop_sampling()
-            self.start_sampling()
+        self.apply_extra(values)     # sample_rate is fixed while active (_validate)
 
     # --- lifecycle --------------------------------------------------------------------
     def _autostart(self) -> None:

@@ -137,14 +137,11 @@ class SimPlantNode(RigNode):
         return None
 
     def validate_extra(self, values: Values) -> Optional[str]:
-        """Known preset; the sample period stays fixed during a lockstep run."""
+        """Known preset (sample_rate is fixed while active for every rig: rig_node)."""
         try:
             preset(values['preset'])
         except ValueError as exc:
             return str(exc)
-        if (self._lockstep and self.active
-                and values['sample_rate'] != self.params.values['sample_rate']):
-            return 'sample_rate cannot change during a lockstep run (deactivate first)'
         return None
 
     def apply_extra(self, values: Values) -> None:
