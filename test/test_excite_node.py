@@ -464,7 +464,8 @@ def test_design_auto_in_timer_mode_against_sim_plant_on_wall_time(tmp_path):
 @pytest.mark.parametrize('mode', ['event', 'timer'])
 def test_on_the_hardware_node_every_sample_and_answer_is_recorded(tmp_path, mode):
     # hardware (serial driver, the rig emulator) publishes current for every command it
-    # applies: excite holds 0 A until one came, then records the whole experiment
+    # applies (and the current held at a sample no command preceded): excite holds 0 A
+    # until one came, then records the whole experiment
     from sma_hw.emulator import RigEmulator
 
     out = tmp_path / 'bag'
@@ -482,11 +483,19 @@ def test_on_the_hardware_node_every_sample_and_answer_is_recorded(tmp_path, mode
     commands = read_bag(str(out), current_topics=('current_command',)).current.value
     expected = prs_levels(40, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=2)
     assert list(commands[:40]) == pytest.approx(list(expected)) and commands[40] == 0.0
-    assert series.current.value[0] == pytest.approx(expected[0])   # the first answer is in
+    # the first answer is in; before it only the 0 A the rig held (published at a sample
+    # that no command preceded, as on an idle rig)
+    values = [float(v) for v in series.current.value]
+    first = next(i for i, v in enumerate(values) if v == pytest.approx(expected[0]))
+    assert values[:first] == [0.0] * first, values[:first + 1]
     if mode == 'event':      # the first current answers the first sample: none dropped
         # (no align, and no bound by the second sample: a loaded machine can delay the
         # rig's wall-clock timer, which then takes two samples microseconds apart)
+        # (an answer that comes after the next sample follows the 0 A or value the rig
+        # held and published at that sample: one current or more per sample)
         f, c = series.force.stamp_ns, series.current.log_ns
-        assert len(f) == len(c) == 40 and f[0] <= c[0]
+        assert len(f) == 40 and len(c) >= 40 and f[0] <= c[0]
+        assert np.all(np.searchsorted(c, f[1:]) > np.searchsorted(c, f[:-1])), \
+            'a sample interval without a current message'
     else:
         assert len(series.current.value) >= 40

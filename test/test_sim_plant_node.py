@@ -131,6 +131,9 @@ def test_wall_time_default_lifecycle_limits_and_plant_overrides():
         rig = RigClient(ros, 'sim_plant')
         assert rig.wait_connected(), sim.output()
         assert rig.state() == 'active'                 # autostart is true for sim_plant
+        # no command yet: the current held (0 A) is still published at every sample
+        assert ros.spin_until(lambda: len(rig.currents) >= 10, 5.0), rig.currents
+        assert set(rig.currents) == {0.0}
         assert not rig.transition_id(Transition.TRANSITION_CONFIGURE)   # invalid from active
         assert rig.state() == 'active' and sim.alive()
         assert ros.spin_until(lambda: len(rig.forces) >= 3, 5.0)

@@ -94,6 +94,7 @@ class RigNode(LifecycleNode):
         self.supervisor: Optional[SafetySupervisor] = None
         self.active = False
         self.applied = 0.0                       # A, what the backend applies now
+        self._current_told = False               # current published since the last sample
         self.last_sample: Optional[ForceSample] = None
         self.rate: Optional[RateMonitor] = None
         self._timer = None
@@ -347,6 +348,13 @@ class RigNode(LifecycleNode):
 
     def _publish_current(self) -> None:
         self._current_pub.publish(Float64(data=float(self.applied)))
+        self._current_told = True
+
+    def _tell_held_current(self) -> None:
+        """At a sample: publish the current held if nothing was applied since the last one."""
+        if not self._current_told:       # an idle rig, a lost answer: no hole in a recording
+            self._publish_current()
+        self._current_told = False
 
     def _on_command(self, msg: Float64) -> None:
         if not self.active:
@@ -392,6 +400,7 @@ class RigNode(LifecycleNode):
         if self.supervisor.check_force(sample.force, sample.saturated):
             self.get_logger().error(f'{self.supervisor.fault}: 0 A until ~/reset_fault')
             self.set_current(0.0, now)
+        self._tell_held_current()
         msg = self._force_msg                  # reused: building one costs more than the physics
         msg.header.stamp = stamp
         msg.header.frame_id = self.params.values['frame_id']
