@@ -65,8 +65,8 @@ def test_help_text_shows_type_default_unit_and_notes():
     from sma_control.nodes import controller_node
     text = cli.format_help('controller', controller_node.PURPOSE, controller_node.SPECS)
     assert '  force_timeout: double = 0.5 [s]\n' in text
-    assert '  poles: double[] = [0.8, 0.8]\n' in text
-    assert '  feedforward: bool = false\n' in text
+    assert '  poles: double array = [0.8, 0.8]\n' in text
+    assert '  feedforward: boolean = false\n' in text
     flat = ' '.join(text.split())
     assert 'range 0.0 to 10.0; read-only: set at start' in flat
     assert 'allowed: current | current_squared' in flat

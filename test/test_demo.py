@@ -128,7 +128,12 @@ def test_bad_options_are_refused_with_the_reason(params, message, tmp_path):
         demo.proc.wait(60)
         text = demo.output()
     assert demo.proc.returncode == 2, text
-    assert message in text and 'Traceback' not in text, text
+    assert f'[demo] error: invalid parameters: {message}' in text, text
+    assert 'Traceback' not in text
+    # the line as docs/errors.md gives it
+    errors = open(os.path.join(os.path.dirname(__file__), '..', 'docs', 'errors.md')).read()
+    assert '`[demo] error: invalid parameters: <reason>`' in errors
+    assert message.split(':')[0].split(' [')[0] in errors
 
 
 def test_in_process_lockstep_is_deterministic_for_a_seed():

@@ -6,13 +6,17 @@ A ``-p`` override or a ``--params-file`` entry that rcl applies to the node
 is refused with the nearest declared name; entries for other nodes are not.
 An integer given for a double parameter is that double.
 """
+import importlib
 import os
 import subprocess
 import sys
 
 import pytest
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import DescribeParameters
 
-from ros_services import ParamClient
+from ros_services import call_once, ParamClient
+from sma_control.rosutil import cli
 from sma_control.rosutil.node_process import executable_path, NodeProcess, RosTestNode
 
 pytestmark = pytest.mark.ros
@@ -85,6 +89,9 @@ def test_broken_ros_arguments_are_one_error_line(tmp_path):
     assert "[controller] error: invalid ROS arguments: failed to initialize rcl: " \
            "Couldn't parse parameter override rule: '-p poles'" in res.stderr
     assert 'Traceback' not in res.stderr and '.c:' not in res.stderr.split('error:')[1]
+    # the one line only: not rcl's own '[ERROR] [rcl]: Failed to parse global arguments'
+    assert res.stderr.startswith('[controller] error: invalid ROS arguments'), res.stderr
+    assert 'Failed to parse global arguments' not in res.stderr + res.stdout
     res = start('controller', '--params-file', str(tmp_path / 'missing.yaml'))
     assert res.returncode == 2 and "Couldn't parse params file" in res.stderr
 
@@ -128,3 +135,29 @@ def test_the_emulators_printed_parameters_start_hardware(tmp_path):
     finally:
         emu.terminate()
         emu.wait(10)
+
+
+#: how ros2cli's ``ros2 param describe`` names each rcl_interfaces ParameterType
+DESCRIBE_NAMES = {
+    ParameterType.PARAMETER_BOOL: 'boolean', ParameterType.PARAMETER_INTEGER: 'integer',
+    ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string',
+    ParameterType.PARAMETER_BYTE_ARRAY: 'byte array',
+    ParameterType.PARAMETER_BOOL_ARRAY: 'boolean array',
+    ParameterType.PARAMETER_INTEGER_ARRAY: 'integer array',
+    ParameterType.PARAMETER_DOUBLE_ARRAY: 'double array',
+    ParameterType.PARAMETER_STRING_ARRAY: 'string array',
+}
+
+
+@pytest.mark.parametrize('exe', ['controller', 'sim_plant', 'reference'])
+def test_help_type_names_are_those_of_ros2_param_describe(exe):
+    module = importlib.import_module(cli.console_scripts()[exe].split(':')[0])
+    _, specs = cli.module_convention(module)
+    names = [s.name for s in specs]
+    with NodeProcess(exe, ros_args=['-r', f'__ns:=/describe_{exe}']) as proc, \
+            RosTestNode('probe') as ros:
+        reply = call_once(ros, DescribeParameters, f'/describe_{exe}/{exe}/describe_parameters',
+                          DescribeParameters.Request(names=names))
+        assert len(reply.descriptors) == len(names), proc.output()
+    described = {d.name: DESCRIBE_NAMES[d.type] for d in reply.descriptors}
+    assert described == {s.name: cli.type_name(s) for s in specs}

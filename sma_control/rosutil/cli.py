@@ -42,15 +42,16 @@ def help_requested(argv: Sequence[str]) -> bool:
 
 
 def type_name(spec) -> str:
-    """Return the parameter's type as ``ros2 param describe`` names it (double, string[], ...)."""
+    """Return the parameter's type as ``ros2 param describe`` names it (double, string array)."""
     default = spec.default
     if isinstance(default, (list, tuple)):
         element = spec.element_type or (type(default[0]) if default else str)
-        return _SCALAR_NAMES[element] + '[]'
+        return _SCALAR_NAMES[element] + ' array'
     return _SCALAR_NAMES[type(default)]
 
 
-_SCALAR_NAMES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
+#: ros2cli's names of the rcl ParameterType of each Python type (arrays: '<name> array')
+_SCALAR_NAMES = {bool: 'boolean', int: 'integer', float: 'double', str: 'string'}
 
 
 def default_text(spec) -> str:

@@ -24,6 +24,7 @@ import time
 from typing import Callable, List, Optional, Sequence, Type
 
 import rclpy
+import rclpy.logging
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -42,12 +43,28 @@ EXIT_LINGER = 0.3
 EXIT_INTERRUPTED = 130
 
 
+#: rcl's logger: on bad arguments it logs 'Failed to parse global arguments' itself
+RCL_LOGGER = 'rcl'
+
+
 def init_ros(argv: List[str], **kwargs) -> None:
-    """``rclpy.init``; bad ROS arguments (``-p x``, a broken params file): ConfigurationError."""
+    """
+    ``rclpy.init``; bad ROS arguments (``-p x``, a broken params file): ConfigurationError.
+
+    rcl logs an ERROR line of its own for bad arguments before it raises;
+    the reason is in the exception, printed as the one documented line, so
+    rcl's logger is held at FATAL during ``init`` (then put back, unless the
+    arguments set it: ``--log-level rcl:=debug``).
+    """
+    before = rclpy.logging.get_logger_level(RCL_LOGGER)
+    rclpy.logging.set_logger_level(RCL_LOGGER, rclpy.logging.LoggingSeverity.FATAL)
     try:
         rclpy.init(args=argv, **kwargs)
     except _rclpy.RCLError as exc:
         raise ConfigurationError(f'invalid ROS arguments: {rcl_message(exc)}') from None
+    finally:
+        if rclpy.logging.get_logger_level(RCL_LOGGER) == rclpy.logging.LoggingSeverity.FATAL:
+            rclpy.logging.set_logger_level(RCL_LOGGER, before)
 
 
 def rcl_message(exc: Exception) -> str:
