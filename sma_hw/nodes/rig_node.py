@@ -61,8 +61,8 @@ def common_specs(autostart: bool) -> List[ParamSpec]:
         ParamSpec('autostart', autostart,
                   'configure and activate at start (else drive the lifecycle services)',
                   read_only=True),
-        ParamSpec('sample_rate', 20.0, 'force sampling rate', value_range=(0.1, 1000.0),
-                  unit='Hz'),
+        ParamSpec('sample_rate', 20.0, 'force sampling rate (fixed while active: deactivate, '
+                  'set, activate)', value_range=(0.1, 1000.0), unit='Hz'),
         ParamSpec('frame_id', 'sma_wire', 'header.frame_id of the force messages'),
         ParamSpec('max_current', 0.4,
                   'largest current ever applied; commands are clamped to [0, max_current]',
@@ -110,6 +110,7 @@ class RigNode(LifecycleNode):
         self.supervisor: Optional[SafetySupervisor] = None
         self.active = False
         self.applied = 0.0                       # A, what the backend applies now
+        self._current_told = False               # current published since the last sample
         self.last_sample: Optional[ForceSample] = None
         self.rate: Optional[RateMonitor] = None
         self._timer = None
@@ -222,17 +223,17 @@ class RigNode(LifecycleNode):
             return problem
         if not 0.0 < values['sample_rate'] <= 1000.0:
             return f'sample_rate must be in (0, 1000] Hz, got {values["sample_rate"]!r}'
+        if self.active and values['sample_rate'] != self.params.values['sample_rate']:
+            # a controller's model was identified at one rate: no silent change under it
+            return (f'sample_rate cannot change while active (sampling at '
+                    f'{self.params.values["sample_rate"]:g} Hz): deactivate first, set it, '
+                    f'activate; a model identified at the old rate no longer fits')
         return self.validate_extra(values)
 
     def _apply(self, values: Values) -> None:
         if self.supervisor is not None:
             self.supervisor.reconfigure(self._safety_config(values))
-        restart = (self.active and self.rate is not None
-                   and abs(self.rate.period - 1.0 / values['sample_rate']) > 1e-12)
-        self.apply_extra(values)
-        if restart:
-            self.stop_sampling()
-            self.start_sampling()
+        self.apply_extra(values)     # sample_rate is fixed while active (_validate)
 
     # --- lifecycle --------------------------------------------------------------------
     def _autostart(self) -> None:
@@ -366,6 +367,13 @@ class RigNode(LifecycleNode):
 
     def _publish_current(self) -> None:
         self._current_pub.publish(Float64(data=float(self.applied)))
+        self._current_told = True
+
+    def _tell_held_current(self) -> None:
+        """At a sample: publish the current held if nothing was applied since the last one."""
+        if not self._current_told:       # an idle rig, a lost answer: no hole in a recording
+            self._publish_current()
+        self._current_told = False
 
     def _on_command(self, msg: Float64) -> None:
         if not self.active:
@@ -411,6 +419,7 @@ class RigNode(LifecycleNode):
         if self.supervisor.check_sample(sample.force, sample.saturated, self.applied, now):
             self.get_logger().error(f'{self.supervisor.fault}: 0 A until ~/reset_fault')
             self.set_current(0.0, now)
+        self._tell_held_current()
         msg = self._force_msg                  # reused: building one costs more than the physics
         msg.header.stamp = stamp
         msg.header.frame_id = self.params.values['frame_id']

@@ -167,7 +167,7 @@ class SimPlantNode(RigNode):
         return FaultSpec(values['fault'], float(values['fault_at']))
 
     def validate_extra(self, values: Values) -> Optional[str]:
-        """Known preset and fault; the sample period stays fixed during a lockstep run."""
+        """Known preset and fault, wires fixed (sample_rate is fixed while active: rig_node)."""
         try:
             preset(values['preset'])
         except ValueError as exc:
@@ -184,9 +184,6 @@ class SimPlantNode(RigNode):
                 and values['sample_rate'] != self.params.values['sample_rate']):
             return ('sample_rate is one for every wire of a lockstep clock: set it at '
                     'start (-p sample_rate:=...)')
-        if (self._lockstep and self.active
-                and values['sample_rate'] != self.params.values['sample_rate']):
-            return 'sample_rate cannot change during a lockstep run (deactivate first)'
         return None
 
     def apply_extra(self, values: Values) -> None:
