@@ -249,9 +249,13 @@ def test_a_wire_leaves_and_rejoins_the_clock_through_its_lifecycle():
         assert not refused.successful and refused.reason == \
             'wires is fixed at start (-p wires:=[...])'
         refused = params.set_one('sample_rate', 50.0)
+        assert not refused.successful and 'while active' in refused.reason   # every rig
+        # inactive, a wire still keeps the one rate of its clock
+        assert change_state(ros, '/l_wire/sim_plant', Transition.TRANSITION_DEACTIVATE)
+        refused = ParamClient(ros, '/l_wire/sim_plant').set_one('sample_rate', 50.0)
         assert not refused.successful and 'one for every wire' in refused.reason
         # a wire's shutdown ends that wire; the process ends with the last one
-        assert change_state(ros, '/l_wire/sim_plant', Transition.TRANSITION_ACTIVE_SHUTDOWN)
+        assert change_state(ros, '/l_wire/sim_plant', Transition.TRANSITION_INACTIVE_SHUTDOWN)
         n_right = len(right)
         assert ros.spin_until(lambda: len(right) >= n_right + 20, 20.0), sim.output()
         assert sim.alive()
