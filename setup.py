@@ -14,6 +14,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
+        ('share/' + PACKAGE + '/layouts', glob('layouts/*')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -32,6 +33,8 @@ setup(
             'tune = sma_loop.tune_cli:main',
             'sim_plant = sma_hw.nodes.sim_plant_node:main',
             'hardware = sma_hw.nodes.hardware_node:main',
+            'view = sma_control.nodes.view_node:main',
+            'play = sma_control.nodes.play_node:main',
         ],
     },
 )
