@@ -344,3 +344,11 @@ def _read_direct(p: Path, wanted: Dict[str, str], path: str) -> Dict[str, TopicD
             np.concatenate([d.value for d in items]),
             np.concatenate([d.stamp_ns for d in items]) if ty == FORCE_TYPE else None)
     return out
+
+
+def open_bag(path: str) -> Reader:
+    """Open a bag folder or storage file with rosbags (the caller closes it); raise BagError."""
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f'bag not found: {path}')
+    return _open(p)

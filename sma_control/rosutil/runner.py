@@ -8,7 +8,9 @@ and exit status 2.  A node may define ``on_shutdown()``; it is called before
 the node is destroyed whatever ended the spin (signal, exception, external
 shutdown), which is where the hardware and the simulator write 0 A.  A node
 that sets ``exit_requested`` (e.g. a lifecycle node finalized by its
-``shutdown`` transition) ends the process after its pending replies went out.
+``shutdown`` transition) ends the process after its pending replies went out,
+with the node's ``exit_code`` if it has one (``play`` sets 1 on a bag that
+cannot be read to its end).
 
 The one-shot tools (``identify``, ``tune``) run once and exit with a status
 that says who refused: ``main_once_for(SomeNode, errors)`` builds the node
@@ -85,6 +87,7 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None) -> 
             end = time.monotonic() + EXIT_LINGER
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=SIGNAL_LATENCY)
+            code = getattr(node, 'exit_code', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigurationError as exc:

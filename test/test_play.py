@@ -1,0 +1,223 @@
+"""
+``play``: a recorded reference replayed into a fresh loop, on time and to the same force.
+
+A loop of the installed ``sim_plant`` (wall time, 20 Hz), ``controller`` and
+``reference`` (a sine) runs in one namespace; the test's node subscribes raw
+to its topics and writes what it received into an MCAP bag with rosbags'
+Writer, each message at its receive time, as ``ros2 bag record`` does.  Then
+``play`` replays that bag's ``reference`` into a fresh ``controller`` around a
+fresh ``sim_plant`` with the same seed in a second namespace.  The played
+messages (their DDS source timestamps, when play wrote them) must keep their
+recorded intervals within a few milliseconds, and
+the new force trace must follow the recorded one within the loop's noise.
+The last tests: ``clock:=true`` beside a lockstep plant is refused, and bad
+bags and topics are refused with one line.
+"""
+import os
+import re
+from typing import Dict, List, Tuple
+
+import numpy as np
+import pytest
+from rclpy.qos import HistoryPolicy, QoSProfile
+from rosbags.rosbag2 import StoragePlugin, Writer
+from std_msgs.msg import Float64, Float64MultiArray
+import yaml
+
+from sma_control.ident.bag_io import typestore
+from sma_control.nodes.controller_node import STATE_FIELDS
+from sma_control.rosutil.node_process import NodeProcess, RosTestNode
+from sma_control.rosutil.qos import SENSOR_QOS
+from sma_loop.demo import controller_parameters, model_file
+
+pytestmark = pytest.mark.ros
+
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100000,
+                        reliability=SENSOR_QOS.reliability, durability=SENSOR_QOS.durability)
+FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
+SEED = 3
+LEVELS = [4.0, 7.0, 5.0, 8.0]   # N, the recorded reference: steps of PERIOD s each
+PERIOD = 3.0
+RUN = len(LEVELS) * PERIOD       # wall seconds of reference recorded
+TYPES = {'reference': 'std_msgs/msg/Float64',
+         'controller/state': 'std_msgs/msg/Float64MultiArray'}
+
+
+def _controller_file(tmp_path) -> str:
+    model = controller_parameters(model_file('tvp', 'paper_rig', {'tvp_file': ''}))
+    path = str(tmp_path / 'controller.yaml')
+    with open(path, 'w') as f:
+        yaml.safe_dump({'/**/controller': {'ros__parameters': model}}, f)
+    return path
+
+
+def _remaps(ns: str) -> List[str]:
+    return ['-r', f'__ns:={ns}', '-r', f'/diagnostics:={ns}/diagnostics']
+
+
+def _loop(ns: str, params_file: str):
+    """Start sim_plant (wall time, 20 Hz) and controller in ``ns``."""
+    plant = NodeProcess('sim_plant', ros_args=_remaps(ns),
+                        params=dict(preset='paper_rig', seed=SEED, autostart=True))
+    controller = NodeProcess('controller', ros_args=['--params-file', params_file]
+                             + _remaps(ns))
+    return plant, controller
+
+
+def _from_first_step(states: List[List[float]]) -> np.ndarray:
+    """
+    Return the state rows from the first one that uses the second level.
+
+    A run's first reference messages may reach its controller late (DDS
+    discovery of a new publisher), so runs are aligned at the first step,
+    after the wire has settled on the first level.
+    """
+    rows = np.array(states)
+    at = np.flatnonzero(rows[:, FIELD['reference']] == LEVELS[1])
+    assert len(at), 'the loop never saw the first step'
+    assert np.all(rows[at[0] - 20:at[0], FIELD['reference']] == LEVELS[0]), \
+        'the first level did not last a second before the step'
+    return rows[at[0]:]
+
+
+def test_a_recorded_reference_replays_on_time_into_a_fresh_loop(tmp_path):
+    params_file = _controller_file(tmp_path)
+    pid = os.getpid()
+    ns1, ns2 = f'/play_rec_{pid}', f'/play_new_{pid}'
+    received: List[Tuple[str, int, bytes]] = []
+    states: Dict[str, List[List[float]]] = {ns1: [], ns2: []}
+    replayed: List[Tuple[float, int]] = []          # (value, receive ns)
+    bag = tmp_path / 'recorded'
+    with RosTestNode() as ros:
+        node = ros.node
+        for topic in TYPES:
+            node.create_subscription(
+                Float64 if topic == 'reference' else Float64MultiArray, f'{ns1}/{topic}',
+                lambda raw, info, t=topic: received.append((t, info['received_timestamp'], raw)),
+                RECORD_QOS, raw=True)
+        for ns in (ns1, ns2):
+            node.create_subscription(Float64MultiArray, f'{ns}/controller/state',
+                                     lambda m, n=ns: states[n].append(list(m.data)),
+                                     RECORD_QOS)
+        # when play wrote each message (DDS source timestamp): play's own timing,
+        # free of the delay of this busy test process in receiving it
+        node.create_subscription(Float64, f'{ns2}/reference',
+                                 lambda m, info: replayed.append((m.data,
+                                                                  info['source_timestamp'])),
+                                 RECORD_QOS)
+
+        # 1. the recorded run
+        plant, controller = _loop(ns1, params_file)
+        with plant, controller:
+            assert ros.spin_until(lambda: len(states[ns1]) > 10, 60.0), \
+                plant.output() + controller.output()
+            with NodeProcess('reference', ros_args=_remaps(ns1), params=dict(
+                    waveform='steps', levels=LEVELS, period=PERIOD)) as reference:
+                assert ros.spin_until(lambda: any(t == 'reference' for t, _, _ in received),
+                                      30.0), reference.output()
+                ros.spin_for(RUN)
+            ros.spin_for(0.3)
+        ts = typestore()
+        with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+            conns = {t: w.add_connection(f'{ns1}/{t}', ty, typestore=ts)
+                     for t, ty in TYPES.items()}
+            for topic, stamp, raw in received:
+                w.write(conns[topic], stamp, raw)
+        recorded_ns = np.array([s for t, s, _ in received if t == 'reference'])
+        recorded_values = [ts.deserialize_cdr(raw, TYPES['reference']).data
+                           for t, _, raw in received if t == 'reference']
+
+        # 2. the replay into a fresh loop with the same seed
+        plant, controller = _loop(ns2, params_file)
+        with plant, controller:
+            assert ros.spin_until(lambda: len(states[ns2]) > 10, 60.0), \
+                plant.output() + controller.output()
+            with NodeProcess('play', ros_args=['-r', f'{ns1}/reference:={ns2}/reference'],
+                             params={'bag': str(bag), 'topics': ['reference']}) as play:
+                assert ros.spin_until(lambda: not play.alive(), RUN + 60.0), play.output()
+                assert play.proc.returncode == 0, play.output()
+                assert f'playing {len(recorded_ns)} messages' in play.output()
+            ros.spin_for(0.5)
+
+    # every recorded reference arrived, in order, with its recorded spacing
+    assert [v for v, _ in replayed] == recorded_values
+    played_ns = np.array([s for _, s in replayed])
+    error_ms = (np.diff(played_ns) - np.diff(recorded_ns)) * 1e-6
+    print(f'interval error: median {np.median(np.abs(error_ms)):.2f} ms, '
+          f'95th percentile {np.percentile(np.abs(error_ms), 95):.2f} ms, '
+          f'max {np.max(np.abs(error_ms)):.2f} ms over {len(error_ms)} intervals')
+    assert np.median(np.abs(error_ms)) < 2.0
+    assert np.percentile(np.abs(error_ms), 90) < 5.0
+    # the whole replay lasted as long as the recording
+    assert abs((played_ns[-1] - played_ns[0]) - (recorded_ns[-1] - recorded_ns[0])) < 10e6
+
+    old = _from_first_step(states[ns1])
+    new = _from_first_step(states[ns2])
+    n = min(len(old), len(new))
+    assert n > 20 * (RUN - 2 * PERIOD)
+    force = FIELD['force']
+    diff = new[:n, force] - old[:n, force]
+    rms = float(np.sqrt(np.mean(diff ** 2)))
+    # the loop's noise: the recorded force about its own mean over the last
+    # second of each level, when the loop has settled
+    ref = old[:n, FIELD['reference']]
+    settled = [old[k - 20:k, force] for k in range(1, n) if ref[k] != ref[k - 1]]
+    noise = float(np.sqrt(np.mean([np.var(s) for s in settled])))
+    print(f'force: recorded swing {np.ptp(old[:n, force]):.3f} N, loop noise {noise:.4f} N, '
+          f'RMS difference of the replay {rms:.4f} N over {n} samples; '
+          f'max {np.max(np.abs(diff)):.4f} N')
+    assert np.ptp(old[:n, force]) > 2.0      # the reference moved the wire
+    assert rms < 3.0 * noise, (rms, noise)
+
+
+def test_clock_beside_a_lockstep_plant_is_refused(tmp_path):
+    ns = f'/play_clock_{os.getpid()}'
+    bag = tmp_path / 'ref'
+    ts = typestore()
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection(f'{ns}/reference', TYPES['reference'], typestore=ts)
+        for k in range(5):
+            w.write(c, 10**9 + k * 50_000_000,
+                    ts.serialize_cdr(ts.types[TYPES['reference']](data=5.0), TYPES['reference']))
+    remaps = _remaps(ns) + ['-r', f'/clock:={ns}/clock']
+    with RosTestNode() as ros, \
+            NodeProcess('sim_plant', ros_args=remaps, params=dict(
+                use_sim_time=True, lockstep=True, autostart=False)) as plant:
+        assert ros.spin_until(lambda: ros.node.count_publishers(f'{ns}/clock') > 0, 30.0), \
+            plant.output()
+        with NodeProcess('play', ros_args=['-r', f'/clock:={ns}/clock'],
+                         params={'bag': str(bag), 'clock': True}) as play:
+            assert ros.spin_until(lambda: not play.alive(), 30.0), play.output()
+            out = play.output()
+        assert play.proc.returncode == 2, out
+        assert re.search(rf'\[play\] error: clock:=true refused: {ns}/sim_plant already '
+                         rf'publishes {ns}/clock', out), out
+        assert 'Traceback' not in out
+        # without clock:=true the same bag plays beside it
+        with NodeProcess('play', params={'bag': str(bag), 'rate': 10.0}) as play:
+            assert ros.spin_until(lambda: not play.alive(), 30.0), play.output()
+        assert play.proc.returncode == 0, play.output()
+
+
+@pytest.mark.parametrize('params, message', [
+    ({}, 'bag is required'),
+    ({'bag': '/nonexistent/bag'}, 'bag not found: /nonexistent/bag'),
+    ({'bag': 'BAG', 'topics': ['nothing']}, "topic 'nothing' is not in the bag; topics in "
+                                            'the bag: /reference (std_msgs/msg/Float64, 2'),
+    ({'bag': 'BAG', 'rate': 0.0}, 'rate must be a finite number > 0'),
+])
+def test_bad_input_is_refused_with_one_line(tmp_path, params, message):
+    bag = tmp_path / 'ref'
+    ts = typestore()
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection('/reference', TYPES['reference'], typestore=ts)
+        for k in range(2):
+            w.write(c, 10**9 + k, ts.serialize_cdr(ts.types[TYPES['reference']](data=5.0),
+                                                   TYPES['reference']))
+    params = {k: (str(bag) if v == 'BAG' else v) for k, v in params.items()}
+    with NodeProcess('play', params=params) as play:
+        play.proc.wait(30.0)
+    out = play.output()
+    assert play.proc.returncode == 2, out
+    assert out.startswith('[play] error: ') and message in out, out
+    assert 'Traceback' not in out
