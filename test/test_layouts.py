@@ -75,11 +75,11 @@ def test_every_foxglove_series_is_a_field_the_view_serves():
             assert field in schema_paths(CHANNEL[channel].schema), (title, series['value'])
             # named by what it is: a ROS message's field by its meaning, a state field by name
             name = field.rsplit('.', 1)[-1]
-            if channel == CHANNEL[STATE_TOPIC].channel:
+            if channel == '/' + STATE_TOPIC:
                 assert series['label'].split(' ')[0] == name, series
             else:
                 assert series['label'] == MIRRORED_LABELS[series['value']], series
-            if channel == CHANNEL[STATE_TOPIC].channel:
+            if channel == '/' + STATE_TOPIC:
                 assert name in STATE_FIELDS, series
 
 
