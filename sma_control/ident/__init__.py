@@ -1,6 +1,7 @@
 """Pure numpy/scipy identification: SRIV, YIC, R_T^2, SDP/TVP, bag reading."""
 
 #: the package's modules (``from sma_control.ident import *`` loads them all)
-__all__ = ['align', 'auto_design', 'bag_io', 'bag_writer', 'data', 'excitation', 'excite_record',
-           'excite_start', 'experiment', 'hysteresis_fit', 'identify_bag', 'model_kinds',
-           'param_file', 'pipeline', 'report', 'sdp', 'sriv', 'staircase', 'structure_search']
+__all__ = ['align', 'auto_design', 'bag_io', 'bag_replay', 'bag_writer', 'data', 'excitation',
+           'excite_record', 'excite_start', 'experiment', 'hysteresis_fit', 'identify_bag',
+           'model_kinds', 'param_file', 'pipeline', 'report', 'sdp', 'sriv', 'staircase',
+           'structure_search']

@@ -13,4 +13,5 @@ import os
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 #: the package's modules (``from sma_control.nodes import *`` loads them all)
-__all__ = ['controller_node', 'excite_node', 'identify_cli', 'reference_node']
+__all__ = ['controller_node', 'excite_node', 'identify_cli', 'play_node', 'reference_node',
+           'view_channels', 'view_node']
