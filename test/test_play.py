@@ -2,15 +2,17 @@
 ``play``: a recorded reference replayed into a fresh loop, on time and to the same force.
 
 A loop of the installed ``sim_plant`` (wall time, 20 Hz), ``controller`` and
-``reference`` (a sine) runs in one namespace; the test's node subscribes raw
+``reference`` (steps) runs in one namespace; the test's node subscribes raw
 to its topics and writes what it received into an MCAP bag with rosbags'
 Writer, each message at its receive time, as ``ros2 bag record`` does.  Then
 ``play`` replays that bag's ``reference`` into a fresh ``controller`` around a
 fresh ``sim_plant`` with the same seed in a second namespace.  The played
-messages (their DDS source timestamps, when play wrote them) must keep their
-recorded intervals within a few milliseconds, and
-the new force trace must follow the recorded one within the loop's noise.
-The last tests: ``clock:=true`` beside a lockstep plant is refused, and bad
+messages (their DDS source timestamps, when play wrote them) must keep to
+their recorded schedule and intervals within a few milliseconds, and the new
+force trace must follow the recorded one within the loop's noise where the
+loop has settled, and within one sample's change after a step.
+The last tests: ``clock:=true`` beside a lockstep plant is refused, ``loop``
+starts again, and bad
 bags and topics are refused with one line.
 """
 import os
@@ -36,8 +38,10 @@ RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100000,
                         reliability=SENSOR_QOS.reliability, durability=SENSOR_QOS.durability)
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 SEED = 3
-LEVELS = [4.0, 7.0, 5.0, 8.0]   # N, the recorded reference: steps of PERIOD s each
-PERIOD = 3.0
+#: N, the recorded reference: steps of PERIOD s each; the first level twice, so that a
+#: controller that discovery matches to the reference node seconds late still settles on it
+LEVELS = [4.0, 4.0, 7.0, 5.0, 8.0]
+PERIOD = 2.5
 RUN = len(LEVELS) * PERIOD       # wall seconds of reference recorded
 TYPES = {'reference': 'std_msgs/msg/Float64',
          'controller/state': 'std_msgs/msg/Float64MultiArray'}
@@ -66,14 +70,14 @@ def _loop(ns: str, params_file: str):
 
 def _from_first_step(states: List[List[float]]) -> np.ndarray:
     """
-    Return the state rows from the first one that uses the second level.
+    Return the state rows from the first one that uses the level after the first.
 
     A run's first reference messages may reach its controller late (DDS
     discovery of a new publisher), so runs are aligned at the first step,
     after the wire has settled on the first level.
     """
     rows = np.array(states)
-    at = np.flatnonzero(rows[:, FIELD['reference']] == LEVELS[1])
+    at = np.flatnonzero(rows[:, FIELD['reference']] == LEVELS[2])
     assert len(at), 'the loop never saw the first step'
     assert np.all(rows[at[0] - 20:at[0], FIELD['reference']] == LEVELS[0]), \
         'the first level did not last a second before the step'
@@ -139,35 +143,53 @@ def test_a_recorded_reference_replays_on_time_into_a_fresh_loop(tmp_path):
                 assert f'playing {len(recorded_ns)} messages' in play.output()
             ros.spin_for(0.5)
 
-    # every recorded reference arrived, in order, with its recorded spacing
-    assert [v for v, _ in replayed] == recorded_values
+    # the recorded references arrived in order, with their recorded spacing; the
+    # test's own reader may be matched by discovery a moment after play started
+    # (play waits for its subscribers, but cannot know how many to expect):
+    # then the first few are missing here, never one in the middle
+    late = len(recorded_values) - len(replayed)
+    assert 0 <= late <= 40, late
+    assert [v for v, _ in replayed] == recorded_values[late:]
+    recorded_ns = recorded_ns[late:]
     played_ns = np.array([s for _, s in replayed])
-    error_ms = (np.diff(played_ns) - np.diff(recorded_ns)) * 1e-6
-    print(f'interval error: median {np.median(np.abs(error_ms)):.2f} ms, '
-          f'95th percentile {np.percentile(np.abs(error_ms), 95):.2f} ms, '
-          f'max {np.max(np.abs(error_ms)):.2f} ms over {len(error_ms)} intervals')
-    assert np.median(np.abs(error_ms)) < 2.0
-    assert np.percentile(np.abs(error_ms), 90) < 5.0
+    # each message's time against the recorded schedule (play keeps to it: a late
+    # wake-up delays that one message, not the ones after it)
+    offset = played_ns - recorded_ns
+    error_ms = np.abs(offset - np.median(offset)) * 1e-6
+    interval_ms = np.abs(np.diff(played_ns) - np.diff(recorded_ns)) * 1e-6
+    print(f'schedule error: median {np.median(error_ms):.2f} ms, 90th percentile '
+          f'{np.percentile(error_ms, 90):.2f} ms, max {np.max(error_ms):.2f} ms over '
+          f'{len(error_ms)} messages; interval error: median {np.median(interval_ms):.2f} ms, '
+          f'90th percentile {np.percentile(interval_ms, 90):.2f} ms')
+    assert np.median(error_ms) < 2.0 and np.median(interval_ms) < 2.0
+    assert np.percentile(error_ms, 90) < 5.0
     # the whole replay lasted as long as the recording
     assert abs((played_ns[-1] - played_ns[0]) - (recorded_ns[-1] - recorded_ns[0])) < 10e6
 
     old = _from_first_step(states[ns1])
     new = _from_first_step(states[ns2])
     n = min(len(old), len(new))
-    assert n > 20 * (RUN - 2 * PERIOD)
+    assert n > 20 * (RUN - 3 * PERIOD)
     force = FIELD['force']
     diff = new[:n, force] - old[:n, force]
-    rms = float(np.sqrt(np.mean(diff ** 2)))
     # the loop's noise: the recorded force about its own mean over the last
     # second of each level, when the loop has settled
     ref = old[:n, FIELD['reference']]
-    settled = [old[k - 20:k, force] for k in range(1, n) if ref[k] != ref[k - 1]]
-    noise = float(np.sqrt(np.mean([np.var(s) for s in settled])))
-    print(f'force: recorded swing {np.ptp(old[:n, force]):.3f} N, loop noise {noise:.4f} N, '
-          f'RMS difference of the replay {rms:.4f} N over {n} samples; '
-          f'max {np.max(np.abs(diff)):.4f} N')
+    steps = [k for k in range(1, n) if ref[k] != ref[k - 1]]
+    noise = float(np.sqrt(np.mean([np.var(old[k - 20:k, force]) for k in steps])))
+    # settled: not within a second after a step, where the sample on which a
+    # step lands (wall time, in either run) moves the trace by up to one sample
+    settled = np.ones(n, bool)
+    for k in [0] + steps:
+        settled[k:k + 20] = False
+    rms = float(np.sqrt(np.mean(diff[settled] ** 2)))
+    one_sample = float(np.max(np.abs(np.diff(old[:n, force]))))
+    print(f'force: recorded swing {np.ptp(old[:n, force]):.3f} N, loop noise {noise:.4f} N; '
+          f'replay differs by {rms:.4f} N RMS where settled ({settled.sum()} samples), '
+          f'at most {np.max(np.abs(diff)):.4f} N (largest one-sample change {one_sample:.4f} N)')
     assert np.ptp(old[:n, force]) > 2.0      # the reference moved the wire
     assert rms < 3.0 * noise, (rms, noise)
+    assert np.max(np.abs(diff)) < one_sample + 4.0 * noise
 
 
 def test_clock_beside_a_lockstep_plant_is_refused(tmp_path):
@@ -221,3 +243,26 @@ def test_bad_input_is_refused_with_one_line(tmp_path, params, message):
     assert play.proc.returncode == 2, out
     assert out.startswith('[play] error: ') and message in out, out
     assert 'Traceback' not in out
+
+
+def test_loop_starts_again_until_stopped(tmp_path):
+    ns = f'/play_loop_{os.getpid()}'
+    bag = tmp_path / 'ref'
+    ts = typestore()
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection(f'{ns}/reference', TYPES['reference'], typestore=ts)
+        for k in range(5):
+            w.write(c, 10**9 + k * 50_000_000,
+                    ts.serialize_cdr(ts.types[TYPES['reference']](data=float(k)),
+                                     TYPES['reference']))
+    got: List[float] = []
+    with RosTestNode() as ros:
+        ros.node.create_subscription(Float64, f'{ns}/reference', lambda m: got.append(m.data),
+                                     RECORD_QOS)
+        with NodeProcess('play', params={'bag': str(bag), 'loop': True, 'rate': 4.0}) as play:
+            # a pass lasts 0.05 s at rate 4: three passes are three times the bag in order
+            assert ros.spin_until(lambda: len(got) >= 15, 30.0), play.output()
+            assert play.alive()
+            assert play.stop() == 0, play.output()
+        assert 'looping' in play.output()
+    assert got[:15] == [0.0, 1.0, 2.0, 3.0, 4.0] * 3
