@@ -1,5 +1,5 @@
 """
-``sma_control.ident.bag_replay`` (what ``play`` replays) and ``view_channels`` (what ``view`` serves).
+``ident.bag_replay`` (what ``play`` replays) and ``view_channels`` (what ``view`` serves).
 
 Pure functions on real bags written with rosbags' Writer, and on real ROS
 messages: no node starts.
