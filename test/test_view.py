@@ -155,15 +155,23 @@ def test_a_websocket_client_sees_the_loop_as_it_was_published(tmp_path):
                     and 'view' in [i.node_name for i in
                                    node.get_subscriptions_info_by_topic(f'{ns}/{t}')]
                     for t in LOOP_TOPICS), 30.0), logs()
+                # /diagnostics flows from each node's start: compare what the view
+                # forwards from when the test has every publisher of it too
+                assert ros.spin_until(
+                    lambda: node.count_publishers(f'{ns}/diagnostics') >= 3, 30.0), logs()
                 ros.spin_for(0.3)
+                diagnostics_from = len(client.messages.get('/diagnostics', []))
                 for transition in (Transition.TRANSITION_CONFIGURE,
                                    Transition.TRANSITION_ACTIVATE):
                     assert change_state(ros, f'{ns}/sim_plant', transition, timeout=30.0), logs()
                 assert ros.spin_until(
                     lambda: len(seen['controller/state']) > 100
                     and seen['controller/state'][-1][0] >= 3.0, 120.0), logs()
+                # every channel, and a state row of the controller at work (a view
+                # behind a lockstep loop forwards its first rows, before the reference, first)
                 assert ros.spin_until(lambda: all(client.messages.get(c.channel)
-                                                  for c in CHANNELS), 20.0), \
+                                                  for c in CHANNELS) and any(
+                    m['kp'] is not None for m in client.messages['/controller/state']), 30.0), \
                     ({k: len(v) for k, v in client.messages.items()}, logs())
                 # what the client has now was published before now: the test's
                 # own node catches up on it while the loop runs on
@@ -197,7 +205,8 @@ def test_a_websocket_client_sees_the_loop_as_it_was_published(tmp_path):
             assert _values_equal(m[field], row[i]), (field, m[field], row[i])
     assert any(m['kp'] is not None for m in got['/controller/state'])
     statuses = {(s.name, s.message, s.level[0]) for a in seen['diagnostics'] for s in a.status}
-    for m in got['/diagnostics']:
+    assert len(got['/diagnostics']) > diagnostics_from
+    for m in got['/diagnostics'][diagnostics_from:]:
         for s in m['status']:
             assert (s['name'], s['message'], s['level']) in statuses
 
