@@ -226,3 +226,13 @@ def test_a_port_in_use_is_refused_with_a_clear_error():
             assert 'Address already in use' in second.output()
             assert 'Traceback' not in second.output()
         assert first.alive()
+
+
+def test_a_host_not_of_this_machine_is_refused_with_a_clear_error():
+    # 192.0.2.0/24 is reserved for documentation (RFC 5737): no machine has it
+    with NodeProcess('view', params={'host': '192.0.2.1', 'port': 0}) as view:
+        view.proc.wait(30.0)
+    out = view.output()
+    assert view.proc.returncode == 2, out
+    assert '[view] error: cannot serve on 192.0.2.1:0: ' in out
+    assert 'host must be an address of this machine' in out and 'Traceback' not in out

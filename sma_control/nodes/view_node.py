@@ -73,9 +73,11 @@ class ViewNode(Node):
                 context=self._foxglove)
         except RuntimeError as exc:
             reason = str(exc).split(': ', 1)[-1]
-            raise ConfigurationError(
-                f'cannot serve on {host}:{port}: {reason}; another view (or foxglove_bridge) '
-                f'may hold the port: choose another with -p port:=N') from None
+            hint = ('another view (or foxglove_bridge) may hold the port: choose another with '
+                    '-p port:=N' if 'in use' in reason else
+                    'host must be an address of this machine (127.0.0.1, 0.0.0.0 for every '
+                    'interface, or one of its own)')
+            raise ConfigurationError(f'cannot serve on {host}:{port}: {reason}; {hint}') from None
         self.url = f'ws://{host}:{self._server.port}'
         self._namespace = self.get_namespace().rstrip('/')
         self._resolved: Dict[str, str] = {}
