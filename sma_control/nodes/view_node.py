@@ -79,7 +79,6 @@ class ViewNode(Node):
                     'interface, or one of its own)')
             raise ConfigurationError(f'cannot serve on {host}:{port}: {reason}; {hint}') from None
         self.url = f'ws://{host}:{self._server.port}'
-        self._namespace = self.get_namespace().rstrip('/')
         self._resolved: Dict[str, str] = {}
         self._present: Dict[str, bool] = {}
         self._said_waiting = False
