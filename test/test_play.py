@@ -189,7 +189,18 @@ def test_a_recorded_reference_replays_on_time_into_a_fresh_loop(tmp_path):
           f'at most {np.max(np.abs(diff)):.4f} N (largest one-sample change {one_sample:.4f} N)')
     assert np.ptp(old[:n, force]) > 2.0      # the reference moved the wire
     assert rms < 3.0 * noise, (rms, noise)
-    assert np.max(np.abs(diff)) < one_sample + 4.0 * noise
+    assert np.max(np.abs(diff[settled])) < one_sample + 4.0 * noise
+    # after each step, aligned on the sample the step landed on in each run (on
+    # wall time a loaded machine can land it a sample or two apart), the two
+    # answers to the step are the same within the noise
+    new_ref = new[:n, FIELD['reference']]
+    new_steps = [k for k in range(1, n) if new_ref[k] != new_ref[k - 1]]
+    assert len(new_steps) == len(steps), (steps, new_steps)
+    for k_old, k_new in zip(steps, new_steps):
+        assert abs(k_new - k_old) <= 5, (k_old, k_new)
+        m = min(20, n - k_old, n - k_new)
+        answer = new[k_new:k_new + m, force] - old[k_old:k_old + m, force]
+        assert np.max(np.abs(answer)) < one_sample + 4.0 * noise, (k_old, k_new, answer)
 
 
 def test_clock_beside_a_lockstep_plant_is_refused(tmp_path):
