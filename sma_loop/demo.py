@@ -32,6 +32,7 @@ from sma_control.rosutil import cli
 from sma_control.rosutil.runner import ConfigurationError, init_ros
 from sma_control.trajectories import paper_trajectories, Trajectory
 from sma_loop.engine import LoopController, run_loop, WirePlant
+from sma_loop.run_bag import RunBag
 
 PRESETS = ('paper_rig', 'flexinol_ht')
 #: controller name -> (model file kind, use the deadband option)
@@ -45,13 +46,16 @@ CONTROLLERS = {
 PRESET_FILES = {'paper_rig': 'sim', 'flexinol_ht': 'flexinol'}
 TRAJECTORIES = tuple(paper_trajectories())
 ENGINES = ('dds', 'inprocess')
+#: the folder of output_dir that holds one bag per run
+BAGS = 'bags'
 
 PURPOSE = ('Linear against gain-scheduled PI and the hysteresis-model controller on the '
            'simulated wire: for every preset, trajectory (the paper\'s Figs. 6-9) and '
            'controller it runs sim_plant, controller and reference on simulated time (the '
            'real nodes over DDS in lockstep, or in process with engine:=inprocess), prints a '
-           'table of step and tracking metrics and writes table.md, metrics.csv, traces.npz '
-           'and one PNG per preset and trajectory to output_dir.')
+           'table of step and tracking metrics and writes table.md, metrics.csv, traces.npz, '
+           'one PNG per preset and trajectory and one rosbag2 bag per run (bags/) to '
+           'output_dir.')
 
 SPECS = (
     ParamSpec('output_dir', 'demo_output', 'directory for the table, CSV, traces and PNGs'),
@@ -74,6 +78,7 @@ SPECS = (
     ParamSpec('poles', [0.0], 'closed-loop poles [lambda1, lambda2] for every controller '
               '([0.0]: those of the model files)', element_type=float),
     ParamSpec('plots', True, 'write the PNG plots'),
+    ParamSpec('bags', True, 'write every run as a rosbag2 bag (MCAP) in output_dir/bags/'),
     ParamSpec('engine', 'dds', "'dds': the real nodes over DDS in lockstep; 'inprocess': "
               'the same loops in this process (the core around the simulated wire, the '
               "nodes' timing, the same traces)", constraints=' | '.join(ENGINES)),
@@ -208,6 +213,8 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
             models[preset, controller] = params
     out = options['output_dir']
     os.makedirs(out, exist_ok=True)
+    if options['bags']:
+        os.makedirs(os.path.join(out, BAGS), exist_ok=True)
     progress = Progress(len(runs))
     scores: List[Score] = []
     traces: Dict[Tuple[str, str], Dict[str, Trace]] = {}
@@ -217,11 +224,13 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     for preset, trajectory, controller in runs:
         label = f'{preset} {trajectory.name} {controller}'
         t0 = time.monotonic()
+        bag = (os.path.join(out, BAGS, f'{preset}_{trajectory.name}_{controller}')
+               if options['bags'] else None)
         try:
             trace = run_one(
                 options['engine'], preset, models[preset, controller], trajectory,
                 options['seed'],
-                lambda t, label=label, d=trajectory.duration: progress.show(label, t, d))
+                lambda t, label=label, d=trajectory.duration: progress.show(label, t, d), bag)
         except KeyboardInterrupt:
             interrupted = True
             stream.write(f'\n[demo] interrupted during {label}: results of the '
@@ -252,7 +261,8 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
             plot_runs(by_controller, f'{chosen[name].title} - {preset}', path,
                       chosen[name].warmup)
     stream.write(f'wrote {out}/table.md, metrics.csv, traces.npz'
-                 + (' and one PNG per preset and trajectory' if options['plots'] else '')
+                 + (', one PNG per preset and trajectory' if options['plots'] else '')
+                 + (f', one bag per run in {BAGS}/' if options['bags'] else '')
                  + '\n')
     if interrupted:
         raise KeyboardInterrupt
@@ -260,22 +270,27 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
 
 
 def run_one(engine: str, preset: str, controller: Dict[str, object], trajectory: Trajectory,
-            seed: int, progress) -> Trace:
-    """Run one closed loop on ``engine`` (dds | inprocess) and return its trace."""
+            seed: int, progress, bag: Optional[str] = None) -> Trace:
+    """Run one closed loop on ``engine`` (dds or inprocess); return its trace, write ``bag``."""
     if engine == 'inprocess':
         try:
             loop = LoopController.from_parameters(controller)
         except ValueError as exc:
             raise ConfigurationError(f'controller parameters: {exc}') from exc
-        result = run_loop(loop, WirePlant(preset, seed), trajectory.waveform,
-                          trajectory.duration)
+        run_bag = RunBag(bag) if bag else None
+        try:
+            result = run_loop(loop, WirePlant(preset, seed), trajectory.waveform,
+                              trajectory.duration, bag=run_bag)
+        finally:
+            if run_bag is not None:
+                run_bag.close()
         if result.failure:
             raise RuntimeError(f'{preset} {trajectory.name}: the run stopped at '
                                f'{result.samples} samples: {result.failure}')
         return result.trace
     from sma_loop.lockstep import LoopSetup, run_closed_loop
     return run_closed_loop(LoopSetup(preset, controller, trajectory.waveform,
-                                     trajectory.duration, seed), progress)
+                                     trajectory.duration, seed), progress, bag=bag)
 
 
 def summary(scores: Sequence[Score]) -> str:

@@ -36,7 +36,7 @@ exception.
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 import math
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple, TYPE_CHECKING
 
 from sma_control.core.controller_kinds import AnyConfig
 from sma_control.core.parameters import (config_from_parameters,
@@ -50,6 +50,9 @@ from sma_hw.backends import SimulatedRig
 from sma_hw.plant.faults import FaultSpec
 from sma_hw.plant.presets import preset
 from sma_hw.safety import SafetyConfig, SafetySupervisor
+
+if TYPE_CHECKING:                      # a run's bag, only when one is asked for
+    from sma_loop.run_bag import RunBag
 
 #: sim_plant's and reference's default rates [Hz]
 SAMPLE_RATE = 20.0
@@ -211,8 +214,13 @@ class LoopResult:
 
 def run_loop(controller: LoopController, plant: Plant, waveform: Waveform, duration: float,
              sample_rate: float = SAMPLE_RATE,
-             reference_rate: float = REFERENCE_RATE) -> LoopResult:
-    """Run ``duration`` s of simulated time: samples up to the first stamped at or after it."""
+             reference_rate: float = REFERENCE_RATE, bag: Optional['RunBag'] = None) -> LoopResult:
+    """
+    Run ``duration`` s of simulated time: samples up to the first stamped at or after it.
+
+    ``bag`` (a ``sma_loop.run_bag.RunBag``) gets every sample and reference as
+    the nodes would publish them.
+    """
     if not (sample_rate > 0.0 and reference_rate > 0.0 and duration >= 0.0):
         raise ValueError(f'rates must be > 0 Hz and duration >= 0 s, got {sample_rate}, '
                          f'{reference_rate}, {duration}')
@@ -253,12 +261,16 @@ def run_loop(controller: LoopController, plant: Plant, waveform: Waveform, durat
                 refs.append(row[1])
                 forces.append(force)
                 currents.append(current)
+        if bag is not None:
+            bag.sample(ns, force, row, current)
         if supervisor.notes:
             supervisor.drain_notes()
         if ns >= next_tick:                            # the reference node's timer
             if start_ns is None:
                 start_ns = ns
             published = value((ns - start_ns) * 1e-9)
+            if bag is not None:
+                bag.reference(ns, published)
             next_tick += tick_ns
             if next_tick < ns:
                 next_tick += (1 + (ns - next_tick - 1) // tick_ns) * tick_ns

@@ -20,11 +20,12 @@ from dataclasses import dataclass, field
 import os
 import tempfile
 import time
-from typing import Any, Callable, Dict, List, Optional
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 import yaml
@@ -32,7 +33,7 @@ import yaml
 from sma_control.nodes.controller_node import STATE_FIELDS
 from sma_control.report import Trace
 from sma_control.rosutil import topics
-from sma_control.rosutil.qos import SENSOR_QOS
+from sma_control.rosutil.qos import DIAGNOSTICS_QOS, SENSOR_QOS
 from sma_control.trajectories import Waveform
 
 #: wall seconds without a new force sample before a run is declared stalled
@@ -123,7 +124,27 @@ def _node_classes():
     return SimPlantNode, ControllerNode
 
 
-def _params_file(namespace: str, setup: LoopSetup) -> str:
+def _loop_topics(namespace: str) -> Dict[str, Tuple[str, QoSProfile]]:
+    """Return the loop's topics as resolved in ``namespace``: (type, offered QoS)."""
+    return {f'{namespace}/{topics.FORCE}': ('geometry_msgs/msg/WrenchStamped', SENSOR_QOS),
+            f'{namespace}/{topics.REFERENCE}': ('std_msgs/msg/Float64', SENSOR_QOS),
+            f'{namespace}/{topics.CURRENT_COMMAND}': ('std_msgs/msg/Float64', SENSOR_QOS),
+            f'{namespace}/{topics.CURRENT}': ('std_msgs/msg/Float64', SENSOR_QOS),
+            f'{namespace}/controller/state': ('std_msgs/msg/Float64MultiArray', SENSOR_QOS),
+            f'{namespace}/diagnostics': ('diagnostic_msgs/msg/DiagnosticArray',
+                                         DIAGNOSTICS_QOS)}
+
+
+def _record_node(namespace: str):
+    """Return a ``record`` node filing the loop's topics without the run's namespace."""
+    from sma_control.nodes.record_node import RecordNode
+
+    def in_bag(name: str) -> str:
+        return name[len(namespace):] if name.startswith(namespace + '/') else name
+    return RecordNode(topic_in_bag=in_bag, known=_loop_topics(namespace))
+
+
+def _params_file(namespace: str, setup: LoopSetup, bag: Optional[str] = None) -> str:
     """Write the run's parameters, keyed by fully qualified node names."""
     w = setup.waveform
     # autostart (the default) configures and activates the lifecycle node at once
@@ -138,6 +159,8 @@ def _params_file(namespace: str, setup: LoopSetup) -> str:
         f'{namespace}/controller': {'ros__parameters': setup.controller},
         f'{namespace}/reference': {'ros__parameters': reference},
     }
+    if bag:
+        content[f'{namespace}/record'] = {'ros__parameters': {'output': bag}}
     handle = tempfile.NamedTemporaryFile('w', prefix='sma_demo_', suffix='.yaml', delete=False)
     with handle:
         yaml.safe_dump(content, handle)
@@ -145,10 +168,14 @@ def _params_file(namespace: str, setup: LoopSetup) -> str:
 
 
 def run_closed_loop(setup: LoopSetup, progress: Optional[Progress] = None,
-                    progress_every: float = 1.0) -> Trace:
-    """Run ``setup`` for ``setup.duration`` simulated seconds and return its trace."""
+                    progress_every: float = 1.0, bag: Optional[str] = None) -> Trace:
+    """
+    Run ``setup`` for ``setup.duration`` simulated seconds and return its trace.
+
+    ``bag``: also record the loop's topics there (a new folder), as ``record`` does.
+    """
     namespace = f'/sma_demo_{os.getpid()}'
-    params = _params_file(namespace, setup)
+    params = _params_file(namespace, setup, bag)
     args = ['--ros-args', '--params-file', params, '-r', f'__ns:={namespace}',
             '-r', f'{topics.CLOCK}:={namespace}/clock',
             '-r', f'{topics.DIAGNOSTICS}:={namespace}/diagnostics',
@@ -162,10 +189,13 @@ def run_closed_loop(setup: LoopSetup, progress: Optional[Progress] = None,
         plant_class, controller_class = _node_classes()
         from sma_control.nodes.reference_node import ReferenceNode
         recorder = Recorder()
-        nodes = [recorder, controller_class(), ReferenceNode(), plant_class()]
+        nodes = [recorder] + ([_record_node(namespace)] if bag else []) \
+            + [controller_class(), ReferenceNode(), plant_class()]
         for node in nodes:
             executor.add_node(node)
         _spin_until(executor, recorder, setup.duration, progress, progress_every)
+        if bag:
+            _drain(executor, nodes[1], f'{namespace}/controller/state', len(recorder.time))
         return recorder.trace()
     finally:
         for node in nodes:
@@ -177,6 +207,15 @@ def run_closed_loop(setup: LoopSetup, progress: Optional[Progress] = None,
             node.destroy_node()
         rclpy.shutdown()
         os.unlink(params)
+
+
+def _drain(executor: SingleThreadedExecutor, record, state_topic: str, rows: int) -> None:
+    """Spin until ``record`` has every state row the run's recorder got (the bag whole)."""
+    end = time.monotonic() + STALL_TIMEOUT
+    entry = record.recorded.get(state_topic)
+    while (entry is None or entry.count < rows) and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+        entry = record.recorded.get(state_topic)
 
 
 def _spin_until(executor: SingleThreadedExecutor, recorder: Recorder, duration: float,

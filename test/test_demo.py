@@ -5,6 +5,9 @@ import os
 
 import numpy as np
 import pytest
+from rosbags.rosbag2 import Reader
+
+from sma_control.ident.bag_io import read_bag, typestore
 
 from sma_control.rosutil.node_process import NodeProcess
 from sma_loop.lockstep import LoopSetup, run_closed_loop
@@ -63,6 +66,32 @@ def test_quick_demo_prints_the_table_and_writes_plots(tmp_path):
     assert sorted(again.files) == sorted(traces.files)
     for name in traces.files:
         assert np.array_equal(again[name], traces[name]), name
+
+    # every run is a bag, on both engines; the controller's rows are the same in both
+    assert 'one bag per run in bags/' in text
+    for run in ('paper_rig_steps_linear', 'paper_rig_sine_0.1Hz_gain_scheduled'):
+        over_dds, in_process = _state_rows(out / 'bags' / run), _state_rows(fast / 'bags' / run)
+        assert set(over_dds) == {'/force', '/reference', '/current_command', '/current',
+                                 '/controller/state', '/diagnostics'}, run
+        assert len(over_dds['/controller/state']) > 400
+        assert np.array_equal(over_dds['/controller/state'], in_process['/controller/state'],
+                              equal_nan=True), run
+        assert len(read_bag(str(out / 'bags' / run)).force.value) > 400
+
+
+def _state_rows(folder) -> dict:
+    """Return {topic: state rows (for ~/state) or message count} of a demo bag."""
+    ts = typestore()
+    found = {}
+    with Reader(folder) as reader:
+        for conn in reader.connections:
+            found[conn.topic] = conn.msgcount
+        rows = [ts.deserialize_cdr(raw, 'std_msgs/msg/Float64MultiArray').data
+                for _, _, raw in reader.messages(
+                    connections=[c for c in reader.connections
+                                 if c.topic == '/controller/state'])]
+    found['/controller/state'] = np.array(rows)
+    return found
 
 
 def test_the_hysteresis_row_runs_each_preset_on_its_own_model(tmp_path):

@@ -65,6 +65,8 @@ STATE_FIELDS = (
     'slope',        # hysteresis: branch slope dF/dtheta [N per unit theta], before the floor
     'model_force',  # N, hysteresis: the model's force at its memory (before this command)
 )
+#: the field names as ``~/state`` carries them in ``layout.dim[0].label``
+STATE_LABEL = ','.join(STATE_FIELDS)
 #: index of the command [A] in a state row
 COMMAND = STATE_FIELDS.index('command')
 

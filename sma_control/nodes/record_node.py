@@ -17,10 +17,11 @@ namespace (``-r __ns:=/left_wire`` records that wire's loop).
 """
 from dataclasses import dataclass
 import importlib
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional, Tuple
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 
 from sma_control.output_files import check_new_folder, OutputError
 from sma_control.ident.rosbag_writer import BagWriter, BagWriterError, Connection, STORAGE_NAMES
@@ -89,8 +90,20 @@ class Recorded:
 class RecordNode(Node):
     """Subscribe to each topic as it appears and file every message in the bag."""
 
-    def __init__(self, **node_kwargs) -> None:
+    def __init__(self, topic_in_bag: Callable[[str], str] = str,
+                 known: Optional[Dict[str, Tuple[str, QoSProfile]]] = None,
+                 **node_kwargs) -> None:
+        """
+        Create the bag and look for the topics.
+
+        For a caller that runs the publishers itself (a lockstep loop in one
+        process): ``topic_in_bag`` maps a resolved name to the name filed in
+        the bag (the run's namespace taken off), and ``known`` names topics
+        (as resolved) to subscribe to at once, with their type and the QoS
+        their publishers offer, before any publisher exists.
+        """
         super().__init__('record', **node_kwargs)
+        self._topic_in_bag = topic_in_bag
         self._diagnostics = DiagnosticsPublisher(self)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery = None
@@ -108,6 +121,9 @@ class RecordNode(Node):
         self.create_timer(TICK_PERIOD, self.bag.tick, clock=self._steady)
         self.get_logger().info(f"recording into {v['output']} ({v['storage']}): "
                                f"{', '.join(self.wanted)}")
+        for name, (msgtype, qos) in (known or {}).items():
+            if name in self.wanted:
+                self._subscribe(name, msgtype, [qos])
         self._discover()
 
     def _apply(self, values: Values) -> None:
@@ -136,7 +152,7 @@ class RecordNode(Node):
     def _subscribe(self, name: str, msgtype: str, offered: list) -> None:
         try:
             cls = message_class(msgtype)
-            conn = self.bag.add_connection(name, msgtype,
+            conn = self.bag.add_connection(self._topic_in_bag(name), msgtype,
                                            offered_qos_profiles=[qos_dict(q) for q in offered])
         except (ImportError, BagWriterError) as exc:
             self._refuse(name, f'cannot be recorded: {exc}')
@@ -174,8 +190,7 @@ class RecordNode(Node):
         bag, self.bag = self.bag, None
         bag.close()
         total = sum(e.count for e in self.recorded.values())
-        print(f'[record] {total} messages on {len(self.recorded)} topics in {bag.path}',
-              flush=True)
+        self.get_logger().info(f'{total} messages on {len(self.recorded)} topics in {bag.path}')
 
 
 main = main_for(RecordNode)
