@@ -126,20 +126,30 @@ def test_an_earlier_result_is_refused_unless_overwrite(tmp_path):
               'engine': 'inprocess'}
     code, text = run_demo(params)
     assert code == 0, text
-    first = {p.name: p.read_bytes() for p in out.iterdir()}
+    first = _contents(out)
     assert set(first) == {'table.md', 'metrics.csv', 'traces.npz', 'paper_rig_steps.png',
-                          'paper_rig_sine_0.1Hz.png'}
+                          'paper_rig_sine_0.1Hz.png', 'bags/paper_rig_steps_linear',
+                          'bags/paper_rig_sine_0.1Hz_linear'}
     code, text = run_demo(dict(params, trajectories=['steps']))
     assert code == 1, text
     assert f'[demo] error: output_dir folder {out} already has' in text
     assert '(set overwrite:=true to replace them)' in text and '[ 1/1]' not in text
-    assert {p.name: p.read_bytes() for p in out.iterdir()} == first
+    assert _contents(out) == first
     code, text = run_demo(dict(params, trajectories=['steps'], overwrite=True))
     assert code == 0, text
-    # the earlier run's sine plot is gone: no result beside a table that lacks it
-    assert sorted(p.name for p in out.iterdir()) == [
-        'metrics.csv', 'paper_rig_steps.png', 'table.md', 'traces.npz']
+    # the earlier run's sine plot and bag are gone: no result beside a table that lacks it
+    assert sorted(_contents(out)) == [
+        'bags/paper_rig_steps_linear', 'metrics.csv', 'paper_rig_steps.png', 'table.md',
+        'traces.npz']
     assert len((out / 'metrics.csv').read_text().splitlines()) == 2
+
+
+def _contents(out) -> dict:
+    """Return {name: bytes} of a demo's files, and {bags/run: its files' bytes} of its bags."""
+    found = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    for bag in (out / 'bags').iterdir() if (out / 'bags').is_dir() else ():
+        found[f'bags/{bag.name}'] = {f.name: f.read_bytes() for f in bag.iterdir()}
+    return found
 
 
 @pytest.mark.parametrize('params,message', [
