@@ -19,7 +19,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64
 
 from sma_control.rosutil import topics
-from sma_control.rosutil.params import ParameterSet, ParamSpec
+from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 
@@ -35,7 +35,7 @@ class LockstepPlantNode(Node):
     """Force out, wait for the command, next force out."""
 
     def __init__(self) -> None:
-        super().__init__('lockstep_plant')
+        super().__init__('lockstep_plant', **node_options())
         values = {}
         ParameterSet(self, SPECS, lambda v: None if v['sample_rate'] > 0.0
                      else 'sample_rate must be > 0 Hz', values.update)

@@ -110,10 +110,16 @@ class OrderedExecutor(SingleThreadedExecutor):
             self._order.append(node)
         return added
 
+    def remove_node(self, node: Node) -> None:
+        """Remove ``node`` (and its place in the order)."""
+        super().remove_node(node)
+        if node in self._order:
+            self._order.remove(node)
+
     def get_nodes(self) -> List[Node]:
-        """Return the nodes in the order they were added."""
-        with self._nodes_lock:
-            return [n for n in self._order if n in self._nodes]
+        """Return the nodes in the order they were added (rclpy's own list, ordered)."""
+        present = set(super().get_nodes())
+        return [n for n in self._order if n in present]
 
 
 def _node_classes():

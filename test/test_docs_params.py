@@ -213,7 +213,7 @@ def test_module_specs_are_what_the_rig_nodes_declare(module, cls):
                                  parameter_overrides=[Parameter('autostart', value=False)])
         try:
             declared = {name: node.get_parameter(name).value
-                        for name in node._parameters if name not in RCLPY_OWNED}
+                        for name in node.list_parameters([], 0).names if name not in RCLPY_OWNED}
         finally:
             node.destroy_node()
     finally:

@@ -55,7 +55,7 @@ def test_a_failing_transition_writes_zero_in_on_error(rig, monkeypatch):
     monkeypatch.setattr(node, '_stop', broken_stop)
     assert node.trigger_deactivate() == TransitionCallbackReturn.ERROR
     assert emu.last_received_current == 0.0          # written by on_error
-    assert node._state_machine.current_state[1] == 'unconfigured'
+    assert node.lifecycle_state.label == 'unconfigured'
     assert node.backend is None                      # the port was released
     node._on_command(Float64(data=0.25))
     assert emu.last_received_current == 0.0          # and nothing is applied any more
@@ -66,7 +66,7 @@ def test_runner_shutdown_hook_writes_zero_first_then_finalizes(rig):
     heat(emu, node)
     node.on_shutdown()                               # what the runner calls on a signal
     assert emu.last_received_current == 0.0
-    assert node._state_machine.current_state[1] == 'finalized'
+    assert node.lifecycle_state.label == 'finalized'
     node.on_shutdown()                               # a second call is harmless
 
 
@@ -76,6 +76,6 @@ def test_driver_failure_during_a_command_deactivates_after_max_errors(rig):
     emu.faults.drop = 1.0
     for _ in range(node.params.values['max_driver_errors']):
         node._on_command(Float64(data=0.3))
-    assert node._state_machine.current_state[1] == 'inactive'
+    assert node.lifecycle_state.label == 'inactive'
     assert 'driver failed' in node.diagnostics.message
     assert emu.current == 0.0        # the 0 A frame got through even though replies did not

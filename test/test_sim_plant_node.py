@@ -133,6 +133,10 @@ def test_wall_time_default_lifecycle_limits_and_plant_overrides():
         assert rig.state() == 'active'                 # autostart is true for sim_plant
         assert not rig.transition_id(Transition.TRANSITION_CONFIGURE)   # invalid from active
         assert rig.state() == 'active' and sim.alive()
+        refused = ("transition 1 'configure' refused: not available from 'active' "
+                   "(available: 4 'deactivate', 7 'shutdown')")
+        assert ros.spin_until(lambda: refused in sim.output(), 5.0), sim.output()
+        assert 'No transition matching' not in sim.output()       # rcl never saw the id
         assert ros.spin_until(lambda: len(rig.forces) >= 3, 5.0)
         n = len(rig.forces)
         ros.spin_for(1.0)

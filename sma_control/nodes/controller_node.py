@@ -37,7 +37,7 @@ from sma_control.core.supervisor import (COMMAND, ERROR as STATUS_ERROR, gain_ra
                                          Status, WARN as STATUS_WARN)
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 
@@ -152,7 +152,7 @@ class ControllerNode(Node):
     """Subscribe ``force`` and ``reference``, publish ``current_command`` and ``~/state``."""
 
     def __init__(self) -> None:
-        super().__init__('controller')
+        super().__init__('controller', **node_options())
         self._supervisor: Optional[InputSupervisor] = None
         self._applied: Optional[Values] = None   # the parameters in use (for change logs)
         self._watchdog = None

@@ -44,7 +44,7 @@ from sma_control.ident.experiment import DesignError, Experiment, ExperimentPlan
 from sma_control.ident.staircase import StaircaseDesign
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError, main_for
 
@@ -131,7 +131,7 @@ class ExciteNode(Node):
     """Send the experiment's commands, record force/current/current_command, close the bag."""
 
     def __init__(self) -> None:
-        super().__init__('excite')
+        super().__init__('excite', **node_options())
         self.bag: Optional[ExperimentBag] = None
         self.params = ParameterSet(self, SPECS, _validate, self._apply)
         v = self.params.values

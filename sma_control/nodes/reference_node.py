@@ -21,7 +21,7 @@ from std_msgs.msg import Float64
 
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, OK
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 from sma_control.trajectories import validate_waveform, Waveform, WAVEFORMS
@@ -91,7 +91,7 @@ class ReferenceNode(Node):
     """Publish ``Waveform.value`` at ``rate`` on the node clock."""
 
     def __init__(self, **node_kwargs) -> None:
-        super().__init__('reference', **node_kwargs)
+        super().__init__('reference', **node_options(**node_kwargs))
         self._pub = self.create_publisher(Float64, topics.REFERENCE, SENSOR_QOS)
         self._diagnostics = DiagnosticsPublisher(self)
         self._timer = None

@@ -8,15 +8,17 @@ atomic set of many) only if the node's ``validate`` function accepts the
 whole candidate set: an invalid set is refused with its reason and changes
 nothing.  The node rebuilds its pure-python configuration in ``apply``.
 
-At start, before anything is declared, an integer override for a double
-parameter (``-p current_gain:=8190``) is taken as that double; after the
-node's last ``ParameterSet`` is declared, an override (``-p``, or a
-``--params-file`` entry under a key rcl applies to this node) naming a
-parameter the node does not declare is refused with the nearest declared
-name, so a typo never runs silently on a default.
+At start, an integer override for a double parameter
+(``-p current_gain:=8190``) is taken as that double; after the node's last
+``ParameterSet`` is declared, an override (``-p``, or a ``--params-file``
+entry under a key rcl applies to this node) naming a parameter the node does
+not declare is refused with the nearest declared name, so a typo never runs
+silently on a default.  Both read the overrides through public rclpy API: a
+node with a ``ParameterSet`` is created with ``node_options()``.
 """
 from dataclasses import dataclass
 import difflib
+import weakref
 from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tuple
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,
@@ -111,41 +113,64 @@ def _plain(value: Any) -> Any:
 USE_SIM_TIME = 'use_sim_time'
 
 
-#: parameters rclpy declares by itself when asked to (per-topic QoS overrides)
+#: parameters rclpy declares by itself (the clock source, the type description
+#: service, per-topic QoS overrides): neither taken nor refused here
+_RCLPY_OWNED = (USE_SIM_TIME, 'start_type_description_service')
 _RCLPY_PREFIXES = ('qos_overrides.',)
 
 
-def _overrides(node: Node) -> Dict[str, Parameter]:
+def node_options(**kwargs: Any) -> Dict[str, Any]:
     """
-    Return the overrides rcl applies to ``node``: ``-p`` and ``--params-file`` entries.
+    Return the keyword arguments for ``Node.__init__`` of a node with a ``ParameterSet``.
 
-    rclpy keeps them from node creation on (its own matching of node name,
-    namespace, ``/**`` and wildcards, so keys for other nodes are not there)
-    and uses them when a parameter is declared.
+    ``automatically_declare_parameters_from_overrides``: rclpy declares every
+    override (``-p``, a ``--params-file`` entry under a key rcl applies to
+    this node, ``parameter_overrides=``) at creation, with its own matching
+    of names, namespaces and wildcards, so that ``ParameterSet`` reads them
+    through public API (``list_parameters``, ``get_parameter``) and
+    redeclares each with its descriptor.
     """
-    overrides = getattr(node, '_parameter_overrides', None)
-    if not isinstance(overrides, dict):
-        raise RuntimeError('this rclpy keeps no Node._parameter_overrides: the start-up '
-                           'parameter checks of sma_control.rosutil.params need porting')
-    return overrides
+    return {'automatically_declare_parameters_from_overrides': True, **kwargs}
 
 
-def _take_integers_as_doubles(node: Node, specs: Sequence[ParamSpec]) -> None:
-    """Turn an integer override of a double (array) parameter into that double (array)."""
-    overrides = _overrides(node)
-    for spec in specs:
-        given = overrides.get(spec.name)
-        if given is None:
-            continue
-        wanted = spec.parameter_type()
-        if (wanted == ParameterType.PARAMETER_DOUBLE
-                and given.type_ == Parameter.Type.INTEGER):
-            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE,
-                                             float(given.value))
-        elif (wanted == ParameterType.PARAMETER_DOUBLE_ARRAY
-                and given.type_ == Parameter.Type.INTEGER_ARRAY):
-            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
-                                             [float(v) for v in given.value])
+class _Overrides:
+    """The overrides rclpy declared at a node's creation, until a ParameterSet takes them."""
+
+    def __init__(self, node: Node) -> None:
+        names = node.list_parameters([], 0).names
+        self.left: Dict[str, Parameter] = {
+            name: node.get_parameter(name) for name in names
+            if name not in _RCLPY_OWNED and not name.startswith(_RCLPY_PREFIXES)}
+
+    def take(self, node: Node, name: str) -> Optional[Parameter]:
+        """Undeclare the override ``name`` (so it is declared with its spec); return it."""
+        given = self.left.pop(name, None)
+        if given is not None:
+            node.undeclare_parameter(name)
+        return given
+
+
+_OVERRIDES: 'weakref.WeakKeyDictionary[Node, _Overrides]' = weakref.WeakKeyDictionary()
+
+
+def _overrides(node: Node) -> _Overrides:
+    """Return ``node``'s overrides (read once, before its first ParameterSet declares)."""
+    if node not in _OVERRIDES:
+        _OVERRIDES[node] = _Overrides(node)
+    return _OVERRIDES[node]
+
+
+def _as_double(spec: ParamSpec, given: Optional[Parameter]) -> Optional[Any]:
+    """Return an integer override of a double (array) parameter as that double, else None."""
+    if given is None:
+        return None
+    wanted = spec.parameter_type()
+    if wanted == ParameterType.PARAMETER_DOUBLE and given.type_ == Parameter.Type.INTEGER:
+        return float(given.value)
+    if (wanted == ParameterType.PARAMETER_DOUBLE_ARRAY
+            and given.type_ == Parameter.Type.INTEGER_ARRAY):
+        return [float(v) for v in given.value]
+    return None
 
 
 def nearest_name(name: str, known: Iterable[str]) -> Optional[str]:
@@ -161,11 +186,9 @@ def nearest_name(name: str, known: Iterable[str]) -> Optional[str]:
 
 def unknown_parameters(node: Node) -> List[str]:
     """Return one message per override naming a parameter ``node`` does not declare."""
-    declared = node.list_parameters([], 0).names
+    declared = [n for n in node.list_parameters([], 0).names if n not in _overrides(node).left]
     messages = []
-    for name in sorted(_overrides(node)):
-        if node.has_parameter(name) or name.startswith(_RCLPY_PREFIXES):
-            continue
+    for name in sorted(_overrides(node).left):
         near = nearest_name(name, declared)
         messages.append(f'unknown parameter {name!r}'
                         + (f' (did you mean {near!r}?)' if near else ''))
@@ -196,10 +219,17 @@ class ParameterSet:
         self._specs = {s.name: s for s in specs}
         self._validate = validate
         self._apply = apply
-        _take_integers_as_doubles(node, specs)
+        overrides = _overrides(node)
+        rows, doubles = [], []
+        for spec in specs:
+            as_double = _as_double(spec, overrides.take(node, spec.name))
+            if as_double is None:     # rclpy applies the override, type-checked
+                rows.append((spec.name, spec.declared_default(), spec.descriptor()))
+            else:
+                doubles.append((spec.name, as_double, spec.descriptor()))
         try:
-            declared = node.declare_parameters(
-                '', [(s.name, s.declared_default(), s.descriptor()) for s in specs])
+            declared = node.declare_parameters('', rows)
+            declared += node.declare_parameters('', doubles, ignore_override=True)
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             # e.g. '-p offset:=7' for a double: a message, not a traceback
             raise ConfigurationError(f'invalid parameters: {exc}') from exc

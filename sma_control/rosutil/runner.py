@@ -25,14 +25,13 @@ from typing import Callable, List, Optional, Sequence, Type
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from sma_control.rosutil import cli
 from sma_control.rosutil.errors import ConfigurationError
-from sma_control.rosutil.params import (ParameterSet, ParamSpec, refuse_unknown_parameters,
-                                        Validator)
+from sma_control.rosutil.params import (node_options, ParameterSet, ParamSpec,
+                                        refuse_unknown_parameters, Validator)
 
 #: seconds between checks for SIGINT/SIGTERM while idle
 SIGNAL_LATENCY = 0.05
@@ -43,10 +42,15 @@ EXIT_INTERRUPTED = 130
 
 
 def init_ros(argv: List[str], **kwargs) -> None:
-    """``rclpy.init``; bad ROS arguments (``-p x``, a broken params file): ConfigurationError."""
+    """
+    ``rclpy.init``; bad ROS arguments (``-p x``, a broken params file): ConfigurationError.
+
+    rclpy raises its ``RCLError`` there, which it does not export; it is a
+    ``RuntimeError`` (``test_rclpy_api.py`` checks that it stays one).
+    """
     try:
         rclpy.init(args=argv, **kwargs)
-    except _rclpy.RCLError as exc:
+    except RuntimeError as exc:
         raise ConfigurationError(f'invalid ROS arguments: {rcl_message(exc)}') from None
 
 
@@ -128,7 +132,7 @@ class OneShotNode(Node):
     """
 
     def __init__(self, name: str, specs: Sequence[ParamSpec], validate: Validator) -> None:
-        super().__init__(name)
+        super().__init__(name, **node_options())
         self.params = ParameterSet(self, specs, validate, lambda _values: None)
 
     def run(self) -> int:

@@ -23,10 +23,8 @@ from typing import Dict, List, Optional
 
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import WrenchStamped
-from lifecycle_msgs.srv import ChangeState
 from rclpy.clock import Clock, ClockType
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.time import Time
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -34,7 +32,8 @@ from std_srvs.srv import Trigger
 from sma_control.rosutil import diagnostics as diag
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.lifecycle import ManagedNode
+from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError
 from sma_hw.backends import ForceSample, RigBackend
@@ -77,7 +76,7 @@ def common_specs(autostart: bool) -> List[ParamSpec]:
     ]
 
 
-class RigNode(LifecycleNode):
+class RigNode(ManagedNode):
     """A lifecycle node that samples a load cell and drives a wire's current."""
 
     def __init__(self, name: str, extra_specs: List[ParamSpec], autostart: bool,
@@ -88,7 +87,7 @@ class RigNode(LifecycleNode):
         ``more_parameters``: the subclass declares another ParameterSet later
         (which then refuses undeclared overrides).
         """
-        super().__init__(name, **node_kwargs)
+        super().__init__(name, **node_options(**node_kwargs))
         self.backend: Optional[RigBackend] = None
         self.identity = ''
         self.supervisor: Optional[SafetySupervisor] = None
@@ -119,32 +118,7 @@ class RigNode(LifecycleNode):
         self._command_sub = self.create_subscription(
             Float64, topics.CURRENT_COMMAND, self._on_command, SENSOR_QOS)
         self.create_service(Trigger, '~/reset_fault', self._on_reset_fault)
-        self._guard_change_state()
         self._set_status(diag.OK, 'unconfigured: no current (configure, then activate)')
-
-    def _guard_change_state(self) -> None:
-        """
-        Answer an impossible transition request with ``success: false``.
-
-        rclpy's lifecycle service raises on a transition id that is not
-        valid from the current state (a raw ``ros2 service call``), which
-        would end the process; a refused request must change nothing.
-        """
-        service = self._service_change_state
-        original = service.callback
-
-        def guarded(request: ChangeState.Request,
-                    response: ChangeState.Response) -> ChangeState.Response:
-            try:
-                return original(request, response)
-            except _rclpy.RCLError as exc:
-                self.get_logger().warning(
-                    f'transition {request.transition.id} {request.transition.label!r} '
-                    f'refused: {exc}')
-                response.success = False
-                return response
-
-        service.callback = guarded
 
     def finish_startup(self) -> None:
         """Autostart if asked, else say how to start; subclasses call this last."""
@@ -302,7 +276,7 @@ class RigNode(LifecycleNode):
         self.exit_requested = True     # finalized: nothing can restart it
         return SUCCESS
 
-    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+    def handle_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Handle a failed transition: write 0 A, release the backend, go unconfigured."""
         self._stop('error')
         self._close_backend()
