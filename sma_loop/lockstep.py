@@ -99,8 +99,8 @@ class OrderedExecutor(SingleThreadedExecutor):
     fixed order makes every run of one setup the same trace.
     """
 
-    def __init__(self) -> None:
-        super().__init__()
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
         self._order: List[Node] = []
 
     def add_node(self, node: Node) -> bool:

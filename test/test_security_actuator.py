@@ -22,7 +22,6 @@ import math
 
 import pytest
 from lifecycle_msgs.msg import Transition
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
@@ -64,8 +63,8 @@ class Attacker:
                 for raw in MALFORMED:
                     try:
                         self.raw.publish(raw)
-                    except RCLError:
-                        pass            # refused by our own middleware: never sent
+                    except RuntimeError:   # rclpy's RCLError: refused by our own
+                        pass               # middleware, never sent
 
             self.ros.spin_for(0.02)
         self.ros.spin_for(0.2)

@@ -7,14 +7,15 @@ current state: a raw ``ros2 service call`` with a wrong id would end the
 process, and the log would not say which request was refused.
 ``ManagedNode`` creates its node without rcl's communication interface
 (``enable_communication_interface=False``, a public argument of
-``LifecycleNode``) and offers the same interface itself: the five
-``lifecycle_msgs`` services and ``~/transition_event``, on the same names
-and QoS, so ``ros2 lifecycle`` works unchanged.  It keeps the current state
-from the standard graph below (``test_lifecycle.py`` checks the graph
-against a plain rclpy ``LifecycleNode``), refuses a transition that is not
-available with ``success: false`` and one line,
-``transition 3 'activate' refused: not available from 'unconfigured' …``,
-and runs the others through the public ``trigger_*`` methods.
+``LifecycleNode``) and offers the five ``lifecycle_msgs`` services itself,
+on the same names and QoS, so ``ros2 lifecycle`` works unchanged (rcl still
+publishes ``~/transition_event``: that publisher does not depend on the
+argument).  It keeps the current state from the standard graph below
+(``test_lifecycle.py`` checks the graph and every outcome against a plain
+rclpy ``LifecycleNode``), refuses a transition that is not available with
+``success: false`` and one line, ``transition 3 'activate' refused: not
+available from 'unconfigured' …``, and runs the others through the public
+``trigger_*`` methods.
 
 The outcome of a transition whose callback ended in ERROR depends on
 ``on_error``'s answer, so subclasses handle it in ``handle_error`` (this
@@ -22,10 +23,10 @@ class's ``on_error`` records the answer).
 """
 from typing import Dict, List, Optional, Tuple
 
-from lifecycle_msgs.msg import State, Transition, TransitionDescription, TransitionEvent
+from lifecycle_msgs.msg import State, Transition, TransitionDescription
 from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTransitions, GetState
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.qos import qos_profile_services_default, QoSProfile
+from rclpy.qos import qos_profile_services_default
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
@@ -91,8 +92,10 @@ def outcome(via: int, code: TransitionCallbackReturn) -> Tuple[int, str, int, in
     return next(t for t in GRAPH if t[2] == via and t[1] == label)
 
 
-def find_transition(state: int, transition_id: int, label: str) -> Optional[Tuple[int, str,
-                                                                                 int, int]]:
+Step = Tuple[int, str, int, int]
+
+
+def find_transition(state: int, transition_id: int, label: str) -> Optional[Step]:
     """Return the requested transition if it is available from ``state`` (label first)."""
     for t in available(state):
         if (label and t[1] == label) or (not label and t[0] == transition_id):
@@ -119,9 +122,6 @@ class ManagedNode(LifecycleNode):
         super().__init__(node_name, enable_communication_interface=False, **node_kwargs)
         self._state_id = State.PRIMARY_STATE_UNCONFIGURED
         self._error_answer = SUCCESS
-        qos = QoSProfile(depth=10)
-        self._transition_events = self.create_publisher(
-            TransitionEvent, '~/transition_event', qos)
         services = qos_profile_services_default
         self.create_service(ChangeState, '~/change_state', self._on_change_state,
                             qos_profile=services)
@@ -139,7 +139,8 @@ class ManagedNode(LifecycleNode):
         """Return the current lifecycle state (label, id)."""
         return LifecycleState(label=STATES[self._state_id], state_id=self._state_id)
 
-    def transition(self, transition_id: int, label: str = '') -> Optional[TransitionCallbackReturn]:
+    def transition(self, transition_id: int,
+                   label: str = '') -> Optional[TransitionCallbackReturn]:
         """
         Run the requested transition; None (and a logged line) if it is not available.
 
@@ -169,12 +170,6 @@ class ManagedNode(LifecycleNode):
 
     def _move(self, t: Tuple[int, str, int, int]) -> None:
         self._state_id = t[3]
-        msg = TransitionEvent()
-        msg.timestamp = self.get_clock().now().nanoseconds
-        msg.transition = Transition(id=t[0], label=t[1])
-        msg.start_state = State(id=t[2], label=STATES[t[2]])
-        msg.goal_state = State(id=t[3], label=STATES[t[3]])
-        self._transition_events.publish(msg)
 
     # --- the public triggers, through the state kept here --------------------------------
     def trigger_configure(self) -> Optional[TransitionCallbackReturn]:
