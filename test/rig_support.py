@@ -26,8 +26,8 @@ class RigClient:
         self.currents: List[float] = []
         self.diagnostics: List[Tuple[int, str, Dict[str, str]]] = []
         n.create_subscription(WrenchStamped, 'force', self.forces.append, SENSOR_QOS)
-        n.create_subscription(Float64, 'current', lambda m: self.currents.append(m.data),
-                              SENSOR_QOS)
+        self.current_sub = n.create_subscription(
+            Float64, 'current', lambda m: self.currents.append(m.data), SENSOR_QOS)
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
         self.command_pub = (n.create_publisher(Float64, 'current_command', SENSOR_QOS)
                             if commands else None)

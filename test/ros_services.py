@@ -5,10 +5,11 @@ Every node test reaches its node's services the same way (wait for the
 service, call, spin until the answer), so it is written once here; a
 missing service or a missing answer fails the test with the service's name.
 """
+import time
 from typing import Any, Dict, List, Mapping, Sequence
 
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
+from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import SetParametersResult
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
@@ -37,11 +38,83 @@ def call_once(ros: RosTestNode, srv_type, name: str, request, timeout: float = T
         ros.node.destroy_client(client)
 
 
+#: seconds to wait for one answer before asking the node's state (a lost response)
+ANSWER_WAIT = 3.0
+
+
+class LifecycleClient:
+    """
+    The lifecycle services of one managed node, robust to a lost request or response.
+
+    A service server can execute a request and drop its response: rmw_fastrtps
+    sends a response only once the server's response writer matched the
+    client's response reader, waiting at most the writer's max_blocking_time
+    (100 ms) for it, and else logs ``failed to send response … client will not
+    receive response``.  A new client on a loaded machine meets that
+    (docs/reliability.md, "Known middleware behaviour").  So a transition
+    without an answer within ``ANSWER_WAIT`` is checked with ``get_state`` and
+    requested again only if it did not happen.  Create the client before the
+    load starts: its endpoints are then discovered.
+    """
+
+    def __init__(self, ros: RosTestNode, node: str) -> None:
+        self.ros = ros
+        self.node = node
+        self._change = ros.node.create_client(ChangeState, f'{node}/change_state')
+        self._get = ros.node.create_client(GetState, f'{node}/get_state')
+
+    def _answer(self, client, request, timeout: float):
+        assert client.wait_for_service(timeout_sec=TIMEOUT), f'{client.srv_name} not found'
+        future = client.call_async(request)
+        if self.ros.spin_until(future.done, timeout):
+            return future.result()
+        client.remove_pending_request(future)
+        return None
+
+    def state(self, timeout: float = TIMEOUT) -> int:
+        """Return the node's lifecycle state id (asked again after a lost answer)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            answer = self._answer(self._get, GetState.Request(), ANSWER_WAIT)
+            if answer is not None:
+                return answer.current_state.id
+        raise AssertionError(f'{self.node}/get_state did not answer within {timeout:g} s')
+
+    def transition(self, transition: int, timeout: float = TIMEOUT) -> bool:
+        """Request ``transition`` by id; return whether it succeeded."""
+        start_state = self.state()
+        goal = success_goal(transition)
+        request = ChangeState.Request(transition=Transition(id=transition))
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            answer = self._answer(self._change, request, ANSWER_WAIT)
+            if answer is not None:
+                return answer.success
+            now = self.state()
+            if now == goal:
+                return True          # done; only its answer was lost
+            if now != start_state:
+                return False         # it ran and failed
+        raise AssertionError(f'{self.node}/change_state did not answer within {timeout:g} s')
+
+
+def success_goal(transition: int) -> int:
+    """Return the state a successful ``transition`` (by id) ends in."""
+    from lifecycle_msgs.msg import State
+    from sma_control.rosutil.lifecycle import GRAPH, outcome, SUCCESS
+    first = next((t for t in GRAPH if t[0] == transition), None)
+    return State.PRIMARY_STATE_UNKNOWN if first is None else outcome(first[3], SUCCESS)[3]
+
+
 def change_state(ros: RosTestNode, node: str, transition: int,
                  timeout: float = TIMEOUT) -> bool:
     """Ask a managed node for a lifecycle transition by id, as ``ros2 lifecycle set`` does."""
-    request = ChangeState.Request(transition=Transition(id=transition))
-    return call_once(ros, ChangeState, f'{node}/change_state', request, timeout).success
+    client = LifecycleClient(ros, node)
+    try:
+        return client.transition(transition, timeout)
+    finally:
+        ros.node.destroy_client(client._change)
+        ros.node.destroy_client(client._get)
 
 
 def python_value(value: Any) -> Any:

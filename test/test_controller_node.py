@@ -70,14 +70,23 @@ class Loop:
         self.diagnostics += [s for s in msg.status if s.name == self.node]
 
     def wait_connected(self) -> None:
-        # Both directions matched, then a moment for the node's side of the matching
-        # (seen once in CI: a module's first samples lost although force was matched).
+        # Matched on both sides: this test's writers count the controller's readers, and
+        # the controller says in /diagnostics that its readers matched them (discovery is
+        # not symmetric: a sample published before the controller's side matched is
+        # never delivered, docs/reliability.md "Known middleware behaviour").
+        def matched() -> bool:
+            for s in reversed(self.diagnostics):
+                values = {kv.key: kv.value for kv in s.values}
+                if 'force publishers matched' in values:
+                    return (int(values['force publishers matched']) >= 1
+                            and int(values['reference publishers matched']) >= 1)
+            return False
         assert self.ros.spin_until(
             lambda: self.force_pub.get_subscription_count() > 0
             and self.reference_pub.get_subscription_count() > 0
             and self.state_sub.get_publisher_count() > 0
-            and self.enable_client.service_is_ready(), TIMEOUT), 'controller not connected'
-        self.ros.spin_for(0.2)
+            and self.enable_client.service_is_ready() and matched(), TIMEOUT), \
+            'controller not connected'
 
     def force(self, value: float) -> Dict[str, float]:
         """Publish one force sample (stamp = a fresh whole second); return its state."""

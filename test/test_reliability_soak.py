@@ -29,7 +29,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from lifecycle_msgs.msg import Transition
 from std_msgs.msg import Float64
 
-from ros_services import change_state
+from ros_services import LifecycleClient
 from sma_control.rosutil.node_process import (cpu_seconds, cpu_wait_seconds, NodeProcess,
                                               RosTestNode, rss_bytes)
 from sma_control.rosutil.qos import SENSOR_QOS
@@ -68,8 +68,10 @@ def test_one_khz_for_five_minutes_loses_no_sample_and_no_memory():
         ros.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
         reference = ros.node.create_publisher(Float64, 'reference', SENSOR_QOS)
 
+        lifecycle = LifecycleClient(ros, '/sim_plant')   # discovered before the load
+
         def transition(tid: int) -> bool:
-            return change_state(ros, '/sim_plant', tid)
+            return lifecycle.transition(tid)
 
         assert ros.spin_until(lambda: reference.get_subscription_count() > 0, 30.0), \
             ctl.output()

@@ -35,7 +35,7 @@ def lockstep_run(seed: int, samples: int) -> Tuple[List[Tuple[float, float]], Li
     """
     params = {'lockstep': True, 'seed': seed, 'lockstep_timeout': 5.0}
     with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
-        rig = RigClient(ros, 'sim_plant')
+        rig = RigClient(ros, 'sim_plant', commands=False)
         trace, commands = [], []
 
         def on_force(msg: WrenchStamped) -> None:
@@ -44,7 +44,20 @@ def lockstep_run(seed: int, samples: int) -> Tuple[List[Tuple[float, float]], Li
                 commands.append(law(msg.wrench.force.z))
                 rig.command(commands[-1])
 
-        ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
+        force_sub = ros.node.create_subscription(WrenchStamped, 'force', on_force,
+                                                 SENSOR_QOS)
+        # sim_plant starts when it sees a current_command publisher and its force
+        # matched (its writer's view).  This side's reader matching sim_plant's writer
+        # can come later (asymmetric discovery, bench/discovery_race.py): sample 0
+        # would be dropped.  So the command publisher exists only once this reader
+        # matched, which is the peer's part of the lockstep start (docs/reliability.md).
+        assert ros.spin_until(lambda: force_sub.get_publisher_count() >= 1
+                              and rig.current_sub.get_publisher_count() >= 1, 20.0), \
+            sim.output()
+        rig.command_pub = ros.node.create_publisher(Float64, 'current_command', SENSOR_QOS)
+        # (its writer matches sim_plant's long-discovered command reader at creation)
+        assert rig.command_pub.get_subscription_count() >= 1 or ros.spin_until(
+            lambda: rig.command_pub.get_subscription_count() >= 1, 20.0)
         assert ros.spin_until(lambda: trace, 20.0), sim.output()
         start = time.monotonic()
         assert ros.spin_until(lambda: len(trace) >= samples, 60.0), sim.output()

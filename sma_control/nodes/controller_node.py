@@ -21,6 +21,7 @@ from array import array
 from typing import Dict, Optional
 
 from geometry_msgs.msg import WrenchStamped
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
@@ -167,14 +168,18 @@ class ControllerNode(Node):
             label=','.join(STATE_FIELDS), size=len(STATE_FIELDS), stride=len(STATE_FIELDS))]
         self._state_pub = self.create_publisher(Float64MultiArray, topics.STATE, SENSOR_QOS)
         self._publish_state = self._state_pub.publish
-        self._diagnostics = DiagnosticsPublisher(self)
+        self._diagnostics = DiagnosticsPublisher(self, values=self._matched)
 
         self._params = ParameterSet(self, SPECS, validate_parameters, self._apply)
         # The reference subscription first: when a reference and a force sample
         # are both waiting, the executor takes them in creation order, so the
         # command uses the newest reference.
-        self.create_subscription(Float64, topics.REFERENCE, self._on_reference, SENSOR_QOS)
-        self.create_subscription(WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS)
+        # matched: this side of discovery, said at once (docs/reliability.md)
+        events = SubscriptionEventCallbacks(matched=lambda _info: self._diagnostics.publish())
+        self._reference_sub = self.create_subscription(
+            Float64, topics.REFERENCE, self._on_reference, SENSOR_QOS, event_callbacks=events)
+        self._force_sub = self.create_subscription(
+            WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS, event_callbacks=events)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.get_logger().info(
             f"waiting for the first reference on '{self.resolve_topic_name(topics.REFERENCE)}': "
@@ -270,6 +275,17 @@ class ControllerNode(Node):
                 logger.info(note.text)
         if supervisor.status_changed:
             self._publish_status(supervisor.status())
+
+    def _matched(self) -> Dict[str, object]:
+        """
+        Publishers this node's force and reference subscriptions matched (its side).
+
+        A publisher can count this node's subscription before this node
+        matched the publisher: what it publishes until then is not delivered.
+        """
+        subs = (('force publishers matched', getattr(self, '_force_sub', None)),
+                ('reference publishers matched', getattr(self, '_reference_sub', None)))
+        return {key: sub.get_publisher_count() for key, sub in subs if sub is not None}
 
     def _publish_status(self, status: Status) -> None:
         self._diagnostics.set(_LEVELS[status.level], status.message, status.values)
