@@ -386,6 +386,21 @@ def test_design_auto_interrupted_in_the_staircase_says_so(tmp_path):
     assert plant.commands[-1] == 0.0
 
 
+def answers_per_sample(path: str) -> str:
+    """Say where a bag has other than one current and one command after a force sample."""
+    series = read_bag(path)
+    commands = read_bag(path, current_topics=('current_command',)).current
+    f = np.asarray(series.force.stamp_ns)
+    odd = []
+    for name, log in (('current', series.current.log_ns), ('command', commands.log_ns)):
+        counts = np.bincount(np.searchsorted(f, np.asarray(log), side='right'),
+                             minlength=len(f) + 1)
+        bad = [(int(k) - 1, int(counts[k])) for k in np.flatnonzero(counts != 1)]
+        odd.append(f'{name}: {len(log)} for {len(f)} samples; (sample, count) where not '
+                   f'one: {bad[:20]}')
+    return '; '.join(odd)
+
+
 @pytest.mark.parametrize('preset, hold, band, settling', [
     ('paper_rig', 10.0, (0.10, 0.40), (1.5, 3.0)),
     ('flexinol_ht', 20.0, (0.25, 0.40), (4.0, 10.0)),
@@ -422,9 +437,9 @@ def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, sett
     # excite held 0 A until sim_plant's current reached it: every force sample and the
     # current answering it are in the bag, no leading sample dropped
     assert (len(aligned.t), aligned.dropped) == (stairs + 1500, 0), log
-    # more current messages than samples do not change the aligned series above (seen
-    # once in CI: 5006 for 4900 samples, two microseconds apart at some samples)
-    assert len(series.current.value) >= stairs + 1500
+    # one current per sample: sim_plant answers each command once, excite sends one per
+    # sample (5006 for 4900 were seen once in CI; the message locates any extra)
+    assert len(series.current.value) == stairs + 1500, answers_per_sample(str(out))
     # a current that reaches excite after the next force sample is filed a sample late
     # (align holds the previous value there): seen once in 8300 samples on a busy machine
     assert aligned.held <= 3, aligned.notes
