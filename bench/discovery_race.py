@@ -1,5 +1,5 @@
 """
-Asymmetric discovery, shown: a publisher that waits for a matched subscription can still lose its first messages.
+Asymmetric discovery: a publisher that counts a matched subscriber can lose its first messages.
 
 Each trial starts a subscriber process and, at once, a publisher here, on a
 fresh topic with the package's sensor QoS (RELIABLE, VOLATILE, KEEP_LAST
@@ -23,6 +23,7 @@ import subprocess
 import sys
 import time
 
+import benchlib  # noqa: F401  (a DDS domain of its own unless ROS_DOMAIN_ID is set)
 import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Int64
@@ -84,7 +85,7 @@ def trial(node: Node, index: int, seconds: float) -> dict:
 
 def main() -> None:
     """Run the trials and print one line each, then the summary."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--trials', type=int, default=40)
     parser.add_argument('--seconds', type=float, default=3.0, help='per trial')
     args = parser.parse_args()

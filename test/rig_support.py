@@ -25,7 +25,8 @@ class RigClient:
         self.forces: List[WrenchStamped] = []
         self.currents: List[float] = []
         self.diagnostics: List[Tuple[int, str, Dict[str, str]]] = []
-        n.create_subscription(WrenchStamped, 'force', self.forces.append, SENSOR_QOS)
+        self.force_sub = n.create_subscription(WrenchStamped, 'force', self.forces.append,
+                                               SENSOR_QOS)
         self.current_sub = n.create_subscription(
             Float64, 'current', lambda m: self.currents.append(m.data), SENSOR_QOS)
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)

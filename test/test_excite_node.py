@@ -205,11 +205,15 @@ def test_the_experiment_starts_only_once_a_current_answer_arrived(tmp_path, mode
     expected = prs_levels(80, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=3)
     assert plant.commands[h:h + 80] == pytest.approx(list(expected))
     series = read_bag(str(out))
-    # the first current that is not a 0 A answer to the hold answers the first command
-    # (a late answer to the last hold command can be filed first: seen once in CI, timer
-    # mode); expected[0] is 0.4 A for this seed
-    first = series.current.value[np.argmax(series.current.value != 0.0)]
-    assert len(series.current.value) >= 80 and expected[0] > 0.0 and first == expected[0]
+    # the first current that is not a 0 A answer to the hold answers the first command.
+    # A 0 A answer to a hold command still under way at the start arrives after it and
+    # is filed first (seen in timer mode, where it is filed at its arrival): a true
+    # record, never more of them than holds were sent (docs/reliability.md, "Timer mode
+    # files every message at its arrival"); expected[0] is 0.4 A here
+    lead = int(np.argmax(series.current.value != 0.0))
+    assert len(series.current.value) >= 80 and expected[0] > 0.0
+    assert series.current.value[lead] == expected[0]
+    assert lead <= h, (lead, h, mode)
     if mode == 'event':       # force-paced: every sample and every answer, on one grid
         assert len(series.force.value) == len(series.current.value) == 80
         a = align(series.force.stamp_ns, series.force.value, series.current.log_ns,

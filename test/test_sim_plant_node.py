@@ -52,6 +52,7 @@ def lockstep_run(seed: int, samples: int) -> Tuple[List[Tuple[float, float]], Li
         # would be dropped.  So the command publisher exists only once this reader
         # matched, which is the peer's part of the lockstep start (docs/reliability.md).
         assert ros.spin_until(lambda: force_sub.get_publisher_count() >= 1
+                              and rig.force_sub.get_publisher_count() >= 1
                               and rig.current_sub.get_publisher_count() >= 1, 20.0), \
             sim.output()
         rig.command_pub = ros.node.create_publisher(Float64, 'current_command', SENSOR_QOS)
@@ -105,32 +106,39 @@ def test_lockstep_is_deterministic_for_a_seed_and_faster_than_real_time():
 
 
 def test_lockstep_handshake_waits_and_watchdog_runs_on_simulated_time():
-    params = {'lockstep': True, 'lockstep_timeout': 0.02, 'command_timeout': 0.25}
+    # lockstep_timeout 5 s while this side answers (no race against wall time), then
+    # 0.02 s so that simulated time runs on without commands and the watchdog trips
+    params = {'lockstep': True, 'lockstep_timeout': 5.0, 'command_timeout': 0.25}
     with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
-        forces, clocks, zero_at = [], [], []
-        ros.node.create_subscription(Clock, '/clock', clocks.append, SENSOR_QOS)
+        clocks, zero_at, answered, pub = [], [], [], []
+        clock_sub = ros.node.create_subscription(Clock, '/clock', clocks.append, SENSOR_QOS)
         rig = RigClient(ros, 'sim_plant', commands=False)   # no command publisher yet
-        assert rig.wait_diagnostic(lambda lvl, msg, v: 'lockstep: waiting' in msg, 15.0), \
-            sim.output()
-        assert rig.forces == [] and clocks == []  # nothing is sampled before the peers exist
-        forces = rig.forces
-        pub = ros.node.create_publisher(Float64, 'current_command', SENSOR_QOS)
-        answered = []
 
         def on_force(msg):
-            if len(answered) < 40:
+            if pub and len(answered) < 40:       # (nothing comes before pub exists)
                 answered.append(stamp_s(msg))
-                pub.publish(Float64(data=0.35))
+                pub[0].publish(Float64(data=0.35))
 
-        ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
+        force_sub = ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
 
         def on_current(msg):
             if msg.data == 0.0 and answered and not zero_at:
-                zero_at.append(len(forces))
+                zero_at.append(len(rig.forces))
 
-        ros.node.create_subscription(Float64, 'current', on_current, SENSOR_QOS)
+        current_sub = ros.node.create_subscription(Float64, 'current', on_current, SENSOR_QOS)
+        assert rig.wait_diagnostic(lambda lvl, msg, v: 'lockstep: waiting' in msg, 15.0), \
+            sim.output()
+        # this side matched sim_plant's writers before the command publisher exists
+        # (docs/reliability.md, "Known middleware behaviour")
+        assert ros.spin_until(lambda: all(sub.get_publisher_count() >= 1 for sub in (
+            clock_sub, force_sub, current_sub, rig.force_sub, rig.current_sub)), 20.0), sim.output()
+        assert rig.forces == [] and clocks == []  # nothing is sampled before the peers exist
+        pub.append(ros.node.create_publisher(Float64, 'current_command', SENSOR_QOS))
+        assert ros.spin_until(lambda: len(answered) == 40, 30.0), sim.output()
+        assert rig.set_param('lockstep_timeout', 0.02).successful
         assert ros.spin_until(lambda: zero_at, 20.0), sim.output()
-        assert stamp_s(forces[0]) == 0.0 and clocks[0].clock.sec == 0
+        assert stamp_s(rig.forces[0]) == 0.0 and clocks[0].clock.sec == 0
+        assert answered == pytest.approx([k / 20.0 for k in range(40)])   # none skipped
         # the last command answered sample 39; 0.25 s = 5 samples of simulated time later
         # (checked at the next sample) the current is off
         assert 40 + 4 <= zero_at[0] <= 40 + 7, zero_at

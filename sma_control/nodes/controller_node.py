@@ -278,7 +278,7 @@ class ControllerNode(Node):
 
     def _matched(self) -> Dict[str, object]:
         """
-        Publishers this node's force and reference subscriptions matched (its side).
+        Return the publishers the force and reference subscriptions matched (this side).
 
         A publisher can count this node's subscription before this node
         matched the publisher: what it publishes until then is not delivered.
