@@ -143,6 +143,7 @@ class ExciteNode(Node):
         self.start = StartGate(time.monotonic(), v['start_timeout'], name(topics.FORCE),
                                name(topics.CURRENT_COMMAND))
         self._pending_force: Optional[bytes] = None   # event mode: arrived while matching
+        self._hold_answers = 0     # currents recorded before the first experiment command
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._open_bag(v['storage'])
         self.diagnostics = DiagnosticsPublisher(self)
@@ -209,6 +210,15 @@ class ExciteNode(Node):
         if self.start.started and self._recording() and not self.finished:
             self.bag.write_current(raw, self._now_ns())
             self.experiment.on_current()
+            if self.experiment.sent == 0:
+                self._hold_answers += 1      # filed, but answers no experiment command
+            if not self.event_mode and self._answered_all():
+                self._finish('done')
+
+    def _answered_all(self) -> bool:
+        """Timer mode: every command sent and as many answers to them recorded."""
+        e = self.experiment
+        return e.complete and e.currents - self._hold_answers >= e.sent
 
     def _on_tick(self) -> None:
         if self.finished or not self._recording():
@@ -216,6 +226,12 @@ class ExciteNode(Node):
         if not self._started():
             if self.start.phase == 'holding':
                 self._hold()
+            return
+        if self.experiment.complete:
+            # the last answer may still be under way: it ends the run when it comes
+            # (_on_current), or FINISH_WAIT after the last command (_on_wall_tick)
+            if self._answered_all():
+                self._finish('done')
             return
         self._next()
 
