@@ -131,7 +131,8 @@ def test_lockstep_handshake_waits_and_watchdog_runs_on_simulated_time():
         # this side matched sim_plant's writers before the command publisher exists
         # (docs/reliability.md, "Known middleware behaviour")
         assert ros.spin_until(lambda: all(sub.get_publisher_count() >= 1 for sub in (
-            clock_sub, force_sub, current_sub, rig.force_sub, rig.current_sub)), 20.0), sim.output()
+            clock_sub, force_sub, current_sub, rig.force_sub, rig.current_sub)), 20.0), \
+            sim.output()
         assert rig.forces == [] and clocks == []  # nothing is sampled before the peers exist
         pub.append(ros.node.create_publisher(Float64, 'current_command', SENSOR_QOS))
         assert ros.spin_until(lambda: len(answered) == 40, 30.0), sim.output()
