@@ -441,9 +441,18 @@ def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, sett
     # excite held 0 A until sim_plant's current reached it: every force sample and the
     # current answering it are in the bag, no leading sample dropped
     assert (len(aligned.t), aligned.dropped) == (stairs + 1500, 0), log
-    # one current per sample: sim_plant answers each command once, excite sends one per
-    # sample (5006 for 4900 were seen once in CI; the message locates any extra)
-    assert len(series.current.value) == stairs + 1500, answers_per_sample(str(out))
+    # one current per sample, except 0 A answers to the hold delivered late: when
+    # excite's current reader matched sim_plant's writer late, the reliable protocol
+    # delivers the backlog at once, the first one starts the experiment and the rest
+    # are filed just after its first sample (seen: 5006 for 4900 in CI, 8304 for 8300
+    # here; docs/reliability.md, "Late answers to the hold")
+    f = np.asarray(series.force.stamp_ns)
+    after = np.searchsorted(f, series.current.log_ns, side='right') - 1
+    assert after.min() >= 0, answers_per_sample(str(out))     # none before the first sample
+    per_sample = np.bincount(after, minlength=len(f))
+    extra = int(per_sample[0]) - 1
+    assert per_sample[0] >= 1 and set(per_sample[1:]) == {1}, answers_per_sample(str(out))
+    assert list(series.current.value[:extra]) == [0.0] * extra, answers_per_sample(str(out))
     # a current that reaches excite after the next force sample is filed a sample late
     # (align holds the previous value there): seen once in 8300 samples on a busy machine
     assert aligned.held <= 3, aligned.notes
