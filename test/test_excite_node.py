@@ -205,11 +205,15 @@ def test_the_experiment_starts_only_once_a_current_answer_arrived(tmp_path, mode
     expected = prs_levels(80, [0.0, 0.1, 0.2, 0.3, 0.4], 20, 100, seed=3)
     assert plant.commands[h:h + 80] == pytest.approx(list(expected))
     series = read_bag(str(out))
-    # the first current that is not a 0 A answer to the hold answers the first command
-    # (a late answer to the last hold command can be filed first: seen once in CI, timer
-    # mode); expected[0] is 0.4 A for this seed
-    first = series.current.value[np.argmax(series.current.value != 0.0)]
-    assert len(series.current.value) >= 80 and expected[0] > 0.0 and first == expected[0]
+    # the first current that is not a 0 A answer to the hold answers the first command.
+    # A 0 A answer to a hold command still under way at the start arrives after it and
+    # is filed first (seen in timer mode, where it is filed at its arrival): a true
+    # record, never more of them than holds were sent (docs/reliability.md, "Timer mode
+    # files every message at its arrival"); expected[0] is 0.4 A here
+    lead = int(np.argmax(series.current.value != 0.0))
+    assert len(series.current.value) >= 80 and expected[0] > 0.0
+    assert series.current.value[lead] == expected[0]
+    assert lead <= h, (lead, h, mode)
     if mode == 'event':       # force-paced: every sample and every answer, on one grid
         assert len(series.force.value) == len(series.current.value) == 80
         a = align(series.force.stamp_ns, series.force.value, series.current.log_ns,
@@ -386,6 +390,21 @@ def test_design_auto_interrupted_in_the_staircase_says_so(tmp_path):
     assert plant.commands[-1] == 0.0
 
 
+def answers_per_sample(path: str) -> str:
+    """Say where a bag has other than one current and one command after a force sample."""
+    series = read_bag(path)
+    commands = read_bag(path, current_topics=('current_command',)).current
+    f = np.asarray(series.force.stamp_ns)
+    odd = []
+    for name, log in (('current', series.current.log_ns), ('command', commands.log_ns)):
+        counts = np.bincount(np.searchsorted(f, np.asarray(log), side='right'),
+                             minlength=len(f) + 1)
+        bad = [(int(k) - 1, int(counts[k])) for k in np.flatnonzero(counts != 1)]
+        odd.append(f'{name}: {len(log)} for {len(f)} samples; (sample, count) where not '
+                   f'one: {bad[:20]}')
+    return '; '.join(odd)
+
+
 @pytest.mark.parametrize('preset, hold, band, settling', [
     ('paper_rig', 10.0, (0.10, 0.40), (1.5, 3.0)),
     ('flexinol_ht', 20.0, (0.25, 0.40), (4.0, 10.0)),
@@ -422,9 +441,18 @@ def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, sett
     # excite held 0 A until sim_plant's current reached it: every force sample and the
     # current answering it are in the bag, no leading sample dropped
     assert (len(aligned.t), aligned.dropped) == (stairs + 1500, 0), log
-    # more current messages than samples do not change the aligned series above (seen
-    # once in CI: 5006 for 4900 samples, two microseconds apart at some samples)
-    assert len(series.current.value) >= stairs + 1500
+    # one current per sample, except 0 A answers to the hold delivered late: when
+    # excite's current reader matched sim_plant's writer late, the reliable protocol
+    # delivers the backlog at once, the first one starts the experiment and the rest
+    # are filed just after its first sample (seen: 5006 for 4900 in CI, 8304 for 8300
+    # here; docs/reliability.md, "Late answers to the hold")
+    f = np.asarray(series.force.stamp_ns)
+    after = np.searchsorted(f, series.current.log_ns, side='right') - 1
+    assert after.min() >= 0, answers_per_sample(str(out))     # none before the first sample
+    per_sample = np.bincount(after, minlength=len(f))
+    extra = int(per_sample[0]) - 1
+    assert per_sample[0] >= 1 and set(per_sample[1:]) == {1}, answers_per_sample(str(out))
+    assert list(series.current.value[:extra]) == [0.0] * extra, answers_per_sample(str(out))
     # a current that reaches excite after the next force sample is filed a sample late
     # (align holds the previous value there): seen once in 8300 samples on a busy machine
     assert aligned.held <= 3, aligned.notes

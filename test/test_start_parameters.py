@@ -49,6 +49,15 @@ def test_unknown_parameter_is_refused_with_the_nearest_name(exe, args, message, 
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize('exe', sorted(cli.console_scripts()))
+def test_every_executable_refuses_an_undeclared_parameter(exe, tmp_path):
+    # a node created without node_options() would never see the override
+    res = start(exe, '-p', 'no_such_parameter:=1', cwd=tmp_path)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert f"[{exe}] error: unknown parameter 'no_such_parameter'" in res.stderr, res.stderr
+    assert os.listdir(tmp_path) == []
+
+
 def test_excite_refuses_a_typo_before_creating_its_bag(tmp_path):
     res = start('excite', '-p', f'output:={tmp_path / "bag"}', '-p', 'sample:=10',
                 cwd=tmp_path)

@@ -21,6 +21,7 @@ from array import array
 from typing import Dict, List, Optional
 
 from geometry_msgs.msg import WrenchStamped
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
@@ -39,7 +40,8 @@ from sma_control.core.supervisor import (COMMAND, ERROR as STATUS_ERROR, gain_ra
                                          Status, WARN as STATUS_WARN)
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
-from sma_control.rosutil.params import ParameterSet, ParamSpec, USE_SIM_TIME, Values
+from sma_control.rosutil.params import (node_options, ParameterSet, ParamSpec, USE_SIM_TIME,
+                                        Values)
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 
@@ -174,7 +176,7 @@ class ControllerNode(Node):
     """Subscribe ``force`` and ``reference``, publish ``current_command`` and ``~/state``."""
 
     def __init__(self) -> None:
-        super().__init__('controller')
+        super().__init__('controller', **node_options())
         self._supervisor: Optional[InputSupervisor] = None
         self._applied: Optional[Values] = None   # the parameters in use (for change logs)
         self._watchdog = None
@@ -189,7 +191,7 @@ class ControllerNode(Node):
             label=','.join(STATE_FIELDS), size=len(STATE_FIELDS), stride=len(STATE_FIELDS))]
         self._state_pub = self.create_publisher(Float64MultiArray, topics.STATE, SENSOR_QOS)
         self._publish_state = self._state_pub.publish
-        self._diagnostics = DiagnosticsPublisher(self)
+        self._diagnostics = DiagnosticsPublisher(self, values=self._matched)
 
         self._staged: Optional[StagedLoad] = None     # a law file arriving entry by entry
         self._setting: Optional[StagedLoad] = None    # the held file being set together
@@ -198,8 +200,12 @@ class ControllerNode(Node):
         # The reference subscription first: when a reference and a force sample
         # are both waiting, the executor takes them in creation order, so the
         # command uses the newest reference.
-        self.create_subscription(Float64, topics.REFERENCE, self._on_reference, SENSOR_QOS)
-        self.create_subscription(WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS)
+        # matched: this side of discovery, said at once (docs/reliability.md)
+        events = SubscriptionEventCallbacks(matched=lambda _info: self._diagnostics.publish())
+        self._reference_sub = self.create_subscription(
+            Float64, topics.REFERENCE, self._on_reference, SENSOR_QOS, event_callbacks=events)
+        self._force_sub = self.create_subscription(
+            WrenchStamped, topics.FORCE, self._on_force, SENSOR_QOS, event_callbacks=events)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.get_logger().info(
             f"waiting for the first reference on '{self.resolve_topic_name(topics.REFERENCE)}': "
@@ -343,6 +349,17 @@ class ControllerNode(Node):
                 logger.info(note.text)
         if supervisor.status_changed:
             self._publish_status(supervisor.status())
+
+    def _matched(self) -> Dict[str, object]:
+        """
+        Return the publishers the force and reference subscriptions matched (this side).
+
+        A publisher can count this node's subscription before this node
+        matched the publisher: what it publishes until then is not delivered.
+        """
+        subs = (('force publishers matched', getattr(self, '_force_sub', None)),
+                ('reference publishers matched', getattr(self, '_reference_sub', None)))
+        return {key: sub.get_publisher_count() for key, sub in subs if sub is not None}
 
     def _publish_status(self, status: Status) -> None:
         self._diagnostics.set(_LEVELS[status.level], status.message, status.values)

@@ -28,7 +28,7 @@ from sma_control.ident.bag_replay import (bag_topics, BagTopic, due, listing, me
                                           select_topics, validate_rate)
 from sma_control.rosutil import cli, topics as names
 from sma_control.rosutil.errors import ConfigurationError
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import DIAGNOSTICS_QOS, SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 
@@ -100,7 +100,7 @@ class PlayNode(Node):
     """Publish a bag's messages on time from a worker thread; exit when the bag is done."""
 
     def __init__(self) -> None:
-        super().__init__('play')
+        super().__init__('play', **node_options())
         self._values: Values = {}
         self._params = ParameterSet(self, SPECS, validate, self._values.update)
         v = self._values

@@ -27,7 +27,7 @@ from sma_control.output_files import check_new_folder, OutputError
 from sma_control.ident.rosbag_writer import BagWriter, BagWriterError, Connection, STORAGE_NAMES
 from sma_control.rosutil import topics
 from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WARN
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import matching_qos, qos_dict
 from sma_control.rosutil.runner import ConfigurationError, main_for
 
@@ -102,7 +102,7 @@ class RecordNode(Node):
         (as resolved) to subscribe to at once, with their type and the QoS
         their publishers offer, before any publisher exists.
         """
-        super().__init__('record', **node_kwargs)
+        super().__init__('record', **node_options(**node_kwargs))
         self._topic_in_bag = topic_in_bag
         self._diagnostics = DiagnosticsPublisher(self)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)

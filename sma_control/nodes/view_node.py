@@ -24,7 +24,7 @@ from rclpy.node import Node
 from sma_control.nodes.view_channels import CHANNELS, ViewChannel
 from sma_control.rosutil import topics
 from sma_control.rosutil.errors import ConfigurationError
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import DIAGNOSTICS_QOS, SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 
@@ -62,7 +62,7 @@ class ViewNode(Node):
     """Subscribe the loop's topics and log each message on its Foxglove channel."""
 
     def __init__(self) -> None:
-        super().__init__('view')
+        super().__init__('view', **node_options())
         self._values: Values = {}
         self._params = ParameterSet(self, SPECS, validate, self._values.update)
         host, port = self._values['host'], self._values['port']

@@ -28,14 +28,13 @@ from typing import Callable, List, Optional, Sequence, Type, Union
 import rclpy
 import rclpy.logging
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from sma_control.rosutil import cli
 from sma_control.rosutil.errors import ConfigurationError
-from sma_control.rosutil.params import (ParameterSet, ParamSpec, refuse_unknown_parameters,
-                                        Validator)
+from sma_control.rosutil.params import (node_options, ParameterSet, ParamSpec,
+                                        refuse_unknown_parameters, Validator)
 
 #: seconds between checks for SIGINT/SIGTERM while idle
 SIGNAL_LATENCY = 0.05
@@ -57,12 +56,14 @@ def init_ros(argv: List[str], **kwargs) -> None:
     the reason is in the exception, printed as the one documented line, so
     rcl's logger is held at FATAL during ``init`` (then put back, unless the
     arguments set it: ``--log-level rcl:=debug``).
+    rclpy raises its ``RCLError``, which it does not export; it is a
+    ``RuntimeError`` (``test_rclpy_api.py`` checks that it stays one).
     """
     before = rclpy.logging.get_logger_level(RCL_LOGGER)
     rclpy.logging.set_logger_level(RCL_LOGGER, rclpy.logging.LoggingSeverity.FATAL)
     try:
         rclpy.init(args=argv, **kwargs)
-    except _rclpy.RCLError as exc:
+    except RuntimeError as exc:
         raise ConfigurationError(f'invalid ROS arguments: {rcl_message(exc)}') from None
     finally:
         if rclpy.logging.get_logger_level(RCL_LOGGER) == rclpy.logging.LoggingSeverity.FATAL:
@@ -155,7 +156,7 @@ class OneShotNode(Node):
     """
 
     def __init__(self, name: str, specs: Sequence[ParamSpec], validate: Validator) -> None:
-        super().__init__(name)
+        super().__init__(name, **node_options())
         self.params = ParameterSet(self, specs, validate, lambda _values: None)
 
     def run(self) -> int:

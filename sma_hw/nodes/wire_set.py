@@ -32,7 +32,7 @@ from rclpy.parameter import Parameter
 
 from sma_control.rosutil import topics
 from sma_control.rosutil.errors import ConfigurationError
-from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
+from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
 from sma_hw.plant.presets import PRESETS
 
 #: a wire: a ``SimPlantNode`` (whose module imports this one, hence no import here)
@@ -124,7 +124,7 @@ def plan_wires(namespace: str, values: Values) -> List[Tuple[str, str, Dict[str,
 
 def _read_wire_parameters(name: str) -> Tuple[str, Values]:
     """Read wires, presets and seeds (and the process namespace) before any wire exists."""
-    probe = Node(name, start_parameter_services=False, enable_rosout=False)
+    probe = Node(name, **node_options(start_parameter_services=False, enable_rosout=False))
     try:
         values = ParameterSet(probe, wire_specs(), lambda _values: None,
                               lambda _values: None, last=False).values
