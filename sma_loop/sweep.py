@@ -29,6 +29,7 @@ from sma_control.trajectories import paper_trajectories, Trajectory
 from sma_hw.plant.presets import PRESETS
 from sma_loop.engine import (LoopController, ModelPlant, Plant, run_loop,
                              SAMPLE_RATE, WirePlant)
+from sma_loop.run_bag import RunBag
 
 #: plant names: a simulator preset, or the controller file's own model
 MODEL_PLANT = 'model'
@@ -151,16 +152,26 @@ def violations(result: Score, setup: SweepSetup) -> Tuple[str, ...]:
     return tuple(missed)
 
 
-def run_candidate(setup: SweepSetup, candidate: Candidate) -> Tuple[Outcome, Optional[Trace]]:
-    """Run and score one candidate; a refused or diverging one comes back with its reason."""
+def run_candidate(setup: SweepSetup, candidate: Candidate,
+                  bag: Optional[str] = None) -> Tuple[Outcome, Optional[Trace]]:
+    """
+    Run and score one candidate; a refused or diverging one comes back with its reason.
+
+    ``bag``: also write the run there as a rosbag2 bag (``sma_loop.run_bag``).
+    """
     params = dict(setup.controller, **candidate.parameters())
     try:
         loop = LoopController.from_parameters(params)
     except ValueError as exc:
         return Outcome(candidate, failure=f'refused: {exc}'), None
     trajectory = setup.trajectory
-    result = run_loop(loop, make_plant(setup.plant, loop, setup.seed), trajectory.waveform,
-                      trajectory.duration)
+    run_bag = RunBag(bag) if bag else None
+    try:
+        result = run_loop(loop, make_plant(setup.plant, loop, setup.seed), trajectory.waveform,
+                          trajectory.duration, bag=run_bag)
+    finally:
+        if run_bag is not None:
+            run_bag.close()
     if result.failure:
         t = (result.samples - 1) / SAMPLE_RATE
         return Outcome(candidate, failure=f'diverged at {t:.1f} s: {result.failure}',

@@ -15,6 +15,7 @@ refused, 2 for invalid parameters.
 """
 import math
 import os
+import shutil
 from typing import Any, Dict, List, Optional
 
 import yaml
@@ -150,7 +151,8 @@ class TuneNode(OneShotNode):
     def _check_outputs(self) -> None:
         """Every output path, before any work: usable, free, apart from each other."""
         v = self.params.values
-        check_outputs(v['output'], v['report'], tune_report.FILES, v['overwrite'])
+        check_outputs(v['output'], v['report'], tune_report.FILES + (tune_report.BAGS,),
+                      v['overwrite'])
 
     def run(self) -> int:
         """Tune, print, write, apply; raise TuneError with the reason on failure."""
@@ -212,7 +214,9 @@ class TuneNode(OneShotNode):
                     setup, best, start_outcome, result, len(failed))))
             files.commit()     # every file, or (a name taken meanwhile) none
         if v['report']:
-            print(f'wrote report {v["report"]}/ ({", ".join(tune_report.FILES)})')
+            runs = self._write_bags(setup, start, best)
+            print(f'wrote report {v["report"]}/ ({", ".join(tune_report.FILES)}, '
+                  f'{tune_report.BAGS}/: {", ".join(runs)})')
         if best is None:
             raise TuneError(self._no_winner(ranked, len(outcomes)))
         chosen = best.candidate.parameters()
@@ -221,6 +225,20 @@ class TuneNode(OneShotNode):
         if pusher is not None:
             print(pusher.push(chosen, 'tuned'))
         return 0
+
+    def _write_bags(self, setup: SweepSetup, start: Candidate, best) -> List[str]:
+        """Run the start file and the tuned candidate again, each as a bag in report/bags/."""
+        v = self.params.values
+        folder = os.path.join(v['report'], tune_report.BAGS)
+        if v['overwrite'] and os.path.isdir(folder):
+            shutil.rmtree(folder)              # an earlier tune's bags (overwrite:=true)
+        os.makedirs(folder)
+        runs = {tune_report.START_BAG: start}
+        if best is not None:
+            runs[tune_report.TUNED_BAG] = best.candidate
+        for name, candidate in runs.items():
+            run_candidate(setup, candidate, bag=os.path.join(folder, name))
+        return list(runs)
 
     def _settings(self, setup: SweepSetup, result) -> Dict[str, Any]:
         v = self.params.values

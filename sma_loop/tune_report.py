@@ -24,6 +24,10 @@ SUMMARY = 'summary.json'
 GRID_PLOT = 'iae_grid.png'
 TRACE_PLOT = 'best_trace.png'
 FILES = (TABLE, CANDIDATES, SUMMARY, GRID_PLOT, TRACE_PLOT)
+#: the report's folder of run bags, and the runs in it (rosbag2 folders)
+BAGS = 'bags'
+START_BAG = 'start_file'
+TUNED_BAG = 'tuned'
 
 _HEADER = ('rank', 'poles', 'deadband N', 'feedforward', 'IAE N*s', 'overshoot %',
            'slowest settling s', 'settled', 'RMS N', 'peak A', 'constraints')

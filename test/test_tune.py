@@ -10,6 +10,7 @@ import yaml
 
 from ros_services import ParamClient
 from sma_control.core.parameters import law_entries, load_params_file
+from sma_control.ident.bag_io import read_bag
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
 from sma_loop.demo import controller_parameters, model_file
 from sma_loop.progress import ProgressBar
@@ -133,6 +134,12 @@ def test_tune_writes_a_file_the_controller_loads_and_a_report(tmp_path):
         assert (rep / name).read_bytes()[:8] == PNG_MAGIC
     rows = (rep / 'candidates.csv').read_text().splitlines()
     assert len(rows) == 1 + 13
+    # the start file's run and the tuned one, each a bag (an identification bag too)
+    assert sorted(p.name for p in (rep / 'bags').iterdir()) == ['start_file', 'tuned']
+    for run in ('start_file', 'tuned'):
+        series = read_bag(str(rep / 'bags' / run))
+        assert len(series.force.value) > 100 and len(series.current.value) > 100
+        assert '/controller/state' in series.topics
     # the controller takes the file as it is
     ns = f'/tune_test_{os.getpid()}'
     with NodeProcess('controller', ros_args=['--params-file', str(out), '-r', f'__ns:={ns}']) \
