@@ -29,7 +29,8 @@ from sma_control.core.gains import validate_poles
 from sma_control.core.parameters import load_params_file
 from sma_control.output_files import check_folder, NewFiles
 from sma_control.report import format_table, plot_runs, Score, score, Trace, write_csv
-from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
+from sma_control.rosutil.params import (create_node, node_options, ParameterSet, ParamSpec,
+                                        Values)
 from sma_control.rosutil import cli
 from sma_control.rosutil.runner import ConfigurationError, init_ros
 from sma_control.trajectories import paper_trajectories, Trajectory
@@ -121,7 +122,8 @@ def read_options(argv: Sequence[str]) -> Values:
     context = Context()
     init_ros(list(argv), context=context)
     try:
-        node = Node('demo', **node_options(context=context, start_parameter_services=False))
+        options = node_options(context=context, start_parameter_services=False)
+        node = create_node(Node, 'demo', **options)
         try:
             values: Values = {}
             ParameterSet(node, SPECS, validate, values.update)

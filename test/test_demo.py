@@ -154,7 +154,9 @@ def _contents(out) -> dict:
 
 @pytest.mark.parametrize('params,message', [
     ({'presets': ['nope']}, "unknown presets ['nope']: choose from paper_rig, flexinol_ht"),
-    ({'trajectories': []}, 'trajectories must name at least one of'),
+    # rcl gives an empty list no type: refused before the demo's own check
+    ({'trajectories': []}, 'an empty list (-p name:=[] or name: [] in a params file) has no '
+     'type in ROS 2'),
     ({'tvp_file': '/no/such.yaml'}, "tvp_file: no such file '/no/such.yaml'"),
     ({'hysteresis_file': '/no/h.yaml'}, "hysteresis_file: no such file '/no/h.yaml'"),
     ({'poles': [0.8, 1.2]}, 'poles must each lie in (0, 1) (closed-loop pole locations in '

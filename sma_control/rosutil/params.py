@@ -133,6 +133,31 @@ def node_options(**kwargs: Any) -> Dict[str, Any]:
     return {'automatically_declare_parameters_from_overrides': True, **kwargs}
 
 
+#: what rclpy says when an override has no type (an empty list: ``-p name:=[]``)
+_UNTYPED = 'PARAMETER_NOT_SET'
+#: the reason a user reads for it
+EMPTY_LIST_REASON = ('an empty list (-p name:=[] or name: [] in a params file) has no type in '
+                     'ROS 2, so no node can declare it: leave the parameter out for its '
+                     'default, or give at least one element')
+
+
+def create_node(node_class: Callable[..., Node], *args: Any, **kwargs: Any) -> Node:
+    """
+    Call ``node_class(*args, **kwargs)``; an untyped override is a ConfigurationError.
+
+    With ``node_options()`` rclpy declares every override when the node is
+    created, and an empty list has no type it could be declared with: rclpy
+    raises ValueError there, before any ``ParameterSet`` can say which
+    parameter.  This turns that into the package's one-line refusal.
+    """
+    try:
+        return node_class(*args, **kwargs)
+    except ValueError as exc:
+        if _UNTYPED in str(exc):
+            raise ConfigurationError(f'invalid parameters: {EMPTY_LIST_REASON}') from None
+        raise
+
+
 class _Overrides:
     """The overrides rclpy declared at a node's creation, until a ParameterSet takes them."""
 

@@ -33,7 +33,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from sma_control.rosutil import cli
 from sma_control.rosutil.errors import ConfigurationError
-from sma_control.rosutil.params import (node_options, ParameterSet, ParamSpec,
+from sma_control.rosutil.params import (create_node, node_options, ParameterSet, ParamSpec,
                                         refuse_unknown_parameters, Validator)
 
 #: seconds between checks for SIGINT/SIGTERM while idle
@@ -97,7 +97,7 @@ def run_node(factory: Callable[..., Union[Node, Sequence[Node]]],
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
     try:
-        made = factory()
+        made = create_node(factory)
         nodes = list(made) if isinstance(made, (list, tuple)) else [made]
         executor = SingleThreadedExecutor()
         for node in nodes:
@@ -178,7 +178,7 @@ def run_once(factory: Callable[..., Node], errors: Sequence[Type[BaseException]]
     node = None
     try:
         init_ros(argv)
-        node = factory()
+        node = create_node(factory)
         return node.run()
     except ConfigurationError as exc:
         cli.print_error(str(exc), name)
