@@ -19,6 +19,8 @@ from sma_control.rosutil.node_process import RosTestNode
 
 #: seconds to wait for a service to appear (a node process starting) and for an answer
 TIMEOUT = 20.0
+#: seconds to wait for one answer before asking again or asking the state (a lost response)
+ANSWER_WAIT = 3.0
 
 
 def call(ros: RosTestNode, client, request, timeout: float = TIMEOUT):
@@ -29,6 +31,25 @@ def call(ros: RosTestNode, client, request, timeout: float = TIMEOUT):
     return future.result()
 
 
+def call_read(ros: RosTestNode, client, request, timeout: float = TIMEOUT):
+    """
+    Call a service that only reads (``get_parameters``); ask again after a lost response.
+
+    rmw_fastrtps can execute a request and drop its response when the
+    server's response writer has not yet matched a new client's reader
+    (``LifecycleClient`` below says how); a read is safe to repeat, so it is
+    asked again every ``ANSWER_WAIT`` until ``timeout``.
+    """
+    assert client.wait_for_service(timeout_sec=timeout), f'{client.srv_name} not found'
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        future = client.call_async(request)
+        if ros.spin_until(future.done, min(ANSWER_WAIT, max(0.0, end - time.monotonic()))):
+            return future.result()
+        client.remove_pending_request(future)
+    raise AssertionError(f'{client.srv_name} did not answer within {timeout:g} s')
+
+
 def call_once(ros: RosTestNode, srv_type, name: str, request, timeout: float = TIMEOUT):
     """Call the service ``name`` once through a client made for it (then destroyed)."""
     client = ros.node.create_client(srv_type, name)
@@ -36,10 +57,6 @@ def call_once(ros: RosTestNode, srv_type, name: str, request, timeout: float = T
         return call(ros, client, request, timeout)
     finally:
         ros.node.destroy_client(client)
-
-
-#: seconds to wait for one answer before asking the node's state (a lost response)
-ANSWER_WAIT = 3.0
 
 
 class LifecycleClient:
@@ -141,8 +158,8 @@ class ParamClient:
 
     def get(self, names: Sequence[str]) -> Dict[str, Any]:
         """Return the values of declared ``names`` (arrays as lists)."""
-        reply = call(self.ros, self._get, GetParameters.Request(names=list(names)),
-                     self.timeout)
+        reply = call_read(self.ros, self._get, GetParameters.Request(names=list(names)),
+                          self.timeout)
         return {n: python_value(Parameter.from_parameter_msg(
                     ParameterMsg(name=n, value=v)).value)
                 for n, v in zip(names, reply.values)}

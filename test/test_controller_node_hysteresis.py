@@ -202,5 +202,9 @@ def test_force_samples_at_another_rate_than_the_models_get_0_A_and_error(tmp_pat
         assert [s['command'] for s in states[PERIOD_WINDOW + 1:]] == [0.0] * 4
         loop.wait_diagnostic(DiagnosticStatus.ERROR,
                              'force period off model.sample_time: commanding 0 A')
-        assert ('force samples come every 0.02 s (50 Hz), the model was identified at 0.05 s '
-                '(model.sample_time): 60% off') in proc.output()
+        line = ('force samples come every 0.02 s (50 Hz), the model was identified at 0.05 s '
+                '(model.sample_time): 60% off')
+        # the node logs the line before it publishes the ERROR status; once (CI, a
+        # fresh clone) the process's whole output was still empty when the status
+        # had arrived: not explained (docs/reliability.md), so the line is awaited
+        assert ros.spin_until(lambda: line in proc.output(), 10.0), proc.output()
