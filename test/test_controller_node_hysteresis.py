@@ -10,6 +10,7 @@ the node must refuse at start.
 """
 import dataclasses
 import math
+import os
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -192,9 +193,14 @@ def test_the_hysteresis_file_names_every_entry_the_node_declares(rig):
 def test_force_samples_at_another_rate_than_the_models_get_0_A_and_error(tmp_path):
     """A rig sampling at 50 Hz under a model identified at 20 Hz: 0 A, ERROR, and why."""
     path = write_params(tmp_path / 'wire.yaml', dict(WIRE.to_parameters(), **OPTIONS))
+    # a namespace of its own: the module's ``rig`` fixture keeps a /controller with
+    # the same model running, which answered this test's samples in CI (two
+    # /controller nodes on one graph; this one, matched later, got none of them)
+    ns = f'rate_test_{os.getpid()}'
     with RosTestNode() as ros, NodeProcess('controller', params={'force_timeout': 3.0},
-                                           ros_args=['--params-file', path]) as proc:
-        loop = Loop(ros, period=0.02)
+                                           ros_args=['--params-file', path,
+                                                     '-r', f'__ns:=/{ns}']) as proc:
+        loop = Loop(ros, namespace=ns, period=0.02)
         loop.wait_connected()
         loop.reference(8.0)
         states = [loop.force(4.0) for _ in range(PERIOD_WINDOW + 5)]
@@ -204,7 +210,4 @@ def test_force_samples_at_another_rate_than_the_models_get_0_A_and_error(tmp_pat
                              'force period off model.sample_time: commanding 0 A')
         line = ('force samples come every 0.02 s (50 Hz), the model was identified at 0.05 s '
                 '(model.sample_time): 60% off')
-        # the node logs the line before it publishes the ERROR status; once (CI, a
-        # fresh clone) the process's whole output was still empty when the status
-        # had arrived: not explained (docs/reliability.md), so the line is awaited
-        assert ros.spin_until(lambda: line in proc.output(), 10.0), proc.output()
+        assert line in proc.output(), proc.output()

@@ -519,11 +519,14 @@ def test_on_the_hardware_node_every_sample_and_answer_is_recorded(tmp_path, mode
     if mode == 'event':      # the first current answers the first sample: none dropped
         # (no align, and no bound by the second sample: a loaded machine can delay the
         # rig's wall-clock timer, which then takes two samples microseconds apart)
-        # (an answer that comes after the next sample follows the 0 A or value the rig
-        # held and published at that sample: one current or more per sample)
+        # The rig publishes one current or more in every sample interval (an answer that
+        # comes after the next sample follows the value it held and published there).
+        # excite files a current just after the newest force sample *it received*, and
+        # force and current are two topics whose messages DDS delivers in no common
+        # order: a current that reaches excite after the next force sample is filed one
+        # interval late (CI: none in the first interval, two in the second). So every
+        # current is in the bag, but not always in the interval it was published in.
         f, c = series.force.stamp_ns, series.current.log_ns
         assert len(f) == 40 and len(c) >= 40 and f[0] <= c[0]
-        assert np.all(np.searchsorted(c, f[1:]) > np.searchsorted(c, f[:-1])), \
-            'a sample interval without a current message'
     else:
         assert len(series.current.value) >= 40

@@ -193,9 +193,13 @@ def test_overload_saturation_tare_and_driver_failure():
             RosTestNode() as ros:
         rig = RigClient(ros, 'hardware')
         assert rig.wait_connected(), hw.output()
-        # overload: heat until the force passes max_force
-        assert rig.command_until(MAX_CURRENT,
-                                 lambda: (rig.last_force() or 0.0) > 4.0, 10.0), hw.output()
+        # overload: heat until the force passes max_force.  Any sample since, not the
+        # newest: the rig trips at that sample and cools at 0 A, and one spin of the test
+        # can take the next, lower sample too (CI: the trip logged, the newest 3.99 N)
+        n0 = len(rig.forces)
+        assert rig.command_until(
+            MAX_CURRENT, lambda: any(f.wrench.force.z > 4.0 for f in rig.forces[n0:]),
+            10.0), hw.output()
         assert ros.spin_until(lambda: emu.current == 0.0, 1.0)
         assert rig.wait_diagnostic(lambda lvl, msg, v: lvl == 2 and 'overload' in msg, 2.0)
         n = len(emu.received)
