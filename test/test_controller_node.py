@@ -70,7 +70,7 @@ class Loop:
     def _on_diag(self, msg: DiagnosticArray) -> None:
         self.diagnostics += [s for s in msg.status if s.name == self.node]
 
-    def wait_connected(self) -> None:
+    def wait_connected(self, tick=None) -> None:
         # Matched on both sides: this test's writers count the controller's readers, and
         # the controller says in /diagnostics that its readers matched them (discovery is
         # not symmetric: a sample published before the controller's side matched is
@@ -82,12 +82,18 @@ class Loop:
                     return (int(values['force publishers matched']) >= 1
                             and int(values['reference publishers matched']) >= 1)
             return False
-        assert self.ros.spin_until(
-            lambda: self.force_pub.get_subscription_count() > 0
-            and self.reference_pub.get_subscription_count() > 0
-            and self.state_sub.get_publisher_count() > 0
-            and self.enable_client.service_is_ready() and matched(), TIMEOUT), \
-            'controller not connected'
+        # ``tick``: called at every poll; a controller on simulated time sends its periodic
+        # status only as /clock advances, and its one status at the match can reach this
+        # test before the test's /diagnostics reader matched (CI: never connected)
+
+        def connected() -> bool:
+            if tick is not None:
+                tick()
+            return (self.force_pub.get_subscription_count() > 0
+                    and self.reference_pub.get_subscription_count() > 0
+                    and self.state_sub.get_publisher_count() > 0
+                    and self.enable_client.service_is_ready() and matched())
+        assert self.ros.spin_until(connected, TIMEOUT), 'controller not connected'
 
     def force(self, value: float) -> Dict[str, float]:
         """Publish one force sample (stamped ``period`` after the last); return its state."""
@@ -469,15 +475,20 @@ def test_paper_linear_file_in_a_namespace_and_watchdog_on_simulated_time(rig):
             'controller', params={'use_sim_time': True},
             ros_args=['-r', '__ns:=/left_wire', '--params-file', params_file]) as proc:
         loop = Loop(ros, namespace='left_wire')
-        loop.wait_connected()
-        assert loop.get('model.b1', 'model.a1', 'model.input', 'model.current_scale') == \
-            [0.0284, [-0.9656], 'current', 0.4], proc.output()
-        core = GainScheduledPI(config_from_parameters(load_params_file(params_file)))
 
         def clock(t: float) -> None:
             msg = Clock()
             msg.clock.sec, msg.clock.nanosec = int(t), int(round((t % 1) * 1e9))
             loop.clock_pub.publish(msg)
+        ticks = [50.0]
+
+        def tick() -> None:          # simulated time runs while the test connects
+            ticks[0] += 0.05
+            clock(ticks[0])
+        loop.wait_connected(tick)
+        assert loop.get('model.b1', 'model.a1', 'model.input', 'model.current_scale') == \
+            [0.0284, [-0.9656], 'current', 0.4], proc.output()
+        core = GainScheduledPI(config_from_parameters(load_params_file(params_file)))
         assert ros.spin_until(lambda: loop.clock_pub.get_subscription_count() > 0, TIMEOUT)
         t = 100.0
         for _ in range(15):     # 0.75 s of simulated time before any force sample
