@@ -1,6 +1,6 @@
 """Test-side access to a running rig node over real DDS: topics, lifecycle, parameters."""
 import time
-from typing import Dict, List, Optional, Tuple
+from typing import Callable, Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
@@ -18,14 +18,24 @@ from sma_control.rosutil.qos import SENSOR_QOS
 class RigClient:
     """Topics, lifecycle and parameter services of one rig node, from the test."""
 
-    def __init__(self, ros: RosTestNode, node: str, commands: bool = True) -> None:
+    def __init__(self, ros: RosTestNode, node: str, commands: bool = True,
+                 on_force: Optional[Callable[[WrenchStamped], None]] = None) -> None:
+        """
+        Create the test's endpoints for ``node``.
+
+        ``on_force`` runs on every force sample after it is kept in
+        ``forces``: a test that answers samples uses this one reader, since a
+        lockstep ``sim_plant`` starts once its writer counts one reader and a
+        second reader in the test can still be unmatched at sample 0.
+        """
         self.ros = ros
         self.name = node
         n = ros.node
         self.forces: List[WrenchStamped] = []
         self.currents: List[float] = []
         self.diagnostics: List[Tuple[int, str, Dict[str, str]]] = []
-        self.force_sub = n.create_subscription(WrenchStamped, 'force', self.forces.append,
+        self._on_force = on_force
+        self.force_sub = n.create_subscription(WrenchStamped, 'force', self._keep_force,
                                                SENSOR_QOS)
         self.current_sub = n.create_subscription(
             Float64, 'current', lambda m: self.currents.append(m.data), SENSOR_QOS)
@@ -35,6 +45,11 @@ class RigClient:
         self._change = n.create_client(ChangeState, f'/{node}/change_state')
         self._get = n.create_client(GetState, f'/{node}/get_state')
         self.params = ParamClient(ros, f'/{node}')
+
+    def _keep_force(self, msg: WrenchStamped) -> None:
+        self.forces.append(msg)
+        if self._on_force is not None:
+            self._on_force(msg)
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

@@ -35,7 +35,6 @@ def lockstep_run(seed: int, samples: int) -> Tuple[List[Tuple[float, float]], Li
     """
     params = {'lockstep': True, 'seed': seed, 'lockstep_timeout': 5.0}
     with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
-        rig = RigClient(ros, 'sim_plant', commands=False)
         trace, commands = [], []
 
         def on_force(msg: WrenchStamped) -> None:
@@ -44,15 +43,16 @@ def lockstep_run(seed: int, samples: int) -> Tuple[List[Tuple[float, float]], Li
                 commands.append(law(msg.wrench.force.z))
                 rig.command(commands[-1])
 
-        force_sub = ros.node.create_subscription(WrenchStamped, 'force', on_force,
-                                                 SENSOR_QOS)
+        # one force reader: sim_plant's writer counts one and starts, so a second
+        # reader here could still be unmatched on its side at sample 0 (stop 22's CI:
+        # the trace began at 0.05 s)
+        rig = RigClient(ros, 'sim_plant', commands=False, on_force=on_force)
         # sim_plant starts when it sees a current_command publisher and its force
         # matched (its writer's view).  This side's reader matching sim_plant's writer
         # can come later (asymmetric discovery, bench/discovery_race.py): sample 0
         # would be dropped.  So the command publisher exists only once this reader
         # matched, which is the peer's part of the lockstep start (docs/reliability.md).
-        assert ros.spin_until(lambda: force_sub.get_publisher_count() >= 1
-                              and rig.force_sub.get_publisher_count() >= 1
+        assert ros.spin_until(lambda: rig.force_sub.get_publisher_count() >= 1
                               and rig.current_sub.get_publisher_count() >= 1, 20.0), \
             sim.output()
         rig.command_pub = ros.node.create_publisher(Float64, 'current_command', SENSOR_QOS)
@@ -112,14 +112,14 @@ def test_lockstep_handshake_waits_and_watchdog_runs_on_simulated_time():
     with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
         clocks, zero_at, answered, pub = [], [], [], []
         clock_sub = ros.node.create_subscription(Clock, '/clock', clocks.append, SENSOR_QOS)
-        rig = RigClient(ros, 'sim_plant', commands=False)   # no command publisher yet
 
         def on_force(msg):
             if pub and len(answered) < 40:       # (nothing comes before pub exists)
                 answered.append(stamp_s(msg))
                 pub[0].publish(Float64(data=0.35))
 
-        force_sub = ros.node.create_subscription(WrenchStamped, 'force', on_force, SENSOR_QOS)
+        # one force reader (see lockstep_run); no command publisher yet
+        rig = RigClient(ros, 'sim_plant', commands=False, on_force=on_force)
 
         def on_current(msg):
             if msg.data == 0.0 and answered and not zero_at:
@@ -131,7 +131,7 @@ def test_lockstep_handshake_waits_and_watchdog_runs_on_simulated_time():
         # this side matched sim_plant's writers before the command publisher exists
         # (docs/reliability.md, "Known middleware behaviour")
         assert ros.spin_until(lambda: all(sub.get_publisher_count() >= 1 for sub in (
-            clock_sub, force_sub, current_sub, rig.force_sub, rig.current_sub)), 20.0), \
+            clock_sub, current_sub, rig.force_sub, rig.current_sub)), 20.0), \
             sim.output()
         assert rig.forces == [] and clocks == []  # nothing is sampled before the peers exist
         pub.append(ros.node.create_publisher(Float64, 'current_command', SENSOR_QOS))
