@@ -49,6 +49,7 @@ from sma_control.trajectories import Waveform
 from sma_hw.backends import SimulatedRig
 from sma_hw.plant.faults import FaultSpec
 from sma_hw.plant.presets import preset
+from sma_hw.rig_rules import RigRules
 from sma_hw.safety import SafetyConfig, SafetySupervisor
 
 if TYPE_CHECKING:                      # a run's bag, only when one is asked for
@@ -80,12 +81,13 @@ class Plant(ABC):
 
 class WirePlant(Plant):
     """
-    The simulated wire as ``sim_plant`` runs it: its backend and its safety rules.
+    The simulated wire as ``sim_plant`` runs it: its backend behind the rig's rules.
 
-    The calls are the rig node's, in its order: 0 A at activation, then per
-    sample the watchdog, the load cell, the supervisor's per-sample check
-    (``check_sample``: overload, saturation, heating without effect), and
-    per command the supervisor's limits before the backend.
+    The rules are the rig node's own (``sma_hw.rig_rules.RigRules``): 0 A
+    at activation, then per sample the watchdog, the load cell and the
+    supervisor's per-sample check (``check_sample``: overload, saturation,
+    heating without effect), and per command the supervisor's limits before
+    the backend.
     """
 
     def __init__(self, preset_name: str = 'paper_rig', seed: int = 0,
@@ -104,27 +106,28 @@ class WirePlant(Plant):
         self.rig = SimulatedRig(self.params, seed=self.seed, name=self.name,
                                 fault=self.injected)
         self.rig.open()
-        self.supervisor = SafetySupervisor(self.safety)
-        self.rig.apply(0.0, 0.0)
-        self.supervisor.disarm_watchdog()
-        self.current = 0.0
+        self.rules = RigRules(self.rig, self.safety)
+        self.rules.zero(0.0)
+        self.rules.activate()
+        self.supervisor = self.rules.supervisor
+        self._sample, self._command = self.rules.sample, self.rules.command
         self.fault = ''
+
+    @property
+    def current(self) -> float:
+        """Return the current [A] the wire is held at."""
+        return self.rules.applied
 
     def sample(self, t: float) -> float:
         """Integrate to ``t``, read the load cell; a fault (overload, heating) latches 0 A."""
-        supervisor = self.supervisor
-        if supervisor.watchdog_expired(t):
-            self.current = self.rig.apply(0.0, t)
-        reading = self.rig.sample(t)
-        if supervisor.check_sample(reading.force, reading.saturated, self.current, t):
-            self.current = self.rig.apply(0.0, t)
-            self.fault = supervisor.fault
-        return reading.force
+        force = self._sample(t).force
+        self.fault = self.supervisor.fault
+        return force
 
     def apply(self, current: float, t: float) -> float:
         """Limit ``current`` as the rig does, then hold it from ``t``."""
-        self.current = self.rig.apply(self.supervisor.command(current, t).current, t)
-        return self.current
+        self._command(current, t)
+        return self.rules.applied
 
 
 class ModelPlant(Plant):

@@ -9,15 +9,18 @@ on for safety is written once, here:
   shutdown, an error and SIGINT/SIGTERM write 0 A before anything else;
 * each ``current_command`` is limited by :class:`~sma_hw.safety.SafetySupervisor`
   and applied at once, and ``current`` is published at that instant;
-* the sampling loop reads the load cell, checks overload, saturation and
-  heating without effect (``SafetySupervisor.check_sample``, the rule the
-  in-process engine runs too), runs the watchdog and publishes ``force``
-  with the acquisition stamp;
+* each sample runs the watchdog, reads the load cell and checks overload,
+  saturation and heating without effect, then publishes ``force`` with the
+  acquisition stamp;
 * ``/diagnostics`` reports rate, jitter, deadline misses, safety events and
   driver errors.
 
-Subclasses provide their parameters, ``make_backend`` and, for simulated
-time, their own sampling schedule.
+The order of those steps and their state (the applied current, the last
+sample, the failures in a row) are :class:`~sma_hw.rig_rules.RigRules`'s,
+the sequence the in-process engine runs too; this node is its host: it
+logs, publishes and drives the lifecycle.  Subclasses provide their
+parameters, ``make_backend`` and, for simulated time, their own sampling
+schedule.
 """
 import math
 import time
@@ -40,6 +43,7 @@ from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError
 from sma_hw.backends import ForceSample, RigBackend
 from sma_hw.drivers.base import DriverError
+from sma_hw.rig_rules import RigRules
 from sma_hw.safety import EVENTS, SafetyConfig, SafetySupervisor
 from sma_hw.timing import RateMonitor
 
@@ -104,17 +108,14 @@ class RigNode(ManagedNode):
         diagnostics: the node's name unless given (a wire of several).
         """
         super().__init__(name, **node_options(**node_kwargs))
-        self.backend: Optional[RigBackend] = None
+        self.rules: Optional[RigRules] = None    # the backend behind the safety rules
         self.identity = ''
-        self.supervisor: Optional[SafetySupervisor] = None
         self.active = False
-        self.applied = 0.0                       # A, what the backend applies now
         self._current_told = False               # current published since the last sample
-        self.last_sample: Optional[ForceSample] = None
         self.rate: Optional[RateMonitor] = None
         self._timer = None
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._failures = 0                       # consecutive driver errors
+        #: the steady wall clock of the node's own timers (sampling, lockstep timeouts)
+        self.steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._driver_errors = 0                  # all driver errors
         self._last_error = ''
         self._last_error_time = -math.inf
@@ -136,6 +137,27 @@ class RigNode(ManagedNode):
             Float64, topics.CURRENT_COMMAND, self._on_command, SENSOR_QOS)
         self.create_service(Trigger, '~/reset_fault', self._on_reset_fault)
         self._set_status(diag.OK, 'unconfigured: no current (configure, then activate)')
+
+    # --- the rules' state, as the node and its subclasses read it ----------------------
+    @property
+    def backend(self) -> Optional[RigBackend]:
+        """Return the open backend (None unless configured)."""
+        return None if self.rules is None else self.rules.backend
+
+    @property
+    def supervisor(self) -> Optional[SafetySupervisor]:
+        """Return the safety supervisor (kept after cleanup: its counters stay readable)."""
+        return None if self.rules is None else self.rules.supervisor
+
+    @property
+    def applied(self) -> float:
+        """Return the current [A] the backend applies now."""
+        return 0.0 if self.rules is None else self.rules.applied
+
+    @property
+    def last_sample(self) -> Optional[ForceSample]:
+        """Return the latest force sample (None before the first)."""
+        return None if self.rules is None else self.rules.last_sample
 
     def finish_startup(self) -> None:
         """Autostart if asked, else say how to start; subclasses call this last."""
@@ -167,7 +189,7 @@ class RigNode(ManagedNode):
         """Start the periodic sampling (a steady wall-clock timer at sample_rate)."""
         period = 1.0 / self.params.values['sample_rate']
         self.rate = RateMonitor(period)
-        self._timer = self.create_timer(period, self._on_tick, clock=self._steady)
+        self._timer = self.create_timer(period, self._on_tick, clock=self.steady_clock)
 
     def stop_sampling(self) -> None:
         """Stop the periodic sampling."""
@@ -230,11 +252,9 @@ class RigNode(ManagedNode):
             self._set_status(diag.ERROR, 'configure failed: unconfigured, no current '
                                          '(reason in failure)')
             return FAILURE
-        self.backend = backend
-        self.supervisor = SafetySupervisor(self._safety_config(values))
-        self.applied = 0.0
+        self.rules = RigRules(backend, self._safety_config(values), host=self,
+                              last_sample=self.last_sample)
         self._failed = self._failed_status = ''
-        self._failures = 0
         hint = '' if self.params.values['autostart'] else (
             f'; inactive, 0 A until activated (ros2 lifecycle set '
             f'{self.get_fully_qualified_name()} activate)')
@@ -245,8 +265,7 @@ class RigNode(ManagedNode):
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Start sampling; commands are applied from now on."""
         self.zero_output('activate')
-        self.supervisor.disarm_watchdog()
-        self._failures = 0
+        self.rules.activate()
         self._failed = self._failed_status = ''
         self.active = True
         self.start_sampling()
@@ -315,7 +334,7 @@ class RigNode(ManagedNode):
                 self.backend.close()
             except (DriverError, OSError) as exc:
                 self.get_logger().error(f'closing the rig failed: {exc}')
-            self.backend = None
+            self.rules.backend = None
 
     # --- output -----------------------------------------------------------------------
     def zero_output(self, why: str) -> None:
@@ -323,30 +342,29 @@ class RigNode(ManagedNode):
         if self.backend is None:
             return
         try:
-            self.applied = self.backend.apply(0.0, self.control_time())
+            self.rules.zero(self.control_time())
         except Exception as exc:  # must not stop the shutdown path
             self.get_logger().error(f'writing 0 A ({why}) failed: {exc}')
-            return
-        self._publish_current()
 
-    def set_current(self, current: float, now: float) -> None:
-        """Apply an already limited current and publish it."""
-        try:
-            self.applied = self.backend.apply(current, now)
-        except DriverError as exc:
-            self.driver_error(exc)
-            return
-        self._driver_ok()
-        self._publish_current()
-
-    def _publish_current(self) -> None:
-        self._current_pub.publish(Float64(data=float(self.applied)))
+    # --- the rules' host (sma_hw.rig_rules.RigHost) -------------------------------------
+    def current_applied(self, current: float) -> None:
+        """Publish the current the backend applies from now on."""
+        self._current_pub.publish(Float64(data=float(current)))
         self._current_told = True
+
+    def rig_event(self, event: str, message: str) -> None:
+        """Log a refused command (throttled), a tripped watchdog or a latched fault."""
+        if event == 'fault':
+            self.get_logger().error(message)
+        elif event == 'watchdog':
+            self.get_logger().warning(message)
+        else:
+            self._log_throttled(event, message)
 
     def _tell_held_current(self) -> None:
         """At a sample: publish the current held if nothing was applied since the last one."""
         if not self._current_told:       # an idle rig, a lost answer: no hole in a recording
-            self._publish_current()
+            self.current_applied(self.applied)
         self._current_told = False
 
     def _on_command(self, msg: Float64) -> None:
@@ -358,11 +376,7 @@ class RigNode(ManagedNode):
                     f'(ros2 lifecycle set {self.get_fully_qualified_name()} activate)',
                     period=INACTIVE_WARN_PERIOD)
             return
-        now = self.control_time()
-        decision = self.supervisor.command(msg.data, now)
-        if decision.event in ('clamped', 'rejected'):
-            self._log_throttled(decision.event, decision.reason)
-        self.set_current(decision.current, now)
+        self.rules.command(msg.data, self.control_time())
         self.after_command()
 
     # --- sampling ---------------------------------------------------------------------
@@ -371,28 +385,15 @@ class RigNode(ManagedNode):
         self.sample_once(self.control_time())
 
     def sample_once(self, now: float, stamp: Optional[TimeMsg] = None) -> None:
-        """Run the watchdog, take one sample, check it, publish it."""
-        if self.supervisor.watchdog_expired(now) and self.active:
-            self.get_logger().warning(
-                f'watchdog: no current_command for '
-                f'{self.supervisor.config.command_timeout:g} s: 0 A')
-            self.set_current(0.0, now)
-        before = self.get_clock().now() if stamp is None else None
-        try:
-            sample = self.backend.sample(now)
-        except DriverError as exc:
-            self.driver_error(exc)
+        """Run the rules' sample (watchdog, load cell, check), then publish it."""
+        rules = self.rules
+        sample = rules.sample(now, self.active, self._clock_ns if stamp is None else None)
+        if sample is None:                     # the driver failed (counted, logged)
             self.refresh_status()
             return
-        self._driver_ok()
         if stamp is None:
-            after = self.get_clock().now()
-            stamp = Time(nanoseconds=(before.nanoseconds + after.nanoseconds) // 2,
-                         clock_type=before.clock_type).to_msg()
-        self.last_sample = sample
-        if self.supervisor.check_sample(sample.force, sample.saturated, self.applied, now):
-            self.get_logger().error(f'{self.supervisor.fault}: 0 A until ~/reset_fault')
-            self.set_current(0.0, now)
+            stamp = Time(nanoseconds=rules.acquired_ns,
+                         clock_type=self.get_clock().clock_type).to_msg()
         self._tell_held_current()
         msg = self._force_msg                  # reused: building one costs more than the physics
         msg.header.stamp = stamp
@@ -402,23 +403,23 @@ class RigNode(ManagedNode):
         self.refresh_status()
 
     # --- errors and diagnostics --------------------------------------------------------
-    def driver_error(self, exc: Exception) -> None:
+    def driver_failed(self, exc: DriverError) -> None:
         """Count a failed driver operation; give up after max_driver_errors in a row."""
-        self._failures += 1
+        failures = self.rules.failures           # in a row, counted by the rules
         self._driver_errors += 1
         self._last_error = str(exc)
         self._last_error_time = time.monotonic()
         self._log_throttled('driver', f'driver error: {exc}')
-        if self._failures >= self.params.values['max_driver_errors'] and self.active:
-            self._failed = (f'driver failed {self._failures} times in a row '
+        if failures >= self.params.values['max_driver_errors'] and self.active:
+            self._failed = (f'driver failed {failures} times in a row '
                             f'(last: {exc}); 0 A and deactivated, activate again to retry')
-            self._failed_status = (f'driver failed {self._failures} times in a row: 0 A, '
+            self._failed_status = (f'driver failed {failures} times in a row: 0 A, '
                                    f'deactivated (activate to retry; see failure)')
             self.get_logger().error(self._failed)
             self.trigger_deactivate()
 
-    def _driver_ok(self) -> None:
-        self._failures = 0
+    def _clock_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
 
     def _log_throttled(self, key: str, text: str, period: float = 1.0) -> None:
         now = time.monotonic()
@@ -428,6 +429,15 @@ class RigNode(ManagedNode):
 
     def _set_status(self, level: bytes, message: str) -> None:
         self.diagnostics.set(level, message)
+
+    def show_status(self, message: str) -> None:
+        """Show ``message`` on /diagnostics at the level the node is at (a subclass's wait)."""
+        self._set_status(self.diagnostics.level, message)
+
+    def peers_connected(self) -> bool:
+        """Whether ``force`` has a subscriber and ``current_command`` a publisher."""
+        return (self._force_pub.get_subscription_count() >= 1
+                and self._command_sub.get_publisher_count() >= 1)
 
     def _status_values(self) -> Dict[str, object]:
         values: Dict[str, object] = {

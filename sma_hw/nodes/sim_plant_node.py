@@ -194,7 +194,7 @@ class SimPlantNode(RigNode):
             self.destroy_timer(self._timeout_timer)
             self._timeout_timer = self.create_timer(
                 float(values['lockstep_timeout']), self._on_lockstep_timeout,
-                clock=self._steady)
+                clock=self.steady_clock)
 
     def make_backend(self, values: Values) -> SimulatedRig:
         """Build a fresh wire from the preset, the plant.* overrides and the seed."""
@@ -220,7 +220,7 @@ class SimPlantNode(RigNode):
             self._shared.join(self)
             return
         self._handshake = self.create_timer(HANDSHAKE_POLL, self._try_start,
-                                            clock=self._steady)
+                                            clock=self.steady_clock)
 
     def stop_sampling(self) -> None:
         """Stop whichever schedule runs."""
@@ -233,14 +233,9 @@ class SimPlantNode(RigNode):
         self._handshake = self._timeout_timer = None
         self._waiting = False
 
-    def peers_connected(self) -> bool:
-        """Whether ``force`` has a subscriber and ``current_command`` a publisher."""
-        return (self._force_pub.get_subscription_count() >= 1
-                and self._command_sub.get_publisher_count() >= 1)
-
     def lockstep_waiting(self, message: str) -> None:
         """Show why simulated time has not started yet."""
-        self._set_status(self.diagnostics.level, message)
+        self.show_status(message)
 
     def _try_start(self) -> None:
         problem = wire_set.clock_conflict(self, [self.get_fully_qualified_name()])
@@ -253,7 +248,7 @@ class SimPlantNode(RigNode):
         self._handshake = None
         self._timeout_timer = self.create_timer(
             float(self.params.values['lockstep_timeout']), self._on_lockstep_timeout,
-            clock=self._steady)
+            clock=self.steady_clock)
         self._sim_ns = 0 if self._sim_ns is None else self._sim_ns + self._period_ns()
         self.begin_run(self._sim_ns)
         self._publish_sample()
