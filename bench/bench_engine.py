@@ -30,8 +30,8 @@ from sma_control.ident.hysteresis_fit import fit_hysteresis
 from sma_control.trajectories import paper_trajectories
 from sma_hw.plant.characterize import prs_current, run_open_loop, SAMPLE_TIME
 from sma_hw.plant.presets import preset
-from sma_loop.demo import controller_parameters, model_file
 from sma_loop.engine import LoopController, ModelPlant, run_loop, WirePlant
+from sma_loop.model_files import controller_parameters, model_file
 
 CASES = (('paper_rig', 'tvp'), ('flexinol_ht', 'tvp'), ('paper_rig', 'linear'),
          ('model', 'tvp'), ('paper_rig', 'hysteresis'), ('model', 'hysteresis'))

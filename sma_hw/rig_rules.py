@@ -14,16 +14,17 @@ A rig's per-command and per-sample sequence, written once (pure python, no ROS).
   effect) -> 0 A and a latched fault.
 
 A failed backend operation (:class:`~sma_hw.drivers.base.DriverError`) is
-counted and told, never raised: the sequence goes on as the node always
-did (a failed 0 A of the watchdog does not skip the sample).  What happened
-reaches the caller through a :class:`RigHost` (the node logs and publishes;
-the engine's host says nothing).
+counted and told to the host, not raised: the sequence goes on as the node
+always did (a failed 0 A of the watchdog does not skip the sample).  What happened
+reaches the caller through a :class:`RigHost` (the node logs and publishes);
+without a host (the engine reads the state instead) nothing is told, and a
+driver error is raised: where no one listens it must not pass silently.
 """
 from typing import Callable, Optional, Protocol
 
 from sma_hw.backends import ForceSample, RigBackend
 from sma_hw.drivers.base import DriverError
-from sma_hw.safety import Decision, SafetyConfig, SafetySupervisor
+from sma_hw.safety import SafetyConfig, SafetySupervisor
 
 #: events told to :meth:`RigHost.rig_event` (the command's two come from ``Decision.event``)
 RIG_EVENTS = ('clamped', 'rejected', 'watchdog', 'fault')
@@ -40,20 +41,6 @@ class RigHost(Protocol):
 
     def driver_failed(self, exc: DriverError) -> None:
         """Hear of a failed backend operation (``RigRules.failures`` counts them in a row)."""
-
-
-class QuietHost:
-    """A host that needs to hear nothing (the engine reads the rules' state instead)."""
-
-    def current_applied(self, current: float) -> None:
-        """Ignore an applied current."""
-
-    def rig_event(self, event: str, message: str) -> None:
-        """Ignore an event."""
-
-    def driver_failed(self, exc: DriverError) -> None:
-        """Re-raise: a backend that fails where no one listens must not fail silently."""
-        raise exc
 
 
 def watchdog_message(config: SafetyConfig) -> str:
@@ -73,7 +60,8 @@ class RigRules:
     ``applied`` is the current [A] the backend applies now, ``last_sample``
     the latest reading (kept from an earlier backend, if given, until the
     first sample of this one), ``failures`` the failed backend operations
-    in a row.
+    in a row.  ``host`` hears what happens (None: the engine, which hears
+    nothing and on which a driver error is raised).
     """
 
     def __init__(self, backend: RigBackend, config: SafetyConfig,
@@ -81,7 +69,7 @@ class RigRules:
                  last_sample: Optional[ForceSample] = None) -> None:
         self.backend: Optional[RigBackend] = backend
         self.supervisor = SafetySupervisor(config)
-        self.host: RigHost = QuietHost() if host is None else host
+        self.host = host
         self.applied = 0.0
         self.last_sample = last_sample
         self.failures = 0
@@ -92,7 +80,8 @@ class RigRules:
     def zero(self, now: float) -> float:
         """Write 0 A now; raise what the backend raises (on a shutdown path the caller logs)."""
         self.applied = self.backend.apply(0.0, now)
-        self.host.current_applied(self.applied)
+        if self.host is not None:
+            self.host.current_applied(self.applied)
         return self.applied
 
     def activate(self) -> None:
@@ -100,23 +89,24 @@ class RigRules:
         self.supervisor.disarm_watchdog()
         self.failures = 0
 
-    def set_current(self, current: float, now: float) -> None:
-        """Apply an already limited ``current`` [A] from ``now`` [s]; a failure is told."""
+    def set_current(self, current: float, now: float) -> float:
+        """Apply an already limited ``current`` [A] from ``now`` [s]; return what flows."""
         try:
             self.applied = self.backend.apply(current, now)
-        except DriverError as exc:
+        except DriverError as exc:          # told; the current held is unchanged
             self._failed(exc)
-            return
+            return self.applied
         self.failures = 0
-        self.host.current_applied(self.applied)
+        if self.host is not None:
+            self.host.current_applied(self.applied)
+        return self.applied
 
-    def command(self, value: float, now: float) -> Decision:
-        """Limit a requested current received at ``now`` [s], tell a refusal, then apply it."""
+    def command(self, value: float, now: float) -> float:
+        """Limit the current asked for at ``now`` [s], apply it; return the current flowing."""
         decision = self.supervisor.command(value, now)
-        if decision.event in ('clamped', 'rejected'):
+        if decision.event in ('clamped', 'rejected') and self.host is not None:
             self.host.rig_event(decision.event, decision.reason)
-        self.set_current(decision.current, now)
-        return decision
+        return self.set_current(decision.current, now)
 
     # --- sampling -----------------------------------------------------------------------
     def sample(self, now: float, active: bool = True,
@@ -131,7 +121,7 @@ class RigRules:
         """
         supervisor = self.supervisor
         if supervisor.watchdog_expired(now) and active:
-            self.host.rig_event('watchdog', watchdog_message(supervisor.config))
+            self._tell('watchdog', watchdog_message(supervisor.config))
             self.set_current(0.0, now)
         before = clock() if clock is not None else 0
         try:
@@ -144,10 +134,16 @@ class RigRules:
             self.acquired_ns = (before + clock()) // 2
         self.last_sample = sample
         if supervisor.check_sample(sample.force, sample.saturated, self.applied, now):
-            self.host.rig_event('fault', fault_message(supervisor.fault))
+            self._tell('fault', fault_message(supervisor.fault))
             self.set_current(0.0, now)
         return sample
 
+    def _tell(self, event: str, message: str) -> None:
+        if self.host is not None:
+            self.host.rig_event(event, message)
+
     def _failed(self, exc: DriverError) -> None:
         self.failures += 1
+        if self.host is None:
+            raise exc
         self.host.driver_failed(exc)

@@ -10,5 +10,5 @@ wires never seen (``wire_trial``).
 """
 
 #: the package's modules (``from sma_loop import *`` loads them all)
-__all__ = ['demo', 'engine', 'lockstep', 'progress', 'run_bag', 'sweep', 'tune_cli',
-           'tune_report', 'wire_trial']
+__all__ = ['demo', 'engine', 'lockstep', 'model_files', 'progress', 'run_bag', 'sweep',
+           'tune_cli', 'tune_report', 'wire_trial']

@@ -23,10 +23,8 @@ import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
-import yaml
 
 from sma_control.core.gains import validate_poles
-from sma_control.core.parameters import load_params_file
 from sma_control.output_files import check_folder, NewFiles
 from sma_control.report import format_table, plot_runs, Score, score, Trace, write_csv
 from sma_control.rosutil.params import (create_node, node_options, ParameterSet, ParamSpec,
@@ -35,18 +33,9 @@ from sma_control.rosutil import cli
 from sma_control.rosutil.runner import ConfigurationError, init_ros
 from sma_control.trajectories import paper_trajectories, Trajectory
 from sma_loop.engine import LoopController, run_loop, WirePlant
+from sma_loop.model_files import CONTROLLERS, controller_parameters, model_file, PRESETS
 from sma_loop.run_bag import RunBag
 
-PRESETS = ('paper_rig', 'flexinol_ht')
-#: controller name -> (model file kind, use the deadband option)
-CONTROLLERS = {
-    'linear': ('linear', False),
-    'gain_scheduled': ('tvp', False),
-    'gain_scheduled_deadband': ('tvp', True),
-    'hysteresis': ('hysteresis', False),
-}
-#: the name a preset's own model files start with: config/<prefix>_<kind>.yaml
-PRESET_FILES = {'paper_rig': 'sim', 'flexinol_ht': 'flexinol'}
 TRAJECTORIES = tuple(paper_trajectories())
 ENGINES = ('dds', 'inprocess')
 #: the folder of output_dir that holds one bag per run
@@ -132,42 +121,6 @@ def read_options(argv: Sequence[str]) -> Values:
             node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
-
-
-def installed_config(name: str) -> str:
-    """Return the path of ``config/<name>`` in the installed package share."""
-    from ament_index_python.packages import get_package_share_directory
-    return os.path.join(get_package_share_directory('sma_control'), 'config', name)
-
-
-def controller_parameters(path: str) -> Dict[str, object]:
-    """Read the parameters a params file gives ``controller`` (dotted names)."""
-    try:
-        return load_params_file(path)
-    except (OSError, ValueError, yaml.YAMLError) as exc:
-        raise ConfigurationError(f'cannot read controller parameters {path}: {exc}') from exc
-
-
-def model_file(kind: str, preset: str, options: Values) -> str:
-    """
-    Return the params file of model ``kind`` for ``preset`` (a preset's own file first).
-
-    A preset's own file is ``config/<PRESET_FILES[preset]>_<kind>.yaml``; the
-    tvp and linear kinds fall back to paper_rig's (``config/sim_<kind>.yaml``,
-    the linear PI of the comparisons), a hysteresis model is only ever the
-    preset's own.
-    """
-    if options.get(f'{kind}_file'):
-        return options[f'{kind}_file']
-    names = [f'{PRESET_FILES[preset]}_{kind}.yaml']
-    if kind != 'hysteresis':
-        names.append(f'sim_{kind}.yaml')
-    for name in dict.fromkeys(names):
-        path = installed_config(name)
-        if os.path.isfile(path):
-            return path
-    raise ConfigurationError(f'no {kind} controller model for {preset}: config/{names[0]} '
-                             'is not installed (colcon build?)')
 
 
 class Progress:

@@ -126,8 +126,7 @@ class WirePlant(Plant):
 
     def apply(self, current: float, t: float) -> float:
         """Limit ``current`` as the rig does, then hold it from ``t``."""
-        self._command(current, t)
-        return self.rules.applied
+        return self._command(current, t)
 
 
 class ModelPlant(Plant):

@@ -13,9 +13,8 @@ import pytest
 
 from sma_control.core.controller import GainScheduledPI
 from sma_control.trajectories import Waveform
-from sma_loop.demo import controller_parameters, model_file
 from sma_loop.engine import LoopController, ModelPlant, Plant, run_loop, WirePlant
-from sma_loop.lockstep import LoopSetup, run_closed_loop
+from sma_loop.model_files import controller_parameters, model_file
 
 from hysteresis_models import wire_model  # noqa: I100 - test helper
 
@@ -30,6 +29,7 @@ def shipped(preset: str = 'paper_rig') -> dict:
 @pytest.mark.ros
 @pytest.mark.parametrize('preset,seed', [('paper_rig', 1), ('flexinol_ht', 2)])
 def test_one_run_gives_the_trace_of_the_lockstep_nodes_over_dds(preset, seed):
+    from sma_loop.lockstep import LoopSetup, run_closed_loop   # ROS: only this test needs it
     params = shipped(preset)
     dds = run_closed_loop(LoopSetup(preset, params, STEPS, 10.0, seed=seed))
     engine = run_loop(LoopController.from_parameters(params), WirePlant(preset, seed),

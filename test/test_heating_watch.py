@@ -18,8 +18,8 @@ from sma_hw.plant.faults import FaultSpec, FaultyLoadCell
 from sma_hw.plant.presets import preset
 from sma_hw.plant.wire import SmaWire
 from sma_hw.safety import SafetyConfig, SafetySupervisor
-from sma_loop.demo import CONTROLLERS, controller_parameters, model_file, PRESETS
 from sma_loop.engine import LoopController, run_loop, WirePlant
+from sma_loop.model_files import CONTROLLERS, controller_parameters, model_file, PRESETS
 
 T = 0.05   # s, the default sample period
 

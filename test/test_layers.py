@@ -3,9 +3,11 @@ The package's layers point one way, with no import cycle.
 
 ``sma_control`` (controller, identification, ROS plumbing) imports nothing
 from ``sma_hw`` or ``sma_loop``; ``sma_hw`` (rig, drivers, simulated wire)
-nothing from ``sma_loop``; ``sma_loop`` composes the two.  Every import
-counts, also one inside a function: a late import is how a cycle hides.
-The pure layers import no rclpy, not even through another module.
+nothing from ``sma_loop``, and from ``sma_control`` only its core, its
+identification and its ROS helpers (never a node); ``sma_loop`` composes
+the two.  Every import counts, also one inside a function: a late import is
+how a cycle hides.  The pure layers import no rclpy, not even through
+another module, and the pure tests load without it.
 """
 import ast
 import importlib
@@ -22,9 +24,16 @@ PACKAGES = ('sma_control', 'sma_hw', 'sma_loop')
 ALLOWED = {'sma_control': {'sma_control'},
            'sma_hw': {'sma_control', 'sma_hw'},
            'sma_loop': {'sma_control', 'sma_hw', 'sma_loop'}}
+#: the parts of sma_control that sma_hw may import (the simulated wire's characterisation
+#: uses identification and the model, the emulator the parameter-file writer; nodes rosutil)
+HW_FROM_CONTROL = ('sma_control.core', 'sma_control.ident', 'sma_control.rosutil')
 PURE = ('sma_control.core', 'sma_control.ident', 'sma_control.metrics',
         'sma_control.trajectories', 'sma_control.report', 'sma_hw.plant', 'sma_hw.backends',
-        'sma_hw.safety', 'sma_loop.engine')
+        'sma_hw.emulator', 'sma_hw.heating', 'sma_hw.rig_rules', 'sma_hw.safety',
+        'sma_loop.engine', 'sma_loop.model_files')
+#: test files that must load without rclpy (the pure engine and rig tests)
+PURE_TESTS = ('test_engine', 'test_heating_watch', 'test_rig_rules', 'test_rig_safety',
+              'test_run_bag')
 
 
 def _modules() -> Dict[str, str]:
@@ -72,6 +81,15 @@ def test_a_package_imports_only_the_layers_below_it(package):
     assert not wrong, wrong
 
 
+def test_sma_hw_takes_from_sma_control_only_its_core_ident_and_rosutil():
+    taken = sorted((m, i) for m in GRAPH if m.split('.')[0] == 'sma_hw'
+                   for i in GRAPH[m] if i.split('.')[0] == 'sma_control')
+    assert taken, 'sma_hw imports nothing of sma_control: the rule below says nothing'
+    wrong = [(m, i) for m, i in taken
+             if not any(i == p or i.startswith(p + '.') for p in HW_FROM_CONTROL)]
+    assert not wrong, wrong
+
+
 def test_no_import_cycle():
     # a package's __init__ importing its own submodules is no cycle of the code
     graph = {m: {i for i in deps if not m.startswith(i + '.')} for m, deps in GRAPH.items()}
@@ -105,6 +123,24 @@ def test_the_pure_layers_import_no_rclpy():
                          text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == '[]', out.stdout
+
+
+def test_the_pure_tests_load_with_rclpy_unimportable():
+    """A meta-path finder refuses rclpy: a pure test that needed ROS to load would fail here."""
+    code = ('import importlib, importlib.abc, sys\n'
+            'class NoRos(importlib.abc.MetaPathFinder):\n'
+            '    def find_spec(self, name, path=None, target=None):\n'
+            "        if name.split('.')[0] in ('rclpy', 'rcl_interfaces'):\n"
+            "            raise ImportError('rclpy is blocked: ' + name)\n"
+            'sys.meta_path.insert(0, NoRos())\n'
+            "sys.path[:0] = ['.', 'test']\n"
+            f'for m in {PURE_TESTS!r}:\n'
+            '    importlib.import_module(m)\n'
+            "print('loaded')\n")
+    out = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == 'loaded'
 
 
 PACKAGE_INITS = sorted(m for m, path in MODULES.items() if path.endswith('__init__.py'))

@@ -12,8 +12,8 @@ from rosbags.rosbag2 import Reader
 from sma_control.core.supervisor import STATE_FIELDS, STATE_LABEL
 from sma_control.ident.bag_io import read_bag, typestore
 from sma_control.trajectories import Waveform
-from sma_loop.demo import controller_parameters, model_file
 from sma_loop.engine import LoopController, run_loop, WirePlant
+from sma_loop.model_files import controller_parameters, model_file
 from sma_loop.run_bag import RunBag, StateEncoder, WrenchEncoder
 
 
