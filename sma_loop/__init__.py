@@ -3,8 +3,8 @@ sma_loop: closed loops, the controller of ``sma_control`` around a plant.
 
 The third layer of the package.  ``sma_control`` (controller, identification,
 ROS plumbing) imports nothing from the other two; ``sma_hw`` (rig, drivers,
-simulated wire) imports only ``sma_control``'s ROS plumbing; this package
-composes both: lockstep runs of the real nodes over DDS, the ``demo``, and
+simulated wire) imports from ``sma_control`` only its core, identification
+and ROS plumbing (``test/test_layers.py``); this package composes both: lockstep runs of the real nodes over DDS, the ``demo``, and
 the in-process engine (its runs as bags: ``run_bag``), ``tune`` and trials of
 wires never seen (``wire_trial``).
 """
