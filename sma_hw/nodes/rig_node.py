@@ -141,12 +141,12 @@ class RigNode(ManagedNode):
     # --- the rules' state, as the node and its subclasses read it ----------------------
     @property
     def backend(self) -> Optional[RigBackend]:
-        """Return the open backend (None unless configured)."""
+        """Return the open backend, or None unless configured."""
         return None if self.rules is None else self.rules.backend
 
     @property
     def supervisor(self) -> Optional[SafetySupervisor]:
-        """Return the safety supervisor (kept after cleanup: its counters stay readable)."""
+        """Return the safety supervisor, kept after cleanup (its counters stay readable)."""
         return None if self.rules is None else self.rules.supervisor
 
     @property
