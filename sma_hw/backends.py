@@ -15,6 +15,7 @@ from typing import Dict, Optional
 
 from sma_hw.calibration import Calibration
 from sma_hw.drivers.base import RigDriver
+from sma_hw.plant.families import check_family, DEFAULT_FAMILY, make_wire
 from sma_hw.plant.faults import FaultSpec, FaultyLoadCell
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.wire import SmaWire
@@ -105,11 +106,15 @@ class DriverRig(RigBackend):
 
 
 class SimulatedRig(RigBackend):
-    """The simulated wire of ``sma_hw.plant`` on a simulated load cell (``fault``: injected)."""
+    """The simulated wire of ``sma_hw.plant`` on a simulated load cell (``fault``: injected).
+
+    ``physics``: the wire's family (``sma_hw.plant.families``), the cosine one by default.
+    """
 
     def __init__(self, params: WireParams, seed: int = 0, name: str = 'wire',
-                 fault: FaultSpec = FaultSpec()) -> None:
+                 fault: FaultSpec = FaultSpec(), physics: str = DEFAULT_FAMILY) -> None:
         self.params = params
+        self.physics = check_family(physics)
         self.seed = seed
         self.name = name
         self.fault = fault
@@ -121,13 +126,14 @@ class SimulatedRig(RigBackend):
 
     def open(self) -> str:
         """Start a cold wire at 0 A."""
-        self.wire = SmaWire(self.params, seed=self.seed)
+        self.wire = make_wire(self.physics, self.params, seed=self.seed)
         self.load_cell = FaultyLoadCell(self.fault)
         self._current = 0.0
         self._time = None
         fault = ('' if self.fault.kind == 'none'
                  else f', fault {self.fault.kind} at {self.fault.at:g} s')
-        return (f'simulated {self.name} wire (seed {self.seed}, '
+        physics = '' if self.physics == DEFAULT_FAMILY else f'{self.physics} physics, '
+        return (f'simulated {self.name} wire ({physics}seed {self.seed}, '
                 f'max_current {self.params.max_current:g} A{fault})')
 
     def _advance(self, t: float) -> None:

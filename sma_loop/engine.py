@@ -47,6 +47,7 @@ from sma_control.core.wire_model import WireModel
 from sma_control.report import Trace
 from sma_control.trajectories import Waveform
 from sma_hw.backends import SimulatedRig
+from sma_hw.plant.families import family_of
 from sma_hw.plant.faults import FaultSpec
 from sma_hw.plant.presets import preset
 from sma_hw.safety import SafetyConfig, SafetySupervisor
@@ -85,7 +86,9 @@ class WirePlant(Plant):
     The calls are the rig node's, in its order: 0 A at activation, then per
     sample the watchdog, the load cell, the supervisor's per-sample check
     (``check_sample``: overload, saturation, heating without effect), and
-    per command the supervisor's limits before the backend.
+    per command the supervisor's limits before the backend.  The preset names
+    the physics family (``sma_hw.plant.families``): ``WirePlant('bias_spring')``
+    is a sublayer wire.
     """
 
     def __init__(self, preset_name: str = 'paper_rig', seed: int = 0,
@@ -93,6 +96,7 @@ class WirePlant(Plant):
                  safety: SafetyConfig = SafetyConfig(),
                  fault: FaultSpec = FaultSpec()) -> None:
         self.params = preset(preset_name, **dict(overrides or {}))
+        self.physics = family_of(preset_name)     # a preset names its physics family
         self.name = preset_name
         self.seed = int(seed)
         self.safety = safety
@@ -102,7 +106,7 @@ class WirePlant(Plant):
     def start(self) -> None:
         """Open a cold wire and apply 0 A at t = 0 (the node's activation)."""
         self.rig = SimulatedRig(self.params, seed=self.seed, name=self.name,
-                                fault=self.injected)
+                                fault=self.injected, physics=self.physics)
         self.rig.open()
         self.supervisor = SafetySupervisor(self.safety)
         self.rig.apply(0.0, 0.0)

@@ -26,14 +26,14 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 
 from sma_control.report import Score, score, Trace
 from sma_control.trajectories import paper_trajectories, Trajectory
-from sma_hw.plant.presets import PRESETS
+from sma_hw.plant.presets import PRESETS, SUBLAYER_PRESETS
 from sma_loop.engine import (LoopController, ModelPlant, Plant, run_loop,
                              SAMPLE_RATE, WirePlant)
 from sma_loop.run_bag import RunBag
 
-#: plant names: a simulator preset, or the controller file's own model
+#: plant names: a simulator preset (of either physics family), or the controller file's own model
 MODEL_PLANT = 'model'
-PLANTS = tuple(PRESETS) + (MODEL_PLANT,)
+PLANTS = tuple(PRESETS) + tuple(SUBLAYER_PRESETS) + (MODEL_PLANT,)
 #: engine samples per second assumed before a sweep is timed (paper_rig, a busy core)
 ASSUMED_RATE = 20000.0
 #: below this many estimated seconds of work a sweep runs in this process

@@ -3,10 +3,12 @@ A wire the package was never tuned on, from recording to control, in one process
 
 Why: the presets are what the defaults were chosen on; a user's wire is not
 one of them.  A trial draws a plausible hysteretic wire (``random_wire``:
-the datasheet wire with its transformation temperatures, heat loss,
-preload, length and stiffness drawn from ranges a bought wire and rig can
-have), then does what a user does, with the package's own code and
-defaults, only without DDS:
+the datasheet wire of either physics family, ``cosine`` or ``sublayer``
+(``sma_hw.plant.families``), with its transformation temperatures, heat
+loss, preload, length and load-path stiffness drawn from ranges a bought
+wire and rig can have -- the stiffness from a bias spring's 1e3 N/m to a
+stiff load cell's 4e5 N/m, log-uniform), then does what a user does, with
+the package's own code and defaults, only without DDS:
 
 1. record ``excite -p design:=auto`` (the staircase, then the PRS designed
    from it) on the simulated wire, paced by its samples as in lockstep, and
@@ -36,11 +38,17 @@ from sma_control.trajectories import Trajectory, Waveform
 from sma_hw.plant.characterize import settle
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import preset
-from sma_hw.plant.wire import SmaWire
+from sma_hw.plant.families import make_wire
 from sma_loop.engine import LoopController, run_loop, SAMPLE_RATE, WirePlant
+from sma_loop.holds import Hold, holds
 
 #: the preset a trial wire is drawn around (the datasheet wire: wide hysteresis)
 BASE_PRESET = 'flexinol_ht'
+#: the same per physics family (sma_hw.plant.families): the family's datasheet wire
+BASE_PRESETS = {'cosine': BASE_PRESET, 'sublayer': 'sublayer_ht'}
+#: N/m, the load-path stiffness a trial wire is drawn from (log-uniform): a soft bias
+#: spring or compliant fixture (1e3) up to a stiff load cell (4e5)
+STIFFNESS_RANGE = (1.0e3, 4.0e5)
 #: A, the rated current of every trial wire (the datasheet's for 0.008 in, as the presets)
 MAX_CURRENT = 0.4
 #: N, the least force a trial wire must add to its preload at MAX_CURRENT (else it is redrawn)
@@ -54,6 +62,10 @@ REFERENCE_SPAN = (0.2, 0.8)
 POLES: Tuple[float, float] = PAPER_POLES
 #: the kinds whose controllers a trial runs
 CONTROLLERS = ('linear', 'tvp', 'hysteresis')
+#: the ``holds`` trajectory: levels (share of the reference span) and s per level, long
+#: enough to see a loop hunt (sma_loop.holds scores its last 20 s)
+HOLD_LEVELS = (0.1, 0.75, 0.35, 0.55)
+HOLD_SECONDS = 60.0
 
 
 class TrialError(RuntimeError):
@@ -67,21 +79,33 @@ class TrialWire:
     name: str
     overrides: Mapping[str, float]
     seed: int = 0
+    physics: str = 'cosine'
+
+    @property
+    def base(self) -> str:
+        """Return the preset the wire is drawn around (its physics family's)."""
+        return BASE_PRESETS[self.physics]
 
     @property
     def params(self) -> WireParams:
         """Return the wire's physical constants."""
-        return preset(BASE_PRESET, **dict(self.overrides))
+        return preset(self.base, **dict(self.overrides))
 
 
-def random_wire(seed: int) -> TrialWire:
+def random_wire(seed: int, physics: str = 'cosine') -> TrialWire:
     """
-    Draw a plausible hysteretic wire (seeded), redrawing until it is usable.
+    Draw a plausible hysteretic wire (seeded) of the family ``physics``, redrawing until usable.
 
     Usable: a valid parameter set whose force at ``MAX_CURRENT`` (heating
     branch, settled) exceeds its preload by ``MIN_SPAN`` and stays below
-    ``MAX_TOP``.
+    ``MAX_TOP``.  On a soft load path the force a transformation can make is
+    about k eps_L L (1e3 N/m, 0.18 m: 7.2 N), so a soft wire is usable when
+    it transforms far enough within ``MAX_CURRENT`` and stays under the top.
     """
+    if physics not in BASE_PRESETS:
+        raise ValueError(f'unknown physics {physics!r}; choose one of: '
+                         f'{", ".join(BASE_PRESETS)}')
+    low_k, high_k = (math.log10(k) for k in STIFFNESS_RANGE)
     rng = np.random.default_rng(seed)
     for _ in range(100):
         a_s = rng.uniform(78.0, 95.0)
@@ -91,14 +115,16 @@ def random_wire(seed: int) -> TrialWire:
             'austenite_start': a_s, 'austenite_finish': a_s + rng.uniform(6.0, 16.0),
             'martensite_start': m_s, 'martensite_finish': m_f,
             'heat_transfer': rng.uniform(50.0, 85.0), 'preload': rng.uniform(2.0, 4.0),
-            'length': rng.uniform(0.12, 0.25), 'series_stiffness': rng.uniform(1.2e5, 4e5),
+            'length': rng.uniform(0.12, 0.25),
+            'series_stiffness': 10.0 ** rng.uniform(low_k, high_k),
             'ambient_temperature': rng.uniform(20.0, 28.0),
             'noise_std': rng.uniform(0.003, 0.01),
         }
         overrides = {k: float(round(v, 4)) for k, v in overrides.items()}
-        wire = TrialWire(f'wire_{seed}', overrides, seed)
+        prefix = 'wire' if physics == 'cosine' else physics
+        wire = TrialWire(f'{prefix}_{seed}', overrides, seed, physics)
         try:
-            low, high = force_span(wire.params)
+            low, high = force_span(wire.params, physics)
         except ValueError:
             continue
         if high - low >= MIN_SPAN and high <= MAX_TOP:
@@ -106,9 +132,9 @@ def random_wire(seed: int) -> TrialWire:
     raise TrialError(f'no usable wire drawn in 100 tries from seed {seed}')
 
 
-def force_span(params: WireParams) -> Tuple[float, float]:
+def force_span(params: WireParams, physics: str = 'cosine') -> Tuple[float, float]:
     """Return the settled force [N] at 0 A and at ``MAX_CURRENT`` from cold (heating branch)."""
-    wire = SmaWire(params)
+    wire = make_wire(physics, params)
     return settle(wire, 0.0, 10.0), settle(wire, MAX_CURRENT, 60.0)
 
 
@@ -127,6 +153,8 @@ def wire_trajectories(low: float, high: float) -> Dict[str, Trajectory]:
         return round(lo + x * (hi - lo), 3)
     hold, first, warm = 15.0, 8.0, 10.0
     levels = tuple(level(x) for x in (1 / 6, 2 / 3, 0.0, 1.0, 1 / 3, 5 / 6))
+    # the issue's 4 -> 8 -> 5 -> 6.5 N on an 11.8 N rig, 60 s each, mapped the same way
+    long_holds = tuple(level(x) for x in HOLD_LEVELS)
     return {t.name: t for t in (
         Trajectory('steps', Waveform('steps', levels=levels, period=hold),
                    hold * len(levels), first),
@@ -136,6 +164,8 @@ def wire_trajectories(low: float, high: float) -> Dict[str, Trajectory]:
                                            frequency=0.05), warm + 40.0, warm),
         Trajectory('triangle', Waveform('triangle', offset=mid, amplitude=0.8 * amp,
                                         frequency=0.05), warm + 40.0, warm),
+        Trajectory('holds', Waveform('steps', levels=long_holds, period=HOLD_SECONDS),
+                   HOLD_SECONDS * len(long_holds), first),
     )}
 
 
@@ -160,7 +190,7 @@ def record(wire: TrialWire, seed: int, sample_rate: float = SAMPLE_RATE) -> Reco
     plan = ExperimentPlan(design='auto', prs=PrsDesign(sample_rate=sample_rate, seed=seed),
                           max_current=MAX_CURRENT)
     experiment = Experiment(plan)
-    plant = WirePlant(BASE_PRESET, seed=wire.seed * 1000 + seed, overrides=wire.overrides)
+    plant = WirePlant(wire.base, seed=wire.seed * 1000 + seed, overrides=wire.overrides)
     plant.start()
     period_ns = int(round(1e9 / sample_rate))
     forces: List[float] = []
@@ -196,6 +226,7 @@ class TrialResult:
     failures: Dict[Tuple[str, str], str]
     peak_current: float
     control_faults: int
+    holds: Dict[str, List[Hold]] = field(default_factory=dict)   # per kind: the holds run
 
 
 def controller_parameters(comparison: Comparison, kind: str,
@@ -214,7 +245,7 @@ def run_trial(wire: TrialWire, controllers: Sequence[str] = CONTROLLERS,
 
     ``overrides``: controller parameters per kind over identify's file (a variant to try).
     """
-    span = force_span(wire.params)
+    span = force_span(wire.params, wire.physics)
     fit, validation = record(wire, seed=0), record(wire, seed=1)
     force, current = fit.main_part()
     v_force, v_current = validation.main_part()
@@ -224,6 +255,7 @@ def run_trial(wire: TrialWire, controllers: Sequence[str] = CONTROLLERS,
     names = list(trajectories or chosen)
     scores: Dict[Tuple[str, str], Score] = {}
     failures: Dict[Tuple[str, str], str] = {}
+    hold_scores: Dict[str, List[Hold]] = {}
     peak, faults = 0.0, 0
     for kind in controllers:
         try:
@@ -235,14 +267,16 @@ def run_trial(wire: TrialWire, controllers: Sequence[str] = CONTROLLERS,
             continue
         for name in names:
             trajectory = chosen[name]
-            plant = WirePlant(BASE_PRESET, seed=wire.seed * 1000 + 7, overrides=wire.overrides)
+            plant = WirePlant(wire.base, seed=wire.seed * 1000 + 7, overrides=wire.overrides)
             run = run_loop(controller, plant, trajectory.waveform, trajectory.duration,
                            sample_rate=1.0 / fit.period)
             faults += run.control_faults
             if run.failure:
                 failures[(kind, name)] = run.failure
             if len(run.trace):
+                if name == 'holds':
+                    hold_scores[kind] = holds(run.trace)
                 peak = max(peak, float(np.max(run.trace.current)))
                 scores[(kind, name)] = score(run.trace, wire.name, name, kind,
                                              trajectory.warmup)
-    return TrialResult(wire, span, comparison, scores, failures, peak, faults)
+    return TrialResult(wire, span, comparison, scores, failures, peak, faults, hold_scores)

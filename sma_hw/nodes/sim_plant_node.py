@@ -44,7 +44,9 @@ from sma_hw.nodes import wire_set
 from sma_hw.nodes.rig_node import common_specs, RigNode
 from sma_hw.plant.faults import FAULTS, FaultSpec
 from sma_hw.plant.params import WireParams
-from sma_hw.plant.presets import DEFAULT_PRESET, PRESETS, preset
+from sma_hw.plant.families import (DEFAULT_FAMILY, FAMILIES, FAMILY_PRESETS, family_params,
+                                   resolve_preset)
+from sma_hw.plant.presets import DEFAULT_PRESET, preset
 
 #: wall-time poll period of the lockstep start-up handshake [s]
 HANDSHAKE_POLL = 0.01
@@ -53,8 +55,14 @@ HANDSHAKE_POLL = 0.01
 def sim_specs() -> List[ParamSpec]:
     """Parameters of sim_plant beyond the common rig ones."""
     return [
-        ParamSpec('preset', DEFAULT_PRESET, 'wire preset (sma_hw.plant.presets)',
-                  read_only=True, constraints=f'one of {list(PRESETS)}'),
+        ParamSpec('physics', DEFAULT_FAMILY,
+                  'constitutive law of the simulated wire (docs/simulated-wire.md#physics-'
+                  'families): cosine (Liang-Rogers) or sublayer (Tanaka kinetics, sublayer '
+                  'branches)', read_only=True, constraints=f'one of {list(FAMILIES)}'),
+        ParamSpec('preset', '', "wire preset of the physics family (empty: the family's "
+                  'first)', read_only=True,
+                  constraints='; '.join(f'{family}: {", ".join(names)}'
+                                        for family, names in FAMILY_PRESETS.items())),
         ParamSpec('seed', 0, 'noise seed: the same seed gives the same run', read_only=True),
         ParamSpec('lockstep', False,
                   'own simulated time: publish /clock, advance a sample per command',
@@ -117,9 +125,8 @@ class SimPlantNode(RigNode):
         super().__init__('sim_plant', sim_specs(), autostart=True, more_parameters=True,
                          hardware_id=hardware_id, **node_kwargs)
         self._lockstep = bool(self.params.values['lockstep'])
-        name = self.params.values['preset']
         try:
-            base = preset(name)
+            base = family_params(self.params.values['physics'], self.params.values['preset'])
         except ValueError as exc:
             raise ConfigurationError(str(exc)) from exc
         self._plant = ParameterSet(self, plant_specs(base), self._validate_plant,
@@ -150,13 +157,19 @@ class SimPlantNode(RigNode):
     def _overrides(self, values: Values) -> Dict[str, object]:
         return {k[len('plant.'):]: v for k, v in values.items() if k.startswith('plant.')}
 
+    @staticmethod
+    def preset_name(values: Values) -> str:
+        """Return the preset the parameters name: ``preset``, or the physics family's first."""
+        return resolve_preset(values['physics'], values['preset'])
+
     def wire_params(self) -> WireParams:
         """Return the preset with every plant.* parameter applied."""
-        return preset(self.params.values['preset'], **self._overrides(self._plant.values))
+        return preset(self.preset_name(self.params.values),
+                      **self._overrides(self._plant.values))
 
     def _validate_plant(self, values: Values) -> Optional[str]:
         try:
-            preset(self.params.values['preset'], **self._overrides(values))
+            preset(self.preset_name(self.params.values), **self._overrides(values))
         except (ValueError, TypeError) as exc:
             return str(exc)
         return None
@@ -169,7 +182,7 @@ class SimPlantNode(RigNode):
     def validate_extra(self, values: Values) -> Optional[str]:
         """Known preset and fault, wires fixed (sample_rate is fixed while active: rig_node)."""
         try:
-            preset(values['preset'])
+            self.preset_name(values)
         except ValueError as exc:
             return str(exc)
         problem = self.fault_spec(values).validate()
@@ -199,7 +212,8 @@ class SimPlantNode(RigNode):
     def make_backend(self, values: Values) -> SimulatedRig:
         """Build a fresh wire from the preset, the plant.* overrides and the seed."""
         return SimulatedRig(self.wire_params(), seed=int(values['seed']),
-                            name=values['preset'], fault=self.fault_spec(values))
+                            name=self.preset_name(values), fault=self.fault_spec(values),
+                            physics=values['physics'])
 
     # --- time -------------------------------------------------------------------------
     def _period_ns(self) -> int:

@@ -33,7 +33,7 @@ from rclpy.parameter import Parameter
 from sma_control.rosutil import topics
 from sma_control.rosutil.errors import ConfigurationError
 from sma_control.rosutil.params import node_options, ParameterSet, ParamSpec, Values
-from sma_hw.plant.presets import PRESETS
+from sma_hw.plant.families import family_of
 
 #: a wire: a ``SimPlantNode`` (whose module imports this one, hence no import here)
 SimPlantNode = Node
@@ -96,8 +96,11 @@ def validate_wires(values: Values) -> Optional[str]:
             return (f'{key} has {len(given)} values for {len(wires)} wires '
                     f'(one per wire, in the order of wires)')
     for name in values['presets']:
-        if name not in PRESETS:
-            return f"presets: unknown plant preset {name!r}; choose one of: {', '.join(PRESETS)}"
+        try:
+            family_of(name)       # the wire's own node refuses a preset of another physics
+        except ValueError as exc:
+            return f'presets: {exc}'
+
     return None
 
 

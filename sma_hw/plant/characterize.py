@@ -23,6 +23,7 @@ from sma_control.core.units import GRAM_FORCE
 from sma_control.ident.excitation import prs_levels
 from sma_control.core.model import TvpModel
 from sma_control.ident.sriv import rt2
+from sma_hw.plant.families import DEFAULT_FAMILY, make_wire
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import preset, PRESETS
 from sma_hw.plant.wire import SmaWire
@@ -40,9 +41,10 @@ def settle(wire: SmaWire, current: float, seconds: float = 60.0) -> float:
 
 
 def branch_sweep(params: WireParams, currents: Sequence[float] = SWEEP_CURRENTS,
-                 seconds: float = 60.0) -> Tuple[List[float], List[float]]:
+                 seconds: float = 60.0,
+                 physics: str = DEFAULT_FAMILY) -> Tuple[List[float], List[float]]:
     """Steady tension at each current going up from cold, then coming back down."""
-    wire = SmaWire(params)
+    wire = make_wire(physics, params)
     heating = [settle(wire, i, seconds) for i in currents]
     cooling = [settle(wire, i, seconds) for i in reversed(currents)]
     return heating, cooling[::-1]

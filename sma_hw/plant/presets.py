@@ -1,9 +1,13 @@
 """
-Named wire configurations: the paper's rig, and the datasheet wire.
+Named wire configurations: the paper's rig, the datasheet wire, and the sublayer family's.
 
 ``flexinol_ht`` keeps the Dynalloy HT constants as they are (only h is
 calibrated, so that 400 mA gives about 1200 gf); ``paper_rig`` changes a few
 stated physical quantities so that the paper's own figures come out.
+The sublayer family (``sma_hw.plant.sublayer``, Tanaka kinetics) has presets of
+its own (``SUBLAYER_PRESETS``): the same physical constants mean a steeper
+wire there, so h is calibrated again.  ``PRESETS`` stays the cosine family's
+(``sma_hw.plant.families`` says which preset is whose).
 The reasons and the measured figures of each are in docs/simulated-wire.md.
 """
 from dataclasses import fields, replace
@@ -12,7 +16,14 @@ from typing import Dict
 from sma_hw.plant.params import WireParams
 
 PRESETS = ('paper_rig', 'flexinol_ht')
+#: the sublayer family's presets, its default first
+SUBLAYER_PRESETS = ('sublayer_ht', 'bias_spring')
 DEFAULT_PRESET = 'paper_rig'
+
+#: W/(m^2 K), h of the sublayer presets: sublayer_ht holds about 1200 gf at 0.4 A;
+#: bias_spring transforms fully just below 0.4 A (calibrated with characterize.settle)
+SUBLAYER_HT_H = 65.0
+BIAS_SPRING_H = 72.0
 
 _CHANGES: Dict[str, Dict[str, float]] = {
     # Datasheet wire; h fitted so that 0.4 A holds about 1200 gf.
@@ -31,13 +42,27 @@ _CHANGES: Dict[str, Dict[str, float]] = {
         martensite_start=57.0,     # hysteresis 3 K (datasheet: 26 K), R-phase-like
         martensite_finish=17.0,    # under preload 25.9 degC: cools back to full martensite
     ),
+    # --- sublayer family (Tanaka kinetics, sma_hw.plant.sublayer) -----------------------
+    # The datasheet wire again; h calibrated so that 0.4 A holds about 1200 gf.
+    'sublayer_ht': dict(
+        heat_transfer=SUBLAYER_HT_H,
+    ),
+    # A bias-spring actuator: the same wire against a 1000 N/m spring instead of a stiff
+    # load cell.  The spring barely loads the transformation (k eps_L L = 7.2 N at most),
+    # so the wire transforms fully within about 30 mA: a steep, saturating rig.
+    'bias_spring': dict(
+        heat_transfer=BIAS_SPRING_H,
+        series_stiffness=1.0e3,
+        preload=3.0,
+    ),
 }
 
 
 def preset(name: str = DEFAULT_PRESET, **overrides: float) -> WireParams:
     """Return the named preset, with any WireParams field overridden by keyword."""
     if name not in _CHANGES:
-        raise ValueError(f'unknown plant preset {name!r}; choose one of: {", ".join(PRESETS)}')
+        every = ', '.join(tuple(PRESETS) + SUBLAYER_PRESETS)
+        raise ValueError(f'unknown plant preset {name!r}; choose one of: {every}')
     known = {f.name for f in fields(WireParams)}
     unknown = sorted(set(overrides) - known)
     if unknown:
