@@ -39,6 +39,7 @@ from sma_hw.plant.characterize import settle
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import preset
 from sma_hw.plant.families import make_wire
+from sma_hw.safety import SafetyConfig
 from sma_loop.engine import LoopController, run_loop, SAMPLE_RATE, WirePlant
 from sma_loop.holds import Hold, holds
 
@@ -98,7 +99,7 @@ def random_wire(seed: int, physics: str = 'cosine') -> TrialWire:
 
     Usable: a valid parameter set whose force at ``MAX_CURRENT`` (heating
     branch, settled) exceeds its preload by ``MIN_SPAN`` and stays below
-    ``MAX_TOP``.  On a soft load path the force a transformation can make is
+    ``MAX_TOP``, and that answers the rig's heating watch (``answers``).  On a soft load path the force a transformation can make is
     about k eps_L L (1e3 N/m, 0.18 m: 7.2 N), so a soft wire is usable when
     it transforms far enough within ``MAX_CURRENT`` and stays under the top.
     """
@@ -127,9 +128,25 @@ def random_wire(seed: int, physics: str = 'cosine') -> TrialWire:
             low, high = force_span(wire.params, physics)
         except ValueError:
             continue
-        if high - low >= MIN_SPAN and high <= MAX_TOP:
+        if high - low >= MIN_SPAN and high <= MAX_TOP and answers(wire):
             return wire
     raise TrialError(f'no usable wire drawn in 100 tries from seed {seed}')
+
+
+def answers(wire: TrialWire, safety: SafetyConfig = SafetyConfig()) -> bool:
+    """
+    Return whether the wire answers the rig's heating watch (``sma_hw.safety``).
+
+    A wire whose transformation starts above ``heating_fraction`` of the
+    rated current would have the rig stop it (heating without effect) during
+    ``excite``'s staircase: from cold, ``heating_timeout`` at that current
+    must raise the force by twice ``heating_min_rise``.  Soft load paths
+    (little Clausius-Clapeyron shift) are the wires this refuses.
+    """
+    model = make_wire(wire.physics, wire.params)
+    rest = settle(model, 0.0, 10.0)
+    threshold = safety.heating_fraction * MAX_CURRENT
+    return settle(model, threshold, safety.heating_timeout) >= rest + 2.0 * safety.heating_min_rise
 
 
 def force_span(params: WireParams, physics: str = 'cosine') -> Tuple[float, float]:

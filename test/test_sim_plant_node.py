@@ -12,6 +12,8 @@ from std_msgs.msg import Float64
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from rig_support import RigClient
 from sma_control.rosutil.qos import SENSOR_QOS
+from sma_hw.backends import SimulatedRig
+from sma_hw.plant.presets import preset
 
 pytestmark = pytest.mark.ros
 
@@ -25,15 +27,16 @@ def law(force: float) -> float:
     return min(max(0.25 + 0.08 * (7.0 - force), 0.0), 0.4)
 
 
-def lockstep_run(seed: int, samples: int) -> Tuple[List[Tuple[float, float]], List[float],
-                                                   List[float], float, dict]:
+def lockstep_run(seed: int, samples: int, **extra) -> Tuple[List[Tuple[float, float]],
+                                                            List[float], List[float], float,
+                                                            dict]:
     """
     Close a loop with ``law`` on a lockstep sim_plant.
 
     Return the (stamp, force) trace, the commands sent, the currents
     received, the wall time [s] and the last diagnostics values.
     """
-    params = {'lockstep': True, 'seed': seed, 'lockstep_timeout': 5.0}
+    params = {'lockstep': True, 'seed': seed, 'lockstep_timeout': 5.0, **extra}
     with NodeProcess('sim_plant', params=params) as sim, RosTestNode() as ros:
         trace, commands = [], []
 
@@ -204,8 +207,39 @@ def test_wall_time_default_lifecycle_limits_and_plant_overrides():
         assert sim.proc.returncode == 0
 
 
+def test_physics_selects_the_family_and_its_first_preset():
+    # physics:=sublayer with no preset is the sublayer family's sublayer_ht wire, sample
+    # for sample what the in-process backend of that family gives for the same commands
+    samples = 200
+    trace, commands, _, _, _ = lockstep_run(seed=7, samples=samples, physics='sublayer')
+    rig = SimulatedRig(preset('sublayer_ht'), seed=7, physics='sublayer')
+    rig.open()
+    rig.apply(0.0, 0.0)
+    expected = []
+    for k in range(samples):
+        t = k * 50_000_000 * 1e-9
+        expected.append(rig.sample(t).force)
+        if k < len(commands):
+            rig.apply(commands[k], t)
+    assert [f for _, f in trace] == expected
+    cosine = SimulatedRig(preset('sublayer_ht'), seed=7)       # same constants, other law
+    cosine.open()
+    cosine.apply(0.0, 0.0)
+    other = []
+    for k in range(samples):
+        t = k * 50_000_000 * 1e-9
+        other.append(cosine.sample(t).force)
+        if k < len(commands):
+            cosine.apply(commands[k], t)
+    assert other != expected
+
+
 @pytest.mark.parametrize('params, text', [
     ({'preset': 'nope'}, "unknown plant preset 'nope'; choose one of: paper_rig, flexinol_ht"),
+    ({'physics': 'brinson'}, "unknown physics 'brinson'; choose one of: cosine, sublayer"),
+    ({'physics': 'sublayer', 'preset': 'paper_rig'},
+     "unknown plant preset 'paper_rig'; choose one of: sublayer_ht, bias_spring (it is a "
+     'cosine preset: -p physics:=cosine)'),
     ({'plant.diameter': -1.0}, 'diameter must be > 0'),
     ({'plant.length': 'long'}, "Trying to set parameter 'plant.length' to 'long'"),
 ])

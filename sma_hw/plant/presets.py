@@ -23,7 +23,7 @@ DEFAULT_PRESET = 'paper_rig'
 #: W/(m^2 K), h of the sublayer presets: sublayer_ht holds about 1200 gf at 0.4 A;
 #: bias_spring transforms fully just below 0.4 A (calibrated with characterize.settle)
 SUBLAYER_HT_H = 65.0
-BIAS_SPRING_H = 72.0
+BIAS_SPRING_H = 70.0
 
 _CHANGES: Dict[str, Dict[str, float]] = {
     # Datasheet wire; h fitted so that 0.4 A holds about 1200 gf.
