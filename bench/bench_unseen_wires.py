@@ -2,7 +2,7 @@
 Wires the package was never tuned on: record, identify and control each, in one process.
 
     python bench/bench_unseen_wires.py [--wires 8] [--first-seed 1] [--csv FILE]
-        [--physics cosine,sublayer] [-p NAME:=VALUE ...]
+        [--physics cosine,sublayer] [--load-path any|load_cell] [-p NAME:=VALUE ...]
 
 Each wire is ``sma_loop.wire_trial.random_wire(seed, physics)`` for each
 physics family of ``--physics`` (the family's datasheet wire with its
@@ -33,7 +33,8 @@ import numpy as np
 import benchlib  # noqa: I100 - the shared bench helpers
 from sma_hw.plant.characterize import branch_sweep
 from sma_loop.holds import Hold
-from sma_loop.wire_trial import CONTROLLERS, random_wire, run_trial, TrialResult
+from sma_loop.wire_trial import (CONTROLLERS, LOAD_PATHS, random_wire, run_trial, TrialError,
+                                 TrialResult)
 
 
 def _gap(result: TrialResult) -> float:
@@ -68,19 +69,31 @@ def main() -> None:
     parser.add_argument('--csv', default='', help='also write every score row to this file')
     parser.add_argument('--physics', default='cosine,sublayer',
                         help='physics families to draw wires from, comma-separated')
+    parser.add_argument('--load-path', default='any', choices=LOAD_PATHS,
+                        help="any: 1e3-4e5 N/m log-uniform; load_cell: 1.2e5-4e5 N/m, "
+                        'the draw before soft load paths')
     parser.add_argument('-p', action='append', default=[], metavar='NAME:=VALUE',
                         help='override a parameter of the hysteresis controller')
     args = parser.parse_args()
     overrides = {'hysteresis': benchlib.parse_overrides(args.p)}
     families = [f for f in args.physics.split(',') if f]
     results: List[TrialResult] = []
+    stopped: List[str] = []
     print('| wire | physics | k N/m | range N | gap N | R_T^2 linear | R_T^2 tvp | '
           'R_T^2 hysteresis | auto writes | refused | s |')
     print('|---|---|---:|---|---:|---:|---:|---:|---|---|---:|')
     for physics, seed in ((f, s) for f in families
                           for s in range(args.first_seed, args.first_seed + args.wires)):
         start = time.perf_counter()
-        result = run_trial(random_wire(seed, physics), overrides=overrides)
+        wire = random_wire(seed, physics, args.load_path)
+        try:
+            result = run_trial(wire, overrides=overrides)
+        except TrialError as exc:          # e.g. excite stopped by the rig's heating watch
+            stopped.append(f'{wire.name} ({physics}, k {wire.overrides["series_stiffness"]:.3g}'
+                           f' N/m): {exc}')
+            print(f'| {wire.name} | {physics} | {wire.overrides["series_stiffness"]:.3g} | '
+                  f'stopped: {exc} |', flush=True)
+            continue
         elapsed = time.perf_counter() - start
         results.append(result)
         comp = result.comparison
@@ -94,6 +107,10 @@ def main() -> None:
                            for k in ('linear', 'tvp', 'hysteresis'))
               + f' | {comp.chosen} | {", ".join(refused) or "none"} | {elapsed:.1f} |',
               flush=True)
+    print()
+    print(f'Trials stopped before control: {len(stopped)} of {len(results) + len(stopped)}')
+    for line in stopped:
+        print(f'- {line}')
     print()
     print('Pooled over the wires (a refused controller counts no runs):')
     print()

@@ -50,6 +50,13 @@ BASE_PRESETS = {'cosine': BASE_PRESET, 'sublayer': 'sublayer_ht'}
 #: N/m, the load-path stiffness a trial wire is drawn from (log-uniform): a soft bias
 #: spring or compliant fixture (1e3) up to a stiff load cell (4e5)
 STIFFNESS_RANGE = (1.0e3, 4.0e5)
+#: N/m, the stiff load cells only (uniform), the draw before soft paths were added:
+#: ``load_path='load_cell'`` draws the wires the earlier figures were measured on
+LOAD_CELL_RANGE = (1.2e5, 4.0e5)
+#: the staircase's stair below the heating watch's threshold, as a share of the rating
+STAIR_BELOW = 0.875
+#: what ``random_wire`` can draw the load path from
+LOAD_PATHS = ('any', 'load_cell')
 #: A, the rated current of every trial wire (the datasheet's for 0.008 in, as the presets)
 MAX_CURRENT = 0.4
 #: N, the least force a trial wire must add to its preload at MAX_CURRENT (else it is redrawn)
@@ -93,9 +100,13 @@ class TrialWire:
         return preset(self.base, **dict(self.overrides))
 
 
-def random_wire(seed: int, physics: str = 'cosine') -> TrialWire:
+def random_wire(seed: int, physics: str = 'cosine', load_path: str = 'any') -> TrialWire:
     """
     Draw a plausible hysteretic wire (seeded) of the family ``physics``, redrawing until usable.
+
+    ``load_path``: ``any`` draws the stiffness log-uniform over
+    ``STIFFNESS_RANGE``; ``load_cell`` uniform over ``LOAD_CELL_RANGE`` (the
+    earlier draw: with ``physics='cosine'`` the same wires as before).
 
     Usable: a valid parameter set whose force at ``MAX_CURRENT`` (heating
     branch, settled) exceeds its preload by ``MIN_SPAN`` and stays below
@@ -106,8 +117,16 @@ def random_wire(seed: int, physics: str = 'cosine') -> TrialWire:
     if physics not in BASE_PRESETS:
         raise ValueError(f'unknown physics {physics!r}; choose one of: '
                          f'{", ".join(BASE_PRESETS)}')
+    if load_path not in LOAD_PATHS:
+        raise ValueError(f'unknown load_path {load_path!r}; choose one of: '
+                         f'{", ".join(LOAD_PATHS)}')
     low_k, high_k = (math.log10(k) for k in STIFFNESS_RANGE)
     rng = np.random.default_rng(seed)
+
+    def stiffness() -> float:
+        if load_path == 'load_cell':
+            return rng.uniform(*LOAD_CELL_RANGE)
+        return 10.0 ** rng.uniform(low_k, high_k)
     for _ in range(100):
         a_s = rng.uniform(78.0, 95.0)
         m_s = a_s - rng.uniform(12.0, 30.0)
@@ -117,7 +136,7 @@ def random_wire(seed: int, physics: str = 'cosine') -> TrialWire:
             'martensite_start': m_s, 'martensite_finish': m_f,
             'heat_transfer': rng.uniform(50.0, 85.0), 'preload': rng.uniform(2.0, 4.0),
             'length': rng.uniform(0.12, 0.25),
-            'series_stiffness': 10.0 ** rng.uniform(low_k, high_k),
+            'series_stiffness': stiffness(),
             'ambient_temperature': rng.uniform(20.0, 28.0),
             'noise_std': rng.uniform(0.003, 0.01),
         }
@@ -135,18 +154,21 @@ def random_wire(seed: int, physics: str = 'cosine') -> TrialWire:
 
 def answers(wire: TrialWire, safety: SafetyConfig = SafetyConfig()) -> bool:
     """
-    Return whether the wire answers the rig's heating watch (``sma_hw.safety``).
+    Return whether the wire answers the rig's heating watch on excite's staircase.
 
-    A wire whose transformation starts above ``heating_fraction`` of the
-    rated current would have the rig stop it (heating without effect) during
-    ``excite``'s staircase: from cold, ``heating_timeout`` at that current
-    must raise the force by twice ``heating_min_rise``.  Soft load paths
-    (little Clausius-Clapeyron shift) are the wires this refuses.
+    The watch (``sma_hw.safety``) runs from ``heating_fraction`` of the
+    rated current; the staircase reaches it with its top stair, from the
+    stair below (``STAIR_BELOW`` of the rating, 30 s).  Within
+    ``heating_timeout`` of the top stair the force must rise more than
+    ``heating_min_rise`` above the rest force, or the rig stops excite.  A
+    wire can pass this and still be stopped later, by a PRS level that
+    excite puts between the threshold and the top: ``run_trial`` raises
+    ``TrialError`` then.
     """
     model = make_wire(wire.physics, wire.params)
     rest = settle(model, 0.0, 10.0)
-    threshold = safety.heating_fraction * MAX_CURRENT
-    return settle(model, threshold, safety.heating_timeout) >= rest + 2.0 * safety.heating_min_rise
+    settle(model, STAIR_BELOW * MAX_CURRENT, 30.0)
+    return settle(model, MAX_CURRENT, safety.heating_timeout) > rest + safety.heating_min_rise
 
 
 def force_span(params: WireParams, physics: str = 'cosine') -> Tuple[float, float]:

@@ -140,7 +140,7 @@ def test_validation_bag_at_another_rate_is_refused(bag, tmp_path):
 def wire_1_bag(tmp_path_factory):
     """Record a wire whose linear first-order fit has b1 < 0 (docs/hysteresis-control.md)."""
     from sma_loop.wire_trial import random_wire, record
-    rec = record(random_wire(1), seed=0)
+    rec = record(random_wire(7), seed=0)     # wire_7: its linear fit has b1 < 0
     force, current = rec.main_part()
     return write_signal_bag(tmp_path_factory.mktemp('wire') / 'wire_1', force, current)
 

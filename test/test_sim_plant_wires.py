@@ -195,6 +195,11 @@ def test_wire_plans_and_their_refusals():
     assert plan_wires('/', dict(values, seeds=[])) == [('left_wire', '/left_wire', {}),
                                                        ('right_wire', '/right_wire', {})]
     assert plan_wires('/', {'wires': [], 'presets': [], 'seeds': []}) == []
+    # a preset names its physics family, so one process can mix the families
+    mixed = {'wires': ['a', 'b'], 'presets': ['paper_rig', 'bias_spring'], 'seeds': []}
+    assert plan_wires('/', mixed) == [
+        ('a', '/a', {'preset': 'paper_rig', 'physics': 'cosine'}),
+        ('b', '/b', {'preset': 'bias_spring', 'physics': 'sublayer'})]
     bad = [
         ({'wires': ['left wire']}, "wires: 'left wire' is not a wire name"),
         ({'wires': ['2nd']}, "wires: '2nd' is not a wire name"),

@@ -16,28 +16,53 @@ import pytest
 
 from sma_loop import wire_trial
 from sma_loop.wire_trial import (MAX_CURRENT, MAX_TOP, MIN_SPAN, random_wire, record,
-                                 run_trial, wire_trajectories)
+                                 run_trial, TrialError, wire_trajectories)
 
-#: two wires drawn for the tests (wire_1's linear fit has b1 < 0: the controller refuses it)
-SEEDS = (1, 2)
+#: wires drawn for the tests (physics, seed): a load cell's (1.15e5 N/m; wire_7's linear fit
+#: has b1 < 0: the controller refuses it) and a compliant fixture's of the sublayer family
+#: (1.12e4 N/m)
+WIRES = (('cosine', 7), ('sublayer', 1))
 
 
-@pytest.fixture(scope='module', params=SEEDS, ids=lambda s: f'wire_{s}')
+@pytest.fixture(scope='module', params=WIRES, ids=lambda w: f'{w[0]}_{w[1]}')
 def trial(request):
-    return run_trial(random_wire(request.param))
+    physics, seed = request.param
+    return run_trial(random_wire(seed, physics))
 
 
 def test_wires_are_drawn_reproducibly_inside_their_bounds():
-    for seed in range(1, 6):
-        wire = random_wire(seed)
-        assert wire == random_wire(seed)
-        low, high = wire_trial.force_span(wire.params)
-        assert high - low >= MIN_SPAN and high <= MAX_TOP
+    stiffness = []
+    for physics in ('cosine', 'sublayer'):
+        for seed in range(1, 8):
+            wire = random_wire(seed, physics)
+            assert wire == random_wire(seed, physics) and wire.physics == physics
+            low, high = wire_trial.force_span(wire.params, physics)
+            assert high - low >= MIN_SPAN and high <= MAX_TOP
+            assert wire_trial.answers(wire)
+            stiffness.append(wire.overrides['series_stiffness'])
     assert random_wire(1).overrides != random_wire(2).overrides
+    # soft load paths (bias springs, compliant fixtures) and stiff load cells both
+    low, high = wire_trial.STIFFNESS_RANGE
+    assert all(low <= k <= high for k in stiffness)
+    assert min(stiffness) < 5e3 and max(stiffness) > 1e5
+    with pytest.raises(ValueError, match="unknown physics 'brinson'; choose one of: cosine"):
+        random_wire(1, 'brinson')
+    # the draw before soft load paths, for the figures measured on it
+    assert random_wire(2, load_path='load_cell').overrides['series_stiffness'] == 135441.0557
+
+
+@pytest.mark.xfail(strict=True, raises=TrialError,
+                   reason='a known failure: on this bias-spring wire (1.39e3 N/m, band at the top '
+                   "of the rating) excite design:=auto puts PRS levels where the rig's heating "
+                   'watch stops it (heating without effect at 0.36 A); docs/simulated-wire.md')
+def test_excite_runs_on_a_soft_wire_whose_band_is_at_the_top_of_the_rating():
+    wire = random_wire(2)
+    assert wire.overrides['series_stiffness'] < 2e3 and wire_trial.answers(wire)
+    record(wire, seed=0)
 
 
 def test_the_recording_is_a_staircase_then_the_main_sequence_within_the_rating():
-    rec = record(random_wire(2), seed=0)
+    rec = record(random_wire(7), seed=0)
     assert rec.staircase_samples > 0
     force, current = rec.main_part()
     assert len(force) == len(rec.force) - rec.staircase_samples > 1000
@@ -71,7 +96,7 @@ def test_no_run_commands_more_than_the_rated_current_or_faults(trial):
 def test_an_unusable_identified_model_is_refused_with_its_reason_not_run(trial):
     for (kind, _), why in trial.failures.items():
         assert kind == 'linear' and 'b1 must be > 0' in why
-    if trial.wire.name == 'wire_1':
+    if trial.wire.name == 'wire_7':
         assert ('linear', 'steps') in trial.failures
 
 

@@ -5,7 +5,8 @@ Several simulated wires in one ``sim_plant`` process, under one lockstep clock.
 ``sim_plant`` node per wire, ``<ns>/<wire>/sim_plant``, each with its own
 topics (``/left_wire/force``, ...), parameters, lifecycle and diagnostics
 (``hardware_id`` the wire's name).  ``presets`` and ``seeds``, aligned with
-``wires``, give each wire its own preset and seed; every other parameter
+``wires``, give each wire its own preset and seed (a preset names its physics
+family, ``sma_hw.plant.families``, so one process can mix families); every other parameter
 given with ``-p`` applies to every wire (a params file can key one wire by
 its node name, ``/left_wire/sim_plant``).
 
@@ -63,8 +64,9 @@ def wire_specs() -> List[ParamSpec]:
         ParamSpec('wires', [], 'several wires in this process under one lockstep clock, '
                   'one sim_plant node per wire in the namespace of its name '
                   '(empty: this node is the one wire)', constraints=FIXED, element_type=str),
-        ParamSpec('presets', [], "each wire's preset, aligned with wires (empty: preset "
-                  'for every wire)', constraints=FIXED, element_type=str),
+        ParamSpec('presets', [], "each wire's preset, aligned with wires; its physics "
+                  'family follows from it (empty: preset and physics for every wire)',
+                  constraints=FIXED, element_type=str),
         ParamSpec('seeds', [], "each wire's noise seed, aligned with wires (empty: seed "
                   'for every wire)', constraints=FIXED, element_type=int),
     ]
@@ -119,6 +121,7 @@ def plan_wires(namespace: str, values: Values) -> List[Tuple[str, str, Dict[str,
         overrides: Dict[str, object] = {}
         if values['presets']:
             overrides['preset'] = values['presets'][i]
+            overrides['physics'] = family_of(values['presets'][i])   # the preset's family
         if values['seeds']:
             overrides['seed'] = int(values['seeds'][i])
         plans.append((wire, f'{base}/{wire}', overrides))

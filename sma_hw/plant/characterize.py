@@ -23,7 +23,7 @@ from sma_control.core.units import GRAM_FORCE
 from sma_control.ident.excitation import prs_levels
 from sma_control.core.model import TvpModel
 from sma_control.ident.sriv import rt2
-from sma_hw.plant.families import DEFAULT_FAMILY, make_wire
+from sma_hw.plant.families import DEFAULT_FAMILY, family_of, make_wire
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import preset, PRESETS
 from sma_hw.plant.wire import SmaWire
@@ -51,14 +51,14 @@ def branch_sweep(params: WireParams, currents: Sequence[float] = SWEEP_CURRENTS,
 
 
 def rise_time(params: WireParams, i_from: float, i_to: float, settle_s: float = 60.0,
-              limit_s: float = 120.0) -> float:
+              limit_s: float = 120.0, physics: str = DEFAULT_FAMILY) -> float:
     """
     Return the 63 % time [s] of the tension after a current step from steady ``i_from``.
 
     The start is approached from cold (the heating branch), as a rig is used;
     NaN if the step moves the tension by less than 0.05 N.
     """
-    wire = SmaWire(params)
+    wire = make_wire(physics, params)
     start = settle(wire, i_from, settle_s)
     trace = []
     for _ in range(int(round(limit_s / SAMPLE_TIME))):
@@ -77,7 +77,8 @@ def rise_time(params: WireParams, i_from: float, i_to: float, settle_s: float = 
     return float('inf')
 
 
-def fastest_step(params: WireParams, low: float = 4.0, high: float = 8.0) -> float:
+def fastest_step(params: WireParams, low: float = 4.0, high: float = 8.0,
+                 physics: str = DEFAULT_FAMILY) -> float:
     """
     Return the time [s] the tension takes from ``low`` to ``high`` N at full current.
 
@@ -85,7 +86,7 @@ def fastest_step(params: WireParams, low: float = 4.0, high: float = 8.0) -> flo
     ``low`` on the heating branch (the tension is a function of temperature
     there), so this is the fastest possible step of any controller.
     """
-    wire = SmaWire(params)
+    wire = make_wire(physics, params)
     crossed = None
     for k in range(int(120 / SAMPLE_TIME)):
         wire.step(params.max_current, SAMPLE_TIME)
@@ -112,9 +113,10 @@ def prs_current(n: int = PRS_SAMPLES, seed: int = 1, max_current: float = 0.4,
 
 
 def run_open_loop(params: WireParams, currents: Sequence[float], seed: int = 0,
-                  warmup_s: float = 10.0, period: float = SAMPLE_TIME) -> np.ndarray:
+                  warmup_s: float = 10.0, period: float = SAMPLE_TIME,
+                  physics: str = DEFAULT_FAMILY) -> np.ndarray:
     """Measured force [N] at each sample; current[k] acts between samples k and k+1."""
-    wire = SmaWire(params, seed=seed)
+    wire = make_wire(physics, params, seed=seed)
     settle(wire, 0.0, warmup_s)
     forces = np.empty(len(currents))
     for k, current in enumerate(currents):
@@ -151,18 +153,20 @@ def fit_first_order(y: np.ndarray, u: np.ndarray) -> FirstOrderFit:
 PrsFit = Tuple[FirstOrderFit, np.ndarray, np.ndarray]
 
 
-def normalised_prs_fit(params: WireParams, seed: int = 1) -> PrsFit:
+def normalised_prs_fit(params: WireParams, seed: int = 1,
+                       physics: str = DEFAULT_FAMILY) -> PrsFit:
     """Run the PRS experiment, normalise it as the paper's eqs. (1)-(2), fit {1, 1, 1}."""
     current = np.array(prs_current(seed=seed, max_current=params.max_current))
-    force = run_open_loop(params, current, seed=seed)
+    force = run_open_loop(params, current, seed=seed, physics=physics)
     y = (force - force.min()) / (force.max() - force.min())
     u = (current - current.min()) / (current.max() - current.min())
     return fit_first_order(y, u), force, current
 
 
-def samples_per_second(params: WireParams, n: int = 20000) -> float:
+def samples_per_second(params: WireParams, n: int = 20000,
+                       physics: str = DEFAULT_FAMILY) -> float:
     """Count simulated 20 Hz samples (step + measure) per wall-clock second, on this core."""
-    wire = SmaWire(params)
+    wire = make_wire(physics, params)
     currents = prs_current(n=n, seed=7, max_current=params.max_current)
     start = time.perf_counter()
     for current in currents:
@@ -191,13 +195,15 @@ def onset_current(forces: Sequence[float], base: float, currents: Sequence[float
 def report(name: str) -> None:
     """Print every figure of one preset."""
     params = preset(name)
-    print(f'== preset {name} ==')
+    physics = family_of(name)
+    family = '' if physics == DEFAULT_FAMILY else f' ({physics} physics)'
+    print(f'== preset {name}{family} ==')
     print(f'thermal time constant rho*c*d/(4h): {params.thermal_time_constant:.2f} s '
           f'(h = {params.heat_transfer:g} W/m^2K), wire resistance '
           f'{params.resistance(1.0):.2f}-{params.resistance(0.0):.2f} ohm')
-    heating, cooling = branch_sweep(params)
+    heating, cooling = branch_sweep(params, physics=physics)
     base = heating[0]
-    hot = SmaWire(params)
+    hot = make_wire(physics, params)
     settle(hot, params.max_current)
     print(f'at {params.max_current:g} A steady: {hot.temperature:.1f} degC, martensite '
           f'{hot.martensite:.3f}, stress {hot.stress / 1e6:.0f} MPa, {hot.resistance:.2f} ohm')
@@ -219,18 +225,20 @@ def report(name: str) -> None:
           f'it stays 0.1 N above the preload down to {held} A')
     for i_from, i_to in ((0.2, 0.3), (0.25, 0.35), (0.3, 0.4), (0.3, 0.2)):
         print(f'63% rise time {i_from:.2f} -> {i_to:.2f} A: '
-              f'{rise_time(params, i_from, i_to):.2f} s')
-    print(f'fastest 4 -> 8 N step (0.4 A throughout): {fastest_step(params):.2f} s')
-    fit, force, _ = normalised_prs_fit(params)
+              f'{rise_time(params, i_from, i_to, physics=physics):.2f} s')
+    print(f'fastest 4 -> 8 N step (0.4 A throughout): '
+          f'{fastest_step(params, physics=physics):.2f} s')
+    fit, force, _ = normalised_prs_fit(params, physics=physics)
     print(f'PRS experiment ({PRS_SAMPLES} samples at 20 Hz, {force.min():.2f}..'
           f'{force.max():.2f} N): first-order fit a1 = {fit.a1:.4f}, b1 = {fit.b1:.4f} '
           f'(normalised), R_T^2 = {fit.r2:.3f}, time constant '
           f'{-SAMPLE_TIME / np.log(-fit.a1):.2f} s')
-    print(f'speed: {samples_per_second(params):.0f} simulated 20 Hz samples/s')
+    print(f'speed: {samples_per_second(params, physics=physics):.0f} simulated 20 Hz '
+          'samples/s')
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Characterise the presets named on the command line (default: all)."""
+    """Characterise the presets named on the command line (default: the cosine family's)."""
     names = list(argv if argv is not None else sys.argv[1:]) or list(PRESETS)
     for name in names:
         report(name)
