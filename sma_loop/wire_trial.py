@@ -110,9 +110,10 @@ def random_wire(seed: int, physics: str = 'cosine', load_path: str = 'any') -> T
 
     Usable: a valid parameter set whose force at ``MAX_CURRENT`` (heating
     branch, settled) exceeds its preload by ``MIN_SPAN`` and stays below
-    ``MAX_TOP``, and that answers the rig's heating watch (``answers``).  On a soft load path the force a transformation can make is
-    about k eps_L L (1e3 N/m, 0.18 m: 7.2 N), so a soft wire is usable when
-    it transforms far enough within ``MAX_CURRENT`` and stays under the top.
+    ``MAX_TOP``, and that answers the rig's heating watch (``answers``).  On
+    a soft load path the force a transformation can make is about k eps_L L
+    (1e3 N/m, 0.18 m: 7.2 N), so a soft wire is usable when it transforms
+    far enough within ``MAX_CURRENT`` and stays under the top.
     """
     if physics not in BASE_PRESETS:
         raise ValueError(f'unknown physics {physics!r}; choose one of: '

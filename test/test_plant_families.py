@@ -1,4 +1,4 @@
-"""Physics families: which law a (physics, preset) pair builds, and the errors a wrong pair gets."""
+"""Physics families: the law a (physics, preset) pair builds, and the errors a wrong pair gets."""
 import pytest
 
 from sma_hw.backends import SimulatedRig
@@ -32,8 +32,8 @@ def test_the_cosine_family_is_the_wire_it_always_was():
 def test_a_preset_of_the_family_or_its_default():
     assert resolve_preset('cosine', '') == 'paper_rig'
     assert resolve_preset('sublayer', 'bias_spring') == 'bias_spring'
-    assert family_params('sublayer', heat_transfer=70.0) == preset('sublayer_ht',
-                                                                  heat_transfer=70.0)
+    assert (family_params('sublayer', heat_transfer=70.0)
+            == preset('sublayer_ht', heat_transfer=70.0))
 
 
 @pytest.mark.parametrize('call, text', [
