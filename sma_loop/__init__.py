@@ -6,9 +6,9 @@ ROS plumbing) imports nothing from the other two; ``sma_hw`` (rig, drivers,
 simulated wire) imports only ``sma_control``'s ROS plumbing; this package
 composes both: lockstep runs of the real nodes over DDS, the ``demo``, and
 the in-process engine (its runs as bags: ``run_bag``), ``tune`` and trials of
-wires never seen (``wire_trial``).
+wires never seen (``wire_trial``, scored per hold by ``holds``).
 """
 
 #: the package's modules (``from sma_loop import *`` loads them all)
-__all__ = ['demo', 'engine', 'lockstep', 'progress', 'run_bag', 'sweep', 'tune_cli',
+__all__ = ['demo', 'engine', 'holds', 'lockstep', 'progress', 'run_bag', 'sweep', 'tune_cli',
            'tune_report', 'wire_trial']

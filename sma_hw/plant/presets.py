@@ -21,9 +21,10 @@ SUBLAYER_PRESETS = ('sublayer_ht', 'bias_spring')
 DEFAULT_PRESET = 'paper_rig'
 
 #: W/(m^2 K), h of the sublayer presets: sublayer_ht holds about 1200 gf at 0.4 A;
-#: bias_spring transforms fully just below 0.4 A (calibrated with characterize.settle)
+#: bias_spring transforms fully below 0.36 A, so that excite's PRS levels at the rig's
+#: heating watch (0.9 max_current) find the force moving (calibrated with characterize)
 SUBLAYER_HT_H = 65.0
-BIAS_SPRING_H = 70.0
+BIAS_SPRING_H = 64.0
 
 _CHANGES: Dict[str, Dict[str, float]] = {
     # Datasheet wire; h fitted so that 0.4 A holds about 1200 gf.
