@@ -2,7 +2,8 @@
 Wires the package was never tuned on: record, identify and control each, in one process.
 
     python bench/bench_unseen_wires.py [--wires 8] [--first-seed 1] [--csv FILE]
-        [--physics cosine,sublayer] [--load-path any|load_cell] [-p NAME:=VALUE ...]
+        [--physics cosine,sublayer] [--load-path any|load_cell] [--presets NAME,...]
+        [-p NAME:=VALUE ...]
 
 Each wire is ``sma_loop.wire_trial.random_wire(seed, physics)`` for each
 physics family of ``--physics`` (the family's datasheet wire with its
@@ -14,7 +15,9 @@ would write on the demo's shapes scaled to the wire's range, and on
 ``holds`` (the issue-19 reference 4 -> 8 -> 5 -> 6.5 N mapped onto the
 wire's range, 60 s a level).  Prints one row per wire (family,
 stiffness, range, hysteresis gap, validation R_T^2 of each kind, the kind
-``auto`` writes), one row per controller pooled over the wires, per-wire
+``auto`` writes), one row per controller pooled over the wires
+(``--presets sublayer_ht,bias_spring``: those presets as they are, after
+the drawn wires; ``--wires 0`` for the presets only), per-wire
 RMS errors, and per wire and controller the holds (``sma_loop.holds``):
 worst overshoot into a hold, and over the last 20 s of each hold the worst
 mean |e|, force ripple p-p and current swing p-p; then the same pooled per
@@ -34,7 +37,7 @@ import benchlib  # noqa: I100 - the shared bench helpers
 from sma_hw.plant.characterize import branch_sweep
 from sma_loop.holds import Hold
 from sma_loop.wire_trial import (CONTROLLERS, LOAD_PATHS, random_wire, run_trial, TrialError,
-                                 TrialResult)
+                                 TrialResult, TrialWire)
 
 
 def _gap(result: TrialResult) -> float:
@@ -69,6 +72,8 @@ def main() -> None:
     parser.add_argument('--csv', default='', help='also write every score row to this file')
     parser.add_argument('--physics', default='cosine,sublayer',
                         help='physics families to draw wires from, comma-separated')
+    parser.add_argument('--presets', default='',
+                        help='also run these presets as they are, comma-separated')
     parser.add_argument('--load-path', default='any', choices=LOAD_PATHS,
                         help="any: 1e3-4e5 N/m log-uniform; load_cell: 1.2e5-4e5 N/m, "
                         'the draw before soft load paths')
@@ -82,16 +87,22 @@ def main() -> None:
     print('| wire | physics | k N/m | range N | gap N | R_T^2 linear | R_T^2 tvp | '
           'R_T^2 hysteresis | auto writes | refused | s |')
     print('|---|---|---:|---|---:|---:|---:|---:|---|---|---:|')
-    for physics, seed in ((f, s) for f in families
-                          for s in range(args.first_seed, args.first_seed + args.wires)):
+    drawn = [(f, s) for f in families
+             for s in range(args.first_seed, args.first_seed + args.wires)]
+    named = [(None, name) for name in args.presets.split(',') if name]
+    for physics, seed in drawn + named:
         start = time.perf_counter()
-        wire = random_wire(seed, physics, args.load_path)
+        if physics is None:
+            wire = TrialWire.of_preset(seed)
+            physics = wire.physics
+        else:
+            wire = random_wire(seed, physics, args.load_path)
         try:
             result = run_trial(wire, overrides=overrides)
         except TrialError as exc:          # e.g. excite stopped by the rig's heating watch
-            stopped.append(f'{wire.name} ({physics}, k {wire.overrides["series_stiffness"]:.3g}'
+            stopped.append(f'{wire.name} ({physics}, k {wire.params.series_stiffness:.3g}'
                            f' N/m): {exc}')
-            print(f'| {wire.name} | {physics} | {wire.overrides["series_stiffness"]:.3g} | '
+            print(f'| {wire.name} | {physics} | {wire.params.series_stiffness:.3g} | '
                   f'stopped: {exc} |', flush=True)
             continue
         elapsed = time.perf_counter() - start
@@ -100,7 +111,7 @@ def main() -> None:
         refused = sorted({kind for (kind, _), why in result.failures.items()
                           if why.startswith('refused')})
         print(f'| {result.wire.name} | {physics} | '
-              f'{result.wire.overrides["series_stiffness"]:.3g} | '
+              f'{result.wire.params.series_stiffness:.3g} | '
               f'{result.span[0]:.2f}–{result.span[1]:.2f} | '
               f'{_gap(result):.2f} | '
               + ' | '.join(_f(comp.results[k].validation_rt2, '{:.4f}')
@@ -163,7 +174,7 @@ def main() -> None:
     print('| physics | controller | wires | overshoot % | mean abs e N | ripple N | '
           'current swing A |')
     print('|---|---|---:|---:|---:|---:|---:|')
-    for physics in families:
+    for physics in dict.fromkeys(families + [r.wire.physics for r in results]):
         for kind in CONTROLLERS:
             per_wire = [r.holds[kind] for r in results
                         if r.wire.physics == physics and r.holds.get(kind)]

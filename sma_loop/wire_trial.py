@@ -38,7 +38,7 @@ from sma_control.trajectories import Trajectory, Waveform
 from sma_hw.plant.characterize import settle
 from sma_hw.plant.params import WireParams
 from sma_hw.plant.presets import preset
-from sma_hw.plant.families import make_wire
+from sma_hw.plant.families import family_of, make_wire
 from sma_hw.safety import SafetyConfig
 from sma_loop.engine import LoopController, run_loop, SAMPLE_RATE, WirePlant
 from sma_loop.holds import Hold, holds
@@ -88,11 +88,17 @@ class TrialWire:
     overrides: Mapping[str, float]
     seed: int = 0
     physics: str = 'cosine'
+    preset_name: str = ''        # the preset the overrides apply to ('': the family's base)
+
+    @classmethod
+    def of_preset(cls, name: str, seed: int = 0) -> 'TrialWire':
+        """Return a preset as it is (its own family), as a trial wire."""
+        return cls(name, {}, seed, family_of(name), name)
 
     @property
     def base(self) -> str:
         """Return the preset the wire is drawn around (its physics family's)."""
-        return BASE_PRESETS[self.physics]
+        return self.preset_name or BASE_PRESETS[self.physics]
 
     @property
     def params(self) -> WireParams:
