@@ -106,7 +106,8 @@ class DriverRig(RigBackend):
 
 
 class SimulatedRig(RigBackend):
-    """The simulated wire of ``sma_hw.plant`` on a simulated load cell (``fault``: injected).
+    """
+    The simulated wire of ``sma_hw.plant`` on a simulated load cell (``fault``: injected).
 
     ``physics``: the wire's family (``sma_hw.plant.families``), the cosine one by default.
     """
