@@ -16,7 +16,7 @@ import pytest
 
 from sma_loop import wire_trial
 from sma_loop.wire_trial import (MAX_CURRENT, MAX_TOP, MIN_SPAN, random_wire, record,
-                                 run_trial, TrialError, wire_trajectories)
+                                 run_trial, TrialError, TrialWire, wire_trajectories)
 
 #: wires drawn for the tests (physics, seed): a load cell's (1.15e5 N/m; wire_7's linear fit
 #: has b1 < 0: the controller refuses it) and a compliant fixture's of the sublayer family
@@ -59,6 +59,14 @@ def test_excite_runs_on_a_soft_wire_whose_band_is_at_the_top_of_the_rating():
     wire = random_wire(2)
     assert wire.overrides['series_stiffness'] < 2e3 and wire_trial.answers(wire)
     record(wire, seed=0)
+
+
+def test_excite_runs_on_the_bias_spring_preset():
+    # the shipped soft preset is one the walk-through can record (its band ends below the
+    # heating watch's threshold; at h 70 it did not)
+    rec = record(TrialWire.of_preset('bias_spring'), seed=0)
+    force, current = rec.main_part()
+    assert len(force) > 1000 and force.max() - force.min() > 1.0
 
 
 def test_the_recording_is_a_staircase_then_the_main_sequence_within_the_rating():
