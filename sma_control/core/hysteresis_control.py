@@ -57,6 +57,9 @@ RATE_WINDOW = 0.25
 #: largest reference_lead [s] and slope_floor [N per unit theta] accepted
 MAX_LEAD = 60.0
 MAX_SLOPE_FLOOR = 1.0e6
+#: thermal time constants a reference must stand still before the gains are placed on
+#: the model's steepest branch slope (docs/hysteresis-control.md#why-it-hunts)
+HOLD_TAUS = 2.0
 #: largest tracking_rate [N/s] accepted (a thousand newtons a second is no wire's)
 MAX_TRACKING_RATE = 1.0e3
 
@@ -158,6 +161,8 @@ class HysteresisPI:
         self._ff_prev = 0.0                          # feedforward already in the stored u
         self._references: Deque[float] = deque(maxlen=self._window + 1)
         self._last_reference: Optional[float] = None
+        self._still = 0                              # samples the reference has stood still
+        self._references_changed = False
 
     # -- configuration -------------------------------------------------------------
     def _install(self, config: HysteresisControllerConfig) -> None:
@@ -172,7 +177,14 @@ class HysteresisPI:
         self._grid = (q[0], q[-1])
         self._delta = (q[-1] - q[0]) / (len(q) - 1)       # secant width: one interval
         self._ts = model.sample_time
+        self._peak_slope = peak_branch_slope(model)
+        self._hold_samples = max(1, int(round(HOLD_TAUS * model.tau / model.sample_time)))
         self._window = max(1, int(round(RATE_WINDOW / model.sample_time)))
+
+    @property
+    def peak_slope(self) -> float:
+        """Return the steepest major-branch slope of the model [N per unit theta]."""
+        return self._peak_slope
 
     @property
     def config(self) -> HysteresisControllerConfig:
@@ -256,6 +268,7 @@ class HysteresisPI:
     def _reference_rate(self, reference: float) -> float:
         """Return dr/dt [N/s]: a secant over RATE_WINDOW, 0 across a step."""
         refs = self._references
+        self._references_changed = bool(refs) and reference != refs[-1]
         if refs and abs(reference - refs[-1]) > self._config.lead_step:
             refs.clear()
         refs.append(reference)
@@ -280,10 +293,18 @@ class HysteresisPI:
         theta = state.theta
         model_force = self._model.force(state)
         slope = self.branch_slope(error >= 0.0, model_force)
-        s = slope if slope > config.slope_floor else config.slope_floor
         alpha = self._alpha
         rate = self._reference_rate(reference)
-        poles = config.tracking_poles if abs(rate) > config.tracking_rate else config.poles
+        moving = abs(rate) > config.tracking_rate
+        poles = config.tracking_poles if moving else config.poles
+        if moving or self._references_changed:
+            self._still = 0
+        elif self._still < self._hold_samples:
+            self._still += 1
+        floor = config.slope_floor
+        if self._still >= self._hold_samples and self._peak_slope > floor:
+            floor = self._peak_slope
+        s = slope if slope > floor else floor
         kp, ki = pole_placement_gains(-alpha, s * (1.0 - alpha), poles)
         extra = ff = 0.0
         if config.feedforward:
@@ -341,6 +362,7 @@ class HysteresisPI:
         self._ff_prev = 0.0
         self._references.clear()
         self._last_reference = None
+        self._still = 0
 
     def resume(self, command: float, last_error: Optional[float],
                last_reference: Optional[float]) -> None:
@@ -399,6 +421,29 @@ class HysteresisPI:
             'branch': 'heating' if state.rising else 'cooling',
             'turning points': str(len(state.points) - 1),
         }
+
+
+def peak_branch_slope(model: HysteresisModel) -> float:
+    """
+    Return the steepest secant slope [N per unit theta] of the model's major branches.
+
+    Secants over one grid interval, as ``HysteresisPI.branch_slope``, along
+    the heating branch from cold and the cooling branch from hot.  The law
+    places its gains on at least this slope: the identified model says
+    nothing about how steep the wire answers a reversal (a Preisach branch
+    starts flat there), so the loop gain is bounded by the steepest
+    response the data show (docs/hysteresis-control.md#why-it-hunts).
+    """
+    q = model.thresholds
+    peak = 0.0
+    for heating in (True, False):
+        forces = [model.force(model.initial_state(model.steady_current(x), heating=heating))
+                  for x in q]
+        for i in range(len(q) - 1):
+            slope = (forces[i + 1] - forces[i]) / (q[i + 1] - q[i])
+            if math.isfinite(slope) and slope > peak:
+                peak = slope
+    return peak if peak <= MAX_SLOPE_FLOOR else MAX_SLOPE_FLOOR
 
 
 def carry_memory(old: HysteresisModel, state: HysteresisState,
