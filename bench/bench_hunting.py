@@ -38,7 +38,9 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 import benchlib  # noqa: I100 - the shared bench helpers
+from sma_control.core import hysteresis_control
 from sma_control.core.hysteresis import HysteresisModel
+from sma_control.core.hysteresis_control import peak_branch_slope
 from sma_control.core.parameters import load_params_file
 from sma_control.core.supervisor import STATE_FIELDS
 from sma_control.core.units import GRAM_FORCE
@@ -209,20 +211,26 @@ def main() -> None:
                         help='shares of relay mass moved to the reversible ramp (with x1, x2, x4)')
     parser.add_argument('--wires', action='store_true',
                         help='also record, identify and control the wires of the issue')
+    parser.add_argument('--before', action='store_true',
+                        help='the law before the hold bound (gains on the local slope always)')
     parser.add_argument('-p', action='append', default=[], metavar='NAME:=VALUE',
                         help='override a parameter of the hysteresis controller')
     args = parser.parse_args()
     overrides = benchlib.parse_overrides(args.p)
+    if args.before:
+        hysteresis_control.HOLD_TAUS = 1e12
     shipped = {**load_params_file(FLEXINOL_FILE), **overrides}
     model = LoopController.from_parameters(shipped).config.model
     alpha = model.alpha
     poles = tuple(shipped.get('poles', (0.8, 0.8)))
+    print(f'steepest major-branch slope of the model {peak_branch_slope(model):.1f} N/θ, '
+          f'slope_floor {shipped.get("slope_floor", 10.0)}')
     print(f'thermal pole {alpha:.4f}, poles {list(poles)}: a first-order wire whose '
           f'slope is r x the slope the gains were placed on is unstable for '
           f'r > {jury_limit(alpha, poles):.2f}')
     print()
     print('| plant | level N | overshoot % | mean abs e N | ripple N p-p | current swing A p-p '
-          '| period s | slope max N/θ | floored % | kp A/N |')
+          '| period s | slope max N/θ | slope < slope_floor % | kp max A/N |')
     print('|---|---:|---:|---:|---:|---|---:|---:|---:|---:|')
     run('flexinol_ht', shipped, WirePlant('flexinol_ht', seed=0))
     mid = 0.5 * (min(LEVELS) + max(LEVELS))

@@ -60,6 +60,9 @@ NODE_DEFAULTS: Dict[str, Any] = {
     'heating_min_rise': 0.5,
     'sample_period_tolerance': 0.1,
     'sample_period_limit': 0.5,
+    # hunting in a hold (sma_control.core.hunting)
+    'hunting_fraction': 0.25,
+    'hunting_window': 10.0,
 }
 
 
@@ -188,7 +191,9 @@ def supervisor_config_from_parameters(values: Mapping[str, Any],
                             heating_timeout=_number(v['heating_timeout']),
                             heating_min_rise=_number(v['heating_min_rise']),
                             sample_period_tolerance=_number(v['sample_period_tolerance']),
-                            sample_period_limit=_number(v['sample_period_limit']))
+                            sample_period_limit=_number(v['sample_period_limit']),
+                            hunting_fraction=_number(v['hunting_fraction']),
+                            hunting_window=_number(v['hunting_window']))
 
 
 def load_params_file(path, node_name: str = 'controller', namespace: str = '/') -> Dict[str, Any]:

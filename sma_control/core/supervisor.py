@@ -49,6 +49,7 @@ from sma_control.core.bounds import FORCE_LIMIT
 from sma_control.core.controller_kinds import (AnyConfig, Controller, kind_of, make_controller,
                                                reconfigure)
 from sma_control.core.heating_watch import HeatingEffectWatch
+from sma_control.core.hunting import HuntingConfig, HuntingWatch, validate_hunting_config
 from sma_control.core.operating_range import validate_reference_limits
 
 #: status levels (the values of diagnostic_msgs/DiagnosticStatus)
@@ -72,6 +73,7 @@ STATE_FIELDS = (
     'theta',        # hysteresis: the model's thermal state (normalised heating power)
     'slope',        # hysteresis: branch slope dF/dtheta [N per unit theta], before the floor
     'model_force',  # N, hysteresis: the model's force at its memory (before this command)
+    'hunting',      # A: the command's swing p-p while hunting is found in a hold, else 0
 )
 #: the field names as ``~/state`` carries them in ``layout.dim[0].label``
 STATE_LABEL = ','.join(STATE_FIELDS)
@@ -83,7 +85,7 @@ WATCHDOG_TICKS = 4
 
 #: event counters (keys of ``InputSupervisor.counts``)
 COUNTS = ('samples', 'nan_force', 'implausible_force', 'stale_force', 'nan_reference', 'clamped',
-          'saturated', 'timeouts', 'faults', 'heating', 'off_rate')
+          'saturated', 'timeouts', 'faults', 'heating', 'off_rate', 'hunting')
 
 #: force-stamp intervals whose median is the measured sample period
 PERIOD_WINDOW = 21
@@ -104,6 +106,10 @@ class SupervisorConfig:
     sample_period_tolerance: float = 0.1
     #: ... 0 A and ERROR above
     sample_period_limit: float = 0.5
+    #: hunting: a command swinging more than this fraction of the top current limit p-p ...
+    hunting_fraction: float = 0.25
+    #: ... over this window [s] of a still reference, the force crossing it -> WARN
+    hunting_window: float = 10.0
 
 
 def validate_supervisor_config(config: SupervisorConfig) -> Optional[str]:
@@ -128,7 +134,7 @@ def validate_supervisor_config(config: SupervisorConfig) -> Optional[str]:
             and 0.0 < tolerance < limit and math.isfinite(limit)):
         return (f'sample_period_tolerance and sample_period_limit must be finite with '
                 f'0 < tolerance < limit, got {tolerance} and {limit}')
-    return None
+    return validate_hunting_config(HuntingConfig(config.hunting_fraction, config.hunting_window))
 
 
 @dataclass(frozen=True)
@@ -190,6 +196,7 @@ class InputSupervisor:
         self._last_command: Optional[float] = None   # A, the last command of the law
         self._heating = HeatingEffectWatch()
         self._heat_threshold = math.inf               # A, set by configure
+        self._hunting = HuntingWatch()                # replaced by configure
         self.counts: Dict[str, int] = {name: 0 for name in COUNTS}
         self._counts_at_tick = dict(self.counts)
         self.notes: List[Note] = []
@@ -232,6 +239,7 @@ class InputSupervisor:
             self._law = reconfigure(self._law, law_config)
         self._config = config
         self._heat_threshold = config.heating_fraction * law_config.current_limits[1]
+        self._configure_hunting(law_config, config)
         self._check_period()
         self._kp_warning = kp_warning_over(law_config, config.reference_limits)
         if self._kp_warning:
@@ -279,9 +287,11 @@ class InputSupervisor:
         reference = self._reference
         if reference is None or not self._enabled or self._rate_level == ERROR:
             self._end_heating()
+            self._end_hunting()
             self._law.idle(1, 0.0)
             return (stamp, _NAN if reference is None else reference, force, _NAN, _NAN, _NAN,
-                    _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0, _NAN, _NAN, _NAN)
+                    _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0, _NAN, _NAN, _NAN,
+                    0.0)
         step = self._law.step(force, reference)
         command = step.command
         fault = step.fault
@@ -300,9 +310,10 @@ class InputSupervisor:
                                        config.heating_timeout, config.heating_min_rise)
         if heating is not None:
             self._heating_changed(heating)
+        hunting = self._watch_hunting(stamp, reference, force, command)
         return (stamp, reference, force, step.error, step.chi, step.a1, step.kp, step.ki,
                 command, 1.0 if step.saturated else 0.0, 1.0, step.theta, step.slope,
-                step.model_force)
+                step.model_force, hunting)
 
     def _check_period(self) -> None:
         """Compare the measured force period with the model's sample time (module docstring)."""
@@ -386,6 +397,39 @@ class InputSupervisor:
             self._note('info', 'heating has effect again: the force rises, or the command '
                        'left the top of current_limits')
 
+    # -- hunting in a hold (sma_control.core.hunting): all of its wiring is here --------
+    def _configure_hunting(self, law_config: AnyConfig, config: SupervisorConfig) -> None:
+        """Use the hunting thresholds of ``config`` (a change starts a new window)."""
+        wanted = HuntingConfig(config.hunting_fraction, config.hunting_window,
+                               law_config.current_limits[1])
+        if wanted != self._hunting.config:
+            self._end_hunting()
+            self._hunting = HuntingWatch(wanted)
+
+    def _watch_hunting(self, stamp: float, reference: float, force: float,
+                       command: float) -> float:
+        """Take an answered sample; return the ``hunting`` field (swing [A], 0 if none)."""
+        changed = self._hunting.update(stamp, reference, force, command)
+        if changed is not None:
+            self._hunting_changed(changed)
+        return self._hunting.swing
+
+    def _end_hunting(self) -> None:
+        """Forget the window (0 A given: disabled, no reference, timed out)."""
+        if self._hunting.reset():
+            self._hunting_changed(False)
+
+    def _hunting_changed(self, started: bool) -> None:
+        """Report the start or the end of hunting."""
+        self.status_changed = True
+        if started:
+            self.counts['hunting'] += 1
+            self._note('warning', f'{self._hunting.finding.describe()} (the loop gain is too '
+                       'high for this wire: lower it, e.g. slower poles, or tune on the wire)')
+        else:
+            self._note('info', 'hunting has stopped: the command no longer swings '
+                       'across hunting_fraction of its range')
+
     def _fault_changed(self, fault: Optional[str]) -> None:
         """Count and report a sample the law could not compute, or the first one after."""
         first = self._fault is None
@@ -461,6 +505,7 @@ class InputSupervisor:
             counts['timeouts'] += 1
             self._law.reset(0.0)
             self._end_heating()
+            self._end_hunting()
             # normal while the force source starts: say it, without alarm
             self._note('error' if counts['samples'] else 'warning', self._timeout_text())
         status = self.status()
@@ -496,6 +541,8 @@ class InputSupervisor:
             level, message = ERROR, 'force period off model.sample_time: commanding 0 A'
         elif self._heating.warning and self._enabled:
             level, message = WARN, self._heating.warning
+        elif self._hunting.finding is not None and self._enabled:
+            level, message = WARN, self._hunting.finding.describe()
         elif not self._enabled:
             level, message = OK, 'disabled (~/enable false): commanding 0 A'
         elif self._reference is None:
@@ -530,6 +577,7 @@ class InputSupervisor:
             'force timeouts': counts['timeouts'],
             'non-finite law samples (0 A)': counts['faults'],
             'heating without effect warnings': counts['heating'],
+            'hunting warnings': counts['hunting'],
             'high command without force rise [s]':
                 f'{self._heating.elapsed(self._last_stamp):.2f}',
             'force period [s]': 'not measured yet' if self._period != self._period

@@ -140,6 +140,13 @@ SPECS = (
               'beyond this fraction off model.sample_time: 0 A and ERROR until the period is '
               'back within it', constraints='> sample_period_tolerance',
               value_range=(0.0, 100.0)),
+    ParamSpec('hunting_fraction', NODE_DEFAULTS['hunting_fraction'],
+              'hunting: while the reference is still, a current_command swinging more than this '
+              'fraction of current_limits max p-p over hunting_window, the force crossing the '
+              'reference back and forth -> WARN', value_range=(0.01, 1.0)),
+    ParamSpec('hunting_window', NODE_DEFAULTS['hunting_window'],
+              'hunting: the window of a still reference the swing is measured over',
+              value_range=(0.1, 3600.0), unit='s'),
     ParamSpec('error_deadband', DEFAULTS['error_deadband'],
               'while |reference - force| is below this, the integral increment is skipped '
               '(0 = the paper\'s law)', value_range=(0.0, 100.0), unit='N'),
