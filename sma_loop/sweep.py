@@ -24,6 +24,8 @@ import os
 import time
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
+import numpy as np
+
 from sma_control.report import Score, score, Trace
 from sma_control.trajectories import paper_trajectories, Trajectory
 from sma_hw.plant.presets import PRESETS
@@ -72,6 +74,10 @@ class SweepSetup:
     seed: int = 0                   # the simulated wire's noise
     max_overshoot: float = 0.0      # %, worst step; 0 = no constraint
     max_settling_time: float = 0.0  # s, slowest step; 0 = no constraint
+    #: A, largest current swing p-p in the second half of any hold (hunting ages a wire;
+    #: docs/hysteresis-control.md#why-it-hunts); 0 = no constraint (tune's parameter is
+    #: not wired yet: off by default, see docs/tune.md)
+    max_current_swing: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -116,7 +122,8 @@ def validate_setup(setup: SweepSetup) -> Optional[str]:
     """Return why ``setup`` cannot be swept, or None."""
     if setup.plant not in PLANTS:
         return f'plant must be one of {", ".join(PLANTS)}, not {setup.plant!r}'
-    for name, unit in (('max_overshoot', '%'), ('max_settling_time', 's')):
+    for name, unit in (('max_overshoot', '%'), ('max_settling_time', 's'),
+                       ('max_current_swing', 'A')):
         value = getattr(setup, name)
         if not (math.isfinite(value) and value >= 0.0):
             return f'{name} must be a finite number >= 0 {unit} (0 = none), not {value}'
@@ -140,8 +147,41 @@ def make_plant(name: str, loop: LoopController, seed: int) -> Plant:
     return WirePlant(name, seed)
 
 
-def violations(result: Score, setup: SweepSetup) -> Tuple[str, ...]:
-    """Return the constraints ``result`` misses (steps only: a sine has none to miss)."""
+#: s: a hold shorter than this is not judged for its current swing
+MIN_HOLD = 2.0
+
+
+def hold_current_swing(trace: Trace, warmup: float) -> float:
+    """
+    Return the largest current swing [A] p-p over the second half of any hold after ``warmup``.
+
+    A hold is a stretch of constant reference at least ``MIN_HOLD`` long; its
+    first half is the step's transient.  0 if the trace has no hold (a sine).
+    """
+    t = np.asarray(trace.time)
+    r = np.asarray(trace.reference)
+    i = np.asarray(trace.current)
+    if len(t) == 0:
+        return 0.0
+    bounds = [0] + [int(k) + 1 for k in np.flatnonzero(np.diff(r) != 0.0)] + [len(t)]
+    worst = 0.0
+    start = t[0] + warmup
+    for a, b in zip(bounds, bounds[1:]):
+        if t[b - 1] < start or t[b - 1] - t[a] < MIN_HOLD:
+            continue
+        half = t[a] + 0.5 * (t[b - 1] - t[a])
+        keep = (t[a:b] >= max(half, start))
+        if np.any(keep):
+            worst = max(worst, float(np.ptp(i[a:b][keep])))
+    return worst
+
+
+def violations(result: Score, setup: SweepSetup, swing: float = 0.0) -> Tuple[str, ...]:
+    """
+    Return the constraints ``result`` misses (steps only: a sine has none to miss).
+
+    ``swing``: the run's ``hold_current_swing`` [A].
+    """
     missed = []
     if setup.max_overshoot > 0.0 and result.overshoot > setup.max_overshoot:
         missed.append(f'overshoot {result.overshoot:.1f} % > {setup.max_overshoot:g} %')
@@ -149,6 +189,8 @@ def violations(result: Score, setup: SweepSetup) -> Tuple[str, ...]:
         worst = ('a step did not settle' if math.isinf(result.worst_settling_time)
                  else f'settling {result.worst_settling_time:.2f} s')
         missed.append(f'{worst} > {setup.max_settling_time:g} s')
+    if setup.max_current_swing > 0.0 and swing > setup.max_current_swing:
+        missed.append(f'current swing in a hold {swing:.3f} A > {setup.max_current_swing:g} A')
     return tuple(missed)
 
 
@@ -185,7 +227,8 @@ def run_candidate(setup: SweepSetup, candidate: Candidate,
     if not math.isfinite(scored.iae):
         return Outcome(candidate, failure=f'IAE is {scored.iae}', samples=result.samples), \
             result.trace
-    return Outcome(candidate, scored, violations=violations(scored, setup),
+    swing = hold_current_swing(result.trace, trajectory.warmup)
+    return Outcome(candidate, scored, violations=violations(scored, setup, swing),
                    samples=result.samples), result.trace
 
 

@@ -14,8 +14,9 @@ from sma_control.ident.bag_io import read_bag
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
 from sma_loop.demo import controller_parameters, model_file
 from sma_loop.progress import ProgressBar
-from sma_loop.sweep import (Candidate, candidates, pole_grid, rank, run_candidate, sweep,
-                            SweepSetup, trajectory_named)
+from sma_control.report import Trace
+from sma_loop.sweep import (Candidate, candidates, hold_current_swing, pole_grid, rank,
+                            run_candidate, sweep, SweepSetup, trajectory_named, validate_setup)
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 MODEL_KEYS = ('model.b1', 'model.a1', 'model.force_offset', 'model.force_scale',
@@ -208,3 +209,23 @@ def test_an_existing_output_is_refused_unless_overwrite(tmp_path):
                'overwrite:=true')
     assert res.returncode == 0, res.stderr
     assert np.asarray(load_params_file(str(out))['poles']).shape == (2,)
+
+
+def test_hold_current_swing_is_a_constraint_of_the_score():
+    """A candidate whose current swings in a hold more than max_current_swing is infeasible."""
+    t = [0.05 * k for k in range(400)]                 # two 10 s holds
+    ref = [4.0 if x < 10.0 else 6.0 for x in t]
+    cur = [0.3 if x < 10.0 else (0.1 if int(x / 0.5) % 2 else 0.4) for x in t]
+    trace = Trace(t, ref, ref, cur)
+    assert hold_current_swing(trace, 0.0) == pytest.approx(0.3)
+    assert hold_current_swing(Trace(t, ref, ref, [0.3] * 400), 0.0) == 0.0
+    free = SweepSetup(shipped(), 'paper_rig', trajectory_named('steps'))
+    assert free.max_current_swing == 0.0 and validate_setup(free) is None
+    capped = SweepSetup(shipped(), 'paper_rig', trajectory_named('steps'), max_current_swing=0.1)
+    outcome, _ = run_candidate(capped, Candidate((0.05, 0.05), 0.0, False))
+    assert outcome.ran and not outcome.feasible
+    assert any(v.startswith('current swing in a hold ') for v in outcome.violations)
+    outcome, _ = run_candidate(capped, Candidate((0.8, 0.8), 0.0, False))
+    assert outcome.feasible, outcome.violations
+    bad = SweepSetup(shipped(), 'paper_rig', trajectory_named('steps'), max_current_swing=-1.0)
+    assert 'max_current_swing must be' in validate_setup(bad)
