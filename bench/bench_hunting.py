@@ -142,8 +142,8 @@ def holds(trace, rows: np.ndarray, floor: float, scale: float,
           offset: float) -> Tuple[List[float], List[Dict[str, float]]]:
     """Return the step overshoots [%] and one dict of figures per hold's last WINDOW s."""
     t = trace.time - trace.time[0]
-    overshoot = [s.overshoot for s in step_metrics(trace.time, trace.reference, trace.force,
-                                                    min_step=1.0, min_band=0.05)]
+    steps = step_metrics(trace.time, trace.reference, trace.force, min_step=1.0, min_band=0.05)
+    overshoot = [s.overshoot for s in steps]
     rt = rows[:, _F['stamp']] - trace.time[0] if len(rows) else np.zeros(0)
     out = []
     for i, level in enumerate(LEVELS):

@@ -87,7 +87,7 @@ def test_zero_amperes_before_the_first_reference_then_the_law():
     row = sup.force_sample(5.0, 2.0)
     step = law.step(5.0, 6.0)
     assert row == (2.0, 6.0, 5.0, step.error, step.chi, step.a1, step.kp, step.ki,
-                   step.command, 0.0, 1.0, step.theta, step.slope, step.model_force)
+                   step.command, 0.0, 1.0, step.theta, step.slope, step.model_force, 0.0)
     assert sup.status().level == OK and sup.status().message == 'controlling'
 
 
@@ -280,7 +280,7 @@ def test_the_status_values_count_every_event():
         'implausible force samples ignored', 'stale force samples ignored',
         'non-finite references ignored', 'references clamped', 'saturated samples',
         'force timeouts', 'non-finite law samples (0 A)', 'heating without effect warnings',
-        'high command without force rise [s]', 'enabled', 'reference [N]',
+        'hunting warnings', 'high command without force rise [s]', 'enabled', 'reference [N]',
         'last command [A]', 'last kp', 'last ki', 'model kind', 'force period [s]',
         'force period off model.sample_time (0 A)'}
     assert values['reference [N]'] == 'none' and values['last command [A]'] == 'none'

@@ -35,7 +35,7 @@ class HuntingConfig:
 def validate_hunting_config(config: HuntingConfig) -> Optional[str]:
     """Return why ``config`` cannot be used, or None."""
     if not (_finite(config.fraction) and 0.0 < config.fraction <= 1.0):
-        return f'hunting_fraction must be in (0, 1] (of max_current), got {config.fraction}'
+        return f'hunting_fraction must be in (0, 1] (of current_limits max), got {config.fraction}'
     if not (_finite(config.window) and 0.0 < config.window <= 3600.0):
         return f'hunting_window must be in (0, 3600] s, got {config.window}'
     if not (_finite(config.max_current) and config.max_current > 0.0):
