@@ -8,8 +8,9 @@ import pytest
 from sma_control.core.controller import ControllerConfig, GainScheduledPI
 from sma_control.core.controller_kinds import make_controller, reconfigure
 from sma_control.core.gains import pole_placement_gains
-from sma_control.core.hysteresis_control import (carry_memory, HysteresisControllerConfig,
-                                                 HysteresisPI, kp_warning,
+from sma_control.core.hysteresis_control import (carry_memory, HOLD_TAUS,
+                                                 HysteresisControllerConfig, HysteresisPI,
+                                                 kp_warning, peak_branch_slope,
                                                  validate_hysteresis_config)
 from sma_control.core.model import ModelUnits, TvpModel
 from sma_control.core.parameters import config_from_parameters, validate_model_parameters
@@ -95,6 +96,47 @@ def test_flat_branch_after_a_reversal_uses_the_slope_floor():
     s = ctrl.step(ctrl.model_force(), ctrl.model_force() + 0.5)
     kp, _ = pole_placement_gains(-WIRE.alpha, FF.slope_floor * (1 - WIRE.alpha), FF.poles)
     assert s.kp == pytest.approx(kp)
+
+
+def test_peak_branch_slope_is_the_steepest_secant_of_the_major_branches():
+    for model in (WIRE, random_model(seed=3), random_model(n=6, seed=4, sparse=True)):
+        q = model.thresholds
+        rise = model.initial_state(0.0)
+        fall = model.initial_state(model.steady_current(q[-1]), heating=False)
+        secants = []
+        for a, b in zip(q, q[1:]):
+            up = model.branch_force(rise, b) - model.branch_force(rise, a)
+            down = model.branch_force(fall, b) - model.branch_force(fall, a)
+            secants += [up / (b - a), down / (b - a)]
+        assert peak_branch_slope(model) == pytest.approx(max(secants))
+        assert HysteresisPI(dataclasses.replace(FF, model=model)).peak_slope == \
+            pytest.approx(max(secants))
+
+
+def test_a_hold_places_the_gains_on_at_least_the_steepest_branch_slope():
+    """After 2 tau of a still reference the floor is the model's steepest branch slope."""
+    ctrl = HysteresisPI(FF)
+    ctrl.idle(400, 0.33)
+    peak = ctrl.peak_slope
+    assert peak > FF.slope_floor
+    hold = int(round(HOLD_TAUS * WIRE.tau / WIRE.sample_time))
+    target = ctrl.model_force() + 0.01
+    steps = [ctrl.step(ctrl.model_force(), target) for _ in range(hold + 5)]
+
+    def kp_on(slope):
+        return pole_placement_gains(-WIRE.alpha, slope * (1 - WIRE.alpha), FF.poles)[0]
+    early, late = steps[hold // 2], steps[-1]
+    assert early.kp == pytest.approx(kp_on(max(early.slope, FF.slope_floor)))
+    assert late.slope < peak and late.kp == pytest.approx(kp_on(peak))
+    # a new reference is a step again: the local slope, until it has stood still as long
+    step = ctrl.step(ctrl.model_force(), target + 0.5)
+    assert step.kp == pytest.approx(kp_on(max(step.slope, FF.slope_floor)))
+    assert abs(step.command - late.command) < 0.1            # the switch is bumpless
+    # a moving reference keeps the tracking poles on the local slope
+    ramp = [ctrl.step(ctrl.model_force(), target + 0.5 + 0.01 * k) for k in range(hold + 5)]
+    assert ramp[-1].kp == pytest.approx(pole_placement_gains(
+        -WIRE.alpha, max(ramp[-1].slope, FF.slope_floor) * (1 - WIRE.alpha),
+        FF.tracking_poles)[0])
 
 
 def test_saturation_holds_the_limits_and_recovers_without_windup():
