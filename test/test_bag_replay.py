@@ -99,7 +99,7 @@ def test_mirrored_messages_keep_their_ros_field_names():
 
 def test_every_served_field_is_in_its_schema():
     samples = {'force': wrench_json(WrenchStamped()), 'reference': float64_json(Float64()),
-               'controller/state': state_json(Float64MultiArray(data=[0.0] * 14))}
+               'controller/state': state_json(Float64MultiArray(data=[0.0] * len(STATE_FIELDS)))}
 
     def leaves(value, prefix=''):
         if isinstance(value, dict):
