@@ -39,10 +39,8 @@ import math
 from typing import Any, Dict, List, Mapping, Optional, Tuple, TYPE_CHECKING
 
 from sma_control.core.controller_kinds import AnyConfig
-from sma_control.core.parameters import (config_from_parameters,
-                                         supervisor_config_from_parameters,
-                                         validate_parameters)
-from sma_control.core.supervisor import COMMAND, InputSupervisor, SupervisorConfig
+from sma_control.core.parameters import parse
+from sma_control.core.supervisor import InputSupervisor, SupervisorConfig
 from sma_control.core.wire_model import WireModel
 from sma_control.report import Trace
 from sma_control.trajectories import Waveform
@@ -185,10 +183,10 @@ class LoopController:
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> 'LoopController':
         """Build from controller parameters (dotted names); ValueError gives the node's reason."""
-        reason = validate_parameters(values)
-        if reason:
-            raise ValueError(reason)
-        return cls(config_from_parameters(values), supervisor_config_from_parameters(values))
+        parsed = parse(values)
+        if isinstance(parsed, str):
+            raise ValueError(parsed)
+        return cls(parsed.law, parsed.limits)
 
     @property
     def reference_limits(self) -> Tuple[float, float]:
@@ -255,10 +253,11 @@ def run_loop(controller: LoopController, plant: Plant, waveform: Waveform, durat
         stamp = sec + nanosec * 1e-9                   # as the nodes read a stamp
         row = answer(force, stamp)
         if row is not None:                            # else no command: the current holds
-            current = apply(row[COMMAND], t)
-            if row[1] == row[1]:                       # a reference: the trace's rows
+            current = apply(row.command, t)
+            reference = row.reference
+            if reference == reference:                 # a reference: the trace's rows
                 times.append(stamp)
-                refs.append(row[1])
+                refs.append(reference)
                 forces.append(force)
                 currents.append(current)
         if bag is not None:

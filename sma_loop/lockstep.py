@@ -30,7 +30,6 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 import yaml
 
-from sma_control.nodes.controller_node import STATE_FIELDS
 from sma_control.report import Trace
 from sma_control.rosutil import topics
 from sma_control.rosutil.qos import DIAGNOSTICS_QOS, SENSOR_QOS
@@ -69,8 +68,7 @@ class Recorder(Node):
 
     def __init__(self) -> None:
         super().__init__('demo_recorder', start_parameter_services=False)
-        self._columns = [STATE_FIELDS.index(name)
-                         for name in ('stamp', 'reference', 'force', 'command')]
+        self._columns: Optional[List[int]] = None   # from the first row's label
         self.time: List[float] = []
         self._rows: List[List[float]] = []
         self.create_subscription(Float64MultiArray, f'controller/{topics.STATE[2:]}',
@@ -78,6 +76,10 @@ class Recorder(Node):
 
     def _on_state(self, msg: Float64MultiArray) -> None:
         data = msg.data
+        if self._columns is None:     # the fields by name: layout.dim[0].label
+            names = msg.layout.dim[0].label.split(',')
+            self._columns = [names.index(name)
+                             for name in ('stamp', 'reference', 'force', 'command')]
         row = [data[i] for i in self._columns]
         self.time.append(row[0])
         self._rows.append(row)

@@ -21,7 +21,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from sma_control.core.supervisor import COMMAND, STATE_FIELDS, STATE_LABEL
+from sma_control.core.supervisor import STATE_FIELDS, STATE_LABEL
 from sma_control.ident.bag_io import encode_float64, FLOAT_TYPE, FORCE_TYPE, typestore
 from sma_control.ident.rosbag_writer import BagWriter
 
@@ -99,7 +99,7 @@ class RunBag:
         write(self._force, stamp_ns, self._wrench.encode(stamp_ns, force))
         if row is not None:
             write(self._command, stamp_ns + COMMAND_AFTER_NS,
-                  encode_float64(row[COMMAND]))
+                  encode_float64(row.command))
             write(self._current, stamp_ns + CURRENT_AFTER_NS, encode_float64(current))
             write(self._state, stamp_ns + STATE_AFTER_NS, self._row.encode(row))
 

@@ -258,7 +258,7 @@ def test_parameters_round_trip_through_a_controller_file(tmp_path):
     assert set(params) == set(PARAMETERS)
     assert params['model.kind'] == 'hysteresis'
     for name, value in params.items():
-        kind = PARAMETERS[name][0]
+        kind = PARAMETERS[name].type_name
         if kind == 'double[]':
             assert isinstance(value, list) and all(type(v) is float for v in value)
         elif kind == 'double':

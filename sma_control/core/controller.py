@@ -12,10 +12,13 @@ the next sample that computes finitely resumes from 0 A (docs/safety.md).
 """
 import math
 from dataclasses import dataclass
-from typing import Dict, NamedTuple, Optional, Tuple
+from typing import NamedTuple, Optional, Tuple
 
 from sma_control.core.gains import PAPER_POLES, pole_placement_gains, validate_design
-from sma_control.core.model import polyval, TvpModel
+from sma_control.core.kind_schema import KindSchema, ParamRow
+from sma_control.core.model import MODEL_ROWS, polyval, TvpModel
+from sma_control.core.operating_range import (gain_range, kp_warning_over,
+                                              validate_operating_range)
 from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
 
 
@@ -190,18 +193,6 @@ class GainScheduledPI:
         """Return the last reference [N] stepped on, None after a reset."""
         return self._last_reference
 
-    @property
-    def sample_time(self) -> Optional[float]:
-        """Return the model's sampling time [s]: not recorded in a tvp model (None)."""
-        return None
-
-    def idle(self, samples: int = 1, current: float = 0.0) -> None:
-        """Follow ``samples`` answered with ``current`` [A], not the law: no memory to update."""
-
-    def model_status(self) -> Dict[str, str]:
-        """Return the model's state for diagnostics (values as text)."""
-        return {'model kind': 'tvp'}
-
     def resume(self, command: float, last_error: Optional[float],
                last_reference: Optional[float]) -> None:
         """
@@ -252,3 +243,13 @@ class GainScheduledPI:
             # a last reference outside the new operating range may not compute:
             # count no feedforward as held then (the next step adds it in full)
             self._ff_prev = ff if math.isfinite(ff) else 0.0
+
+
+#: the tvp kind (``controller_kinds.REGISTRY``): no options beyond the common ones, no
+#: model memory (no sample time, nothing to follow while idle), no state fields of its own
+TVP = KindSchema(
+    name='tvp', model=TvpModel, config=ControllerConfig, law=GainScheduledPI,
+    validate=validate_config, range_check=validate_operating_range,
+    kp_warning=kp_warning_over, gain_range=gain_range, model_rows=MODEL_ROWS,
+    feedforward=ParamRow('feedforward', False,
+                         'add the model steady-state current for the reference'))

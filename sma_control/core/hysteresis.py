@@ -36,12 +36,14 @@ calls ``step`` every sample and identification calls ``simulate``.
 """
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property, lru_cache
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from sma_control.core.kind_schema import ParamRow
+from sma_control.core.model import MODEL_ROWS as TVP_ROWS
 from sma_control.core.wire_model import ModelError, parameter_number
 
 KIND = 'hysteresis'
@@ -60,19 +62,36 @@ MAX_TIME = 1.0e6
 
 Value = Union[float, str, List[float]]
 
-#: the controller parameters of this model kind: name -> (type, unit, meaning)
-PARAMETERS: Dict[str, Tuple[str, str, str]] = {
-    'model.kind': ('string', '', "'hysteresis'"),
-    'model.sample_time': ('double', 's', 'sampling time the model was identified at'),
-    'model.tau': ('double', 's', 'thermal time constant'),
-    'model.thresholds': ('double[]', '1', 'grid q_0 < ... < q_n of the thermal state '
-                         '(normalised heating power)'),
-    'model.weights': ('double[]', 'N', 'relay mass of each cell, n(n+1)/2, row by row'),
-    'model.reversible_weights': ('double[]', 'N', 'reversible ramp of each interval, n'),
-    'model.force_offset': ('double', 'N', 'force with every relay off (w0)'),
-    'model.current_offset': ('double', 'A', 'current that heats nothing'),
-    'model.current_scale': ('double', 'A', 'current of unit heating power (I_max)'),
-}
+#: the tvp model's rows whose names this kind shares (same entry, this kind's meaning)
+_SHARED = {row.name: row for row in TVP_ROWS}
+
+#: the controller parameters of this model kind, ``model.kind`` first: the one table the
+#: node's declarations, the docs and ``from_parameters`` read; the placeholder defaults
+#: (0, empty) are not set: a file written by ``identify -p model:=hysteresis`` sets them
+MODEL_ROWS: Tuple[ParamRow, ...] = (
+    ParamRow('model.kind', KIND, "'hysteresis': inverse feedforward at the model's memory "
+             'plus a PI placed on its local linearisation (docs/hysteresis-control.md)'),
+    ParamRow('model.sample_time', 0.0,
+             'sampling time the model was identified at (the force samples must come at '
+             'this rate: sample_period_tolerance, sample_period_limit; 0: not set)',
+             unit='s', value_range=(0.0, MAX_TIME), required=True),
+    ParamRow('model.tau', 0.0, 'thermal time constant (0: not set)', unit='s',
+             value_range=(0.0, MAX_TIME), required=True),
+    ParamRow('model.thresholds', [], 'grid q_0 < ... < q_n of the thermal state (normalised '
+             'heating power); empty: not set', element_type=float, required=True),
+    ParamRow('model.weights', [], 'relay mass of each grid cell, n(n+1)/2 values row by row, '
+             '>= 0; empty: not set', element_type=float, unit='N', required=True),
+    ParamRow('model.reversible_weights', [], 'reversible ramp of each grid interval, n values '
+             '>= 0; empty: not set', element_type=float, unit='N', required=True),
+    replace(_SHARED['model.force_offset'], meaning='force with every relay off (w0)',
+            constraints=''),
+    replace(_SHARED['model.current_offset'], meaning='the current that heats nothing',
+            constraints=''),
+    replace(_SHARED['model.current_scale'], meaning='the current of unit heating power '
+            '(I_max)', constraints=''),
+)
+#: name -> row
+PARAMETERS: Dict[str, ParamRow] = {row.name: row for row in MODEL_ROWS}
 
 
 def cell_index(i: int, j: int) -> int:

@@ -48,6 +48,8 @@ from typing import Deque, Dict, Optional, Tuple
 from sma_control.core.controller import ControlStep, validate_common_options
 from sma_control.core.gains import PAPER_POLES, pole_placement_gains, validate_poles
 from sma_control.core.hysteresis import HysteresisModel, HysteresisState, KIND
+from sma_control.core.hysteresis import MODEL_ROWS
+from sma_control.core.kind_schema import KindSchema, option_rows, ParamRow
 from sma_control.core.model import INPUT_CURRENT_SQUARED, ModelUnits
 from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
 
@@ -110,6 +112,32 @@ def validate_hysteresis_config(config: HysteresisControllerConfig) -> Optional[s
         return (f'tracking_rate must be in (0, {MAX_TRACKING_RATE:g}] N/s, '
                 f'got {config.tracking_rate}')
     return None
+
+
+#: the law's own options: the defaults are the fields of HysteresisControllerConfig, the
+#: checks are validate_hysteresis_config's (its messages: docs/errors.md)
+OPTION_ROWS = option_rows(HysteresisControllerConfig, {
+    'feedforward_pole': dict(
+        meaning='pole with which the feedforward moves the thermal state to the one the '
+        'branch inverse asks for (0: in one sample)', constraints='0 <= pole < 1',
+        value_range=(0.0, 1.0)),
+    'reference_lead': dict(
+        meaning='the feedforward aims at reference + lead * d(reference)/dt (a ramp is led, '
+        'a step is not)', unit='s', value_range=(0.0, MAX_LEAD)),
+    'lead_step': dict(
+        meaning='a reference change larger than this in one sample is a step (no lead '
+        'across it)', unit='N', constraints='> 0', value_range=(0.0, 1.0e3)),
+    'slope_floor': dict(
+        meaning='least branch slope dF/dtheta the gains are placed on (a branch is flat '
+        'just after a reversal)', unit='N', constraints='> 0',
+        value_range=(0.0, MAX_SLOPE_FLOOR)),
+    'tracking_poles': dict(
+        meaning='closed-loop poles while the reference moves (|d(reference)/dt| > '
+        'tracking_rate); poles otherwise (steps, holds)', constraints='each in (0, 1)'),
+    'tracking_rate': dict(
+        meaning='a reference changing faster than this is moving (tracking_poles)',
+        unit='N/s', constraints='> 0', value_range=(0.0, MAX_TRACKING_RATE)),
+})
 
 
 def power_scaling(model: HysteresisModel) -> ModelUnits:
@@ -433,3 +461,17 @@ def _finite(value) -> bool:
         return math.isfinite(value)
     except TypeError:
         return False
+
+
+#: the hysteresis kind (``controller_kinds.REGISTRY``)
+HYSTERESIS = KindSchema(
+    name=KIND, model=HysteresisModel, config=HysteresisControllerConfig, law=HysteresisPI,
+    validate=validate_hysteresis_config,
+    range_check=lambda config, reference_limits: None,     # bounded by its own construction
+    kp_warning=kp_warning, gain_range=gain_range, model_rows=MODEL_ROWS,
+    feedforward=ParamRow('feedforward', False,
+                         "the inverse feedforward through the model's memory (inside the "
+                         'saturation)'),
+    option_rows=OPTION_ROWS, state_fields=('theta', 'slope', 'model_force'),
+    # the law is its inverse feedforward plus the local PI: identify writes it on
+    file_feedforward=True)

@@ -28,6 +28,8 @@ import numpy as np
 
 from sma_control.core.bounds import (A1_LIMIT, B1_RANGE, CURRENT_OFFSET_LIMIT,
                                      CURRENT_SCALE_RANGE, FORCE_LIMIT, FORCE_SCALE_RANGE)
+from sma_control.core.kind_schema import ParamRow
+from sma_control.core.units import GRAM_FORCE
 from sma_control.core.wire_model import ModelError, parameter_number
 
 KIND = 'tvp'
@@ -37,17 +39,36 @@ INPUTS = (INPUT_CURRENT, INPUT_CURRENT_SQUARED)
 
 Value = Union[float, str, List[float]]
 
-#: the controller parameters of this model kind: name -> (type, unit, meaning)
-PARAMETERS: Dict[str, Tuple[str, str, str]] = {
-    'model.kind': ('string', '', "'tvp' (the default kind)"),
-    'model.b1': ('double', 'model units', 'input coefficient'),
-    'model.a1': ('double[]', '1', 'c0, c1, ... of a1(chi) = c0 + c1 chi + ...'),
-    'model.force_offset': ('double', 'N', 'force at y = 0'),
-    'model.force_scale': ('double', 'N', 'newtons per model output unit'),
-    'model.current_offset': ('double', 'A', 'current at v = 0'),
-    'model.current_scale': ('double', 'A', 'amperes per unit of v'),
-    'model.input': ('string', '', "u = v ('current') or v^2 ('current_squared')"),
-}
+#: the controller parameters of this model kind, ``model.kind`` first: the one table the
+#: node's declarations, the docs and ``from_parameters`` read (defaults: the paper's TVP
+#: model with y in gf above the 295 gf preload and u = I^2 in mA^2, config/paper_tvp.yaml)
+MODEL_ROWS: Tuple[ParamRow, ...] = (
+    ParamRow('model.kind', KIND, "'tvp': the paper's gain-scheduled PI (linear = one "
+             'model.a1 coefficient)'),
+    ParamRow('model.b1', 1.64e-4,
+             'model input gain b1 of y[k+1] = -a1(chi) y[k] + b1 u[k] (model units)',
+             constraints=f'> 0 for kI > 0; {B1_RANGE[0]:g} <= |b1| <= {B1_RANGE[1]:g}'),
+    ParamRow('model.a1', [-0.9665, -3.0e-4],
+             'coefficients [c0, c1, ...] of a1(chi) = sum c_i chi^i, chi = sqrt(max(y, 0)); '
+             'one coefficient = the linear (fixed-gain) PI', element_type=float,
+             constraints=f'each |c_i| <= {A1_LIMIT:g}'),
+    ParamRow('model.force_offset', 295.0 * GRAM_FORCE,
+             'force at model output y = 0 (y = (F - force_offset) / force_scale)', unit='N',
+             constraints=f'within [-{FORCE_LIMIT:g}, {FORCE_LIMIT:g}]'),
+    ParamRow('model.force_scale', GRAM_FORCE, 'force per model output unit', unit='N',
+             constraints=f'in [{FORCE_SCALE_RANGE[0]:g}, {FORCE_SCALE_RANGE[1]:g}]'),
+    ParamRow('model.current_offset', 0.0,
+             'current at model input v = 0 (v = (I - current_offset) / current_scale)',
+             unit='A', constraints=f'within [-{CURRENT_OFFSET_LIMIT:g}, '
+             f'{CURRENT_OFFSET_LIMIT:g}]'),
+    ParamRow('model.current_scale', 1.0e-3, 'current per model input unit', unit='A',
+             constraints=f'in [{CURRENT_SCALE_RANGE[0]:g}, {CURRENT_SCALE_RANGE[1]:g}]'),
+    ParamRow('model.input', INPUT_CURRENT_SQUARED,
+             'model input u: current (u = v) or current_squared (u = v^2, Joule heating)',
+             constraints=' | '.join(INPUTS)),
+)
+#: name -> row
+PARAMETERS: Dict[str, ParamRow] = {row.name: row for row in MODEL_ROWS}
 
 
 @dataclass(frozen=True)

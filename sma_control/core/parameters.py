@@ -1,66 +1,119 @@
 """
-The controller's parameter names, their defaults, and params-file reading.
+The controller's parameters, derived from the kinds' schemas, parsed once; params files.
 
-One table shared by the ``controller`` node (which declares these names),
-``identify`` (which writes them) and the demo (which runs the core without
-ROS), so that a name or a default is written once.  No ROS imports here.
+``controller_rows()`` is every name the ``controller`` node declares, merged
+over the kinds of ``controller_kinds.REGISTRY`` (each kind's rows live in
+its own module, ``kind_schema.py``) plus the node's own limits below;
+``DEFAULTS``/``NODE_DEFAULTS`` are their defaults.  ``parse`` turns a set of
+values into the configuration that runs, or the reason it cannot: the node,
+the engine and tune call it once per candidate set.  ``load_params_file`` is
+the one reader of a ``--params-file``.  No ROS imports here.
 """
 import math
 import re
-from typing import Any, Dict, Mapping, Optional, Tuple
+from dataclasses import dataclass, replace
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
 import yaml
 
-from sma_control.core.controller_kinds import (AnyConfig, FILE_FEEDFORWARD, kind_of, REGISTRY,
-                                               validate_any_config)
-from sma_control.core.gains import PAPER_POLES
+from sma_control.core.controller_kinds import (AnyConfig, FILE_FEEDFORWARD, KINDS, kind_of,
+                                               REGISTRY, validate_any_config)
+from sma_control.core.bounds import FORCE_LIMIT
+from sma_control.core.kind_schema import COMMON_ROWS, option_rows, ParamRow
 from sma_control.core.supervisor import SupervisorConfig, validate_supervisor_config
-from sma_control.core.units import GRAM_FORCE
 from sma_control.core.wire_model import parameter_number as _number
 
-#: The paper's TVP model with y in gf above the 295 gf preload and u = I^2 in
-#: mA^2 (see config/paper_tvp.yaml for why this interpretation).
-DEFAULTS: Dict[str, Any] = {
-    'model.b1': 1.64e-4,
-    'model.a1': [-0.9665, -3.0e-4],
-    'model.force_offset': 295.0 * GRAM_FORCE,
-    'model.force_scale': GRAM_FORCE,
-    'model.current_offset': 0.0,
-    'model.current_scale': 1.0e-3,
-    'model.input': 'current_squared',
-    'poles': list(PAPER_POLES),
-    'current_limits': [0.0, 0.4],
-    'error_deadband': 0.0,
-    'feedforward': False,
-    'model.kind': 'tvp',
-    # the hysteresis model (sma_control.core.hysteresis.PARAMETERS): unset until
-    # a file of that kind sets them; force_offset, current_offset and
-    # current_scale are the names above, with the hysteresis model's meaning
-    'model.sample_time': 0.0,
-    'model.tau': 0.0,
-    'model.thresholds': [],
-    'model.weights': [],
-    'model.reversible_weights': [],
-    # the hysteresis law's options (sma_control.core.hysteresis_control)
-    'feedforward_pole': 0.95,
-    'reference_lead': 1.0,
-    'lead_step': 0.1,
-    'slope_floor': 10.0,
-    'tracking_poles': [0.2, 0.3],
-    'tracking_rate': 0.02,
-}
+#: the node's own limits (the supervisor's, defaults: SupervisorConfig's fields) and the
+#: rated current
+NODE_ROWS: Tuple[ParamRow, ...] = option_rows(SupervisorConfig, {
+    'reference_limits': dict(
+        meaning='[min, max]; a reference outside is clamped (WARN)',
+        constraints=f'min < max, within [-{FORCE_LIMIT:g}, {FORCE_LIMIT:g}]',
+        element_type=float, unit='N'),
+    'force_timeout': dict(
+        meaning='no finite force sample for this long -> 0 A and ERROR',
+        value_range=(1e-3, 3600.0), unit='s'),
+    'heating_fraction': dict(
+        meaning='heating without effect: the watch runs while current_command is at or '
+        'above this fraction of current_limits max', value_range=(0.01, 1.0)),
+    'heating_timeout': dict(
+        meaning='heating without effect: a high command this long while the force, short of '
+        'the reference, rises less than heating_min_rise -> WARN',
+        value_range=(0.1, 3600.0), unit='s'),
+    'heating_min_rise': dict(
+        meaning='heating without effect: the force rise that restarts the watch',
+        value_range=(0.001, 1000.0), unit='N'),
+    'sample_period_tolerance': dict(
+        meaning='the period of the force stamps (median of the last 21 intervals) may be '
+        'this fraction off model.sample_time before WARN (a model with a sample time: '
+        'hysteresis)', constraints='0 < tolerance < sample_period_limit',
+        value_range=(0.0, 100.0)),
+    'sample_period_limit': dict(
+        meaning='beyond this fraction off model.sample_time: 0 A and ERROR until the period '
+        'is back within it', constraints='> sample_period_tolerance',
+        value_range=(0.0, 100.0)),
+}) + (ParamRow('max_current', 0.4, 'rated current of the wire; caps current_limits',
+               value_range=(0.0, 10.0), unit='A'),)
 
-#: Names that are controller parameters but not part of ControllerConfig.
-NODE_DEFAULTS: Dict[str, Any] = {
-    'max_current': 0.4,
-    'reference_limits': [0.0, 12.0],
-    'force_timeout': 0.5,
-    'heating_fraction': 0.9,
-    'heating_timeout': 20.0,
-    'heating_min_rise': 0.5,
-    'sample_period_tolerance': 0.1,
-    'sample_period_limit': 0.5,
-}
+#: parameters the node declares read-only (set at start)
+READ_ONLY = ('max_current',)
+
+
+def _merged(name: str, rows: List[Tuple[str, ParamRow]]) -> ParamRow:
+    """
+    Return one row for a name several kinds declare (the first kind's default and type).
+
+    A meaning (or constraint) every kind shares is said once; otherwise each
+    kind's is said after its name (``tvp: ...; hysteresis: ...``).
+    """
+    first = rows[0][1]
+    everyone = len(rows) == len(KINDS)
+
+    def said(attr: str) -> str:
+        texts = [(kind, getattr(row, attr)) for kind, row in rows if getattr(row, attr)]
+        if not texts:
+            return ''
+        if everyone and len({t for _, t in texts}) == 1 and len(texts) == len(rows):
+            return texts[0][1]
+        return '; '.join(f'{kind}: {text}' for kind, text in texts)
+
+    if name == 'model.kind':
+        return replace(first, meaning='model and law: ' + '; '.join(
+            row.meaning for _, row in rows), constraints=' | '.join(KINDS), required=False)
+    ranges = [row.value_range for _, row in rows if row.value_range is not None]
+    return replace(first, meaning=said('meaning'), constraints=said('constraints'),
+                   value_range=ranges[0] if ranges else None,
+                   required=all(row.required for _, row in rows))
+
+
+def law_rows() -> Tuple[ParamRow, ...]:
+    """Return one row per law parameter of any kind: model entries, common, options."""
+    by_name: Dict[str, List[Tuple[str, ParamRow]]] = {}
+    for kind in REGISTRY.values():
+        for row in kind.model_rows + COMMON_ROWS + (kind.feedforward,) + kind.option_rows:
+            by_name.setdefault(row.name, []).append((kind.name, row))
+    return tuple(_merged(name, rows) for name, rows in by_name.items())
+
+
+def controller_rows() -> Tuple[ParamRow, ...]:
+    """Return every parameter of the ``controller`` node: the law's of every kind, its own."""
+    return law_rows() + NODE_ROWS
+
+
+#: the law parameters' defaults (a name several kinds share: the first kind's, tvp)
+DEFAULTS: Dict[str, Any] = {row.name: row.default for row in law_rows()}
+
+#: the node's own parameters' defaults (not part of a law's config)
+NODE_DEFAULTS: Dict[str, Any] = {row.name: row.default for row in NODE_ROWS}
+
+
+@dataclass(frozen=True)
+class ControllerParameters:
+    """What a valid controller parameter set runs: the law, the supervisor's limits."""
+
+    law: AnyConfig
+    limits: SupervisorConfig
+    max_current: float     # A, the rated current
 
 
 def law_options(kind: str) -> Dict[str, Any]:
@@ -113,14 +166,14 @@ def config_from_parameters(values: Mapping[str, Any],
     )
 
 
-def validate_model_parameters(values: Mapping[str, Any],
-                              defaults: Mapping[str, Any] = DEFAULTS) -> Optional[str]:
+def parse_law(values: Mapping[str, Any],
+              defaults: Mapping[str, Any] = DEFAULTS) -> Union[AnyConfig, str]:
     """
-    Return why the law's parameters in ``values`` (either kind) cannot run, or None.
+    Return the law configuration of ``values`` (either kind), or why it cannot run.
 
     The kind, the entries its model cannot do without (a hysteresis model's
     have no usable default), the model and the law's options; the node's own
-    limits are checked by the node.
+    limits are ``parse``'s.  Missing names: ``defaults``.
     """
     v = dict(defaults)
     v.update(values)
@@ -137,12 +190,12 @@ def validate_model_parameters(values: Mapping[str, Any],
         return str(exc)
     except TypeError:
         return 'poles, current_limits and tracking_poles must be arrays of numbers'
-    return validate_any_config(config)
+    return validate_any_config(config) or config
 
 
-def validate_parameters(values: Mapping[str, Any]) -> Optional[str]:
+def parse(values: Mapping[str, Any]) -> Union[ControllerParameters, str]:
     """
-    Return why the controller's parameter set ``values`` cannot run, or None.
+    Return what the controller's parameter set ``values`` runs, or why it cannot.
 
     One rule for the whole set, at start and for every change at run time:
     the law's configuration (either kind), the node's limits, and the
@@ -154,10 +207,9 @@ def validate_parameters(values: Mapping[str, Any]) -> Optional[str]:
     max_current = _number(values['max_current'])
     if not math.isfinite(max_current) or max_current <= 0.0:
         return f'max_current must be > 0 A, got {values["max_current"]}'
-    reason = validate_model_parameters(values)
-    if reason:
-        return reason
-    config = config_from_parameters(values)
+    config = parse_law(values)
+    if isinstance(config, str):
+        return config
     lo, hi = config.current_limits
     if lo < 0.0:
         return f'current_limits min must be >= 0 A, got {lo}'
@@ -169,7 +221,21 @@ def validate_parameters(values: Mapping[str, Any]) -> Optional[str]:
     reason = validate_supervisor_config(supervisor)
     if reason:
         return reason
-    return kind_of(config.kind).range_check(config, supervisor.reference_limits)
+    reason = kind_of(config.kind).range_check(config, supervisor.reference_limits)
+    return reason or ControllerParameters(config, supervisor, max_current)
+
+
+def validate_model_parameters(values: Mapping[str, Any],
+                              defaults: Mapping[str, Any] = DEFAULTS) -> Optional[str]:
+    """Return why the law's parameters in ``values`` cannot run, or None (``parse_law``)."""
+    result = parse_law(values, defaults)
+    return result if isinstance(result, str) else None
+
+
+def validate_parameters(values: Mapping[str, Any]) -> Optional[str]:
+    """Return why the controller's parameter set ``values`` cannot run, or None (``parse``)."""
+    result = parse(values)
+    return result if isinstance(result, str) else None
 
 
 def supervisor_config_from_parameters(values: Mapping[str, Any],

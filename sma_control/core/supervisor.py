@@ -40,7 +40,7 @@ the law; the node keeps parameters, topics and timers.  In the order applied:
 What the node should log comes back as :class:`Note` rows (``drain_notes``),
 and ``status_changed`` says when the status should be published at once.
 """
-from collections import deque
+from collections import deque, namedtuple
 from dataclasses import dataclass
 import math
 from typing import Dict, List, Optional, Tuple
@@ -48,31 +48,54 @@ from typing import Dict, List, Optional, Tuple
 from sma_control.core.bounds import FORCE_LIMIT
 from sma_control.core.controller_kinds import (AnyConfig, Controller, kind_of, make_controller,
                                                reconfigure)
+from sma_control.core.kind_schema import ModelMemory
 from sma_control.core.heating_watch import HeatingEffectWatch
 from sma_control.core.operating_range import validate_reference_limits
 
 #: status levels (the values of diagnostic_msgs/DiagnosticStatus)
 OK, WARN, ERROR = 0, 1, 2
 
-#: Fields of a sample's state row (the node's ``~/state``), in this order.
-#: NaN marks a value not computed on that sample (no reference yet, disabled,
-#: or not of this model kind).
-STATE_FIELDS = (
-    'stamp',        # s: header.stamp of the force sample this command answers
-    'reference',    # N: reference used (after clamping)
-    'force',        # N: the force sample
-    'error',        # N: reference - force
-    'chi',          # scheduling variable: tvp sqrt(max(y, 0)) (model units); hysteresis theta
-    'a1',           # local model a1: tvp a1(chi); hysteresis -alpha (thermal pole)
-    'kp',           # proportional gain (tvp: model units; hysteresis: heating power per N)
-    'ki',           # integral gain (same units as kp, per sample)
-    'command',      # A: current_command published for this sample
-    'saturated',    # 1 if the law asked for a current outside current_limits
-    'enabled',      # 1 if ~/enable is true
-    'theta',        # hysteresis: the model's thermal state (normalised heating power)
-    'slope',        # hysteresis: branch slope dF/dtheta [N per unit theta], before the floor
-    'model_force',  # N, hysteresis: the model's force at its memory (before this command)
+@dataclass(frozen=True)
+class StateField:
+    """One column of ``~/state``: its name (also in ``layout.dim[0].label``), unit, meaning."""
+
+    name: str
+    unit: str
+    meaning: str
+    filled: bool = True    # False: NaN unless the law's ControlStep has it (a kind's own field)
+
+
+#: The columns of a sample's state row (the node's ``~/state``), in this order: the one
+#: table :class:`StateRow`, the label, the view's channels and docs/controller.md's table
+#: are made from.  NaN marks a value not computed on that sample (no reference yet,
+#: disabled, or not of this model kind: a kind's ``state_fields``).  A new field: a row
+#: here (``filled=False`` and a default of NaN unless every sample sets it) and its value
+#: in ``InputSupervisor.force_sample``; appended at the end, a layout's fields keep theirs.
+STATE_TABLE: Tuple[StateField, ...] = (
+    StateField('stamp', 's', 'header.stamp of the force sample this command answers'),
+    StateField('reference', 'N', 'reference used (after clamping); NaN before the first'),
+    StateField('force', 'N', 'the force sample'),
+    StateField('error', 'N', 'reference - force'),
+    StateField('chi', '', 'scheduling variable: tvp sqrt(max(y, 0)) (model units); '
+               'hysteresis theta'),
+    StateField('a1', '', 'local model a1: tvp a1(chi); hysteresis -alpha (thermal pole)'),
+    StateField('kp', '', 'proportional gain (tvp: model units; hysteresis: heating power '
+               'per N)'),
+    StateField('ki', '', 'integral gain (same units as kp, per sample)'),
+    StateField('command', 'A', 'current_command published for this sample'),
+    StateField('saturated', '', '1 if the law asked for a current outside current_limits'),
+    StateField('enabled', '', '1 if ~/enable is true'),
+    StateField('theta', '', "the model's thermal state (normalised heating power)", False),
+    StateField('slope', 'N', 'branch slope dF/dtheta per unit theta, before the floor', False),
+    StateField('model_force', 'N', "the model's force at its memory (before this command)",
+               False),
 )
+#: the field names, in order
+STATE_FIELDS: Tuple[str, ...] = tuple(f.name for f in STATE_TABLE)
+#: one answered force sample, by name (a named tuple: one is built every sample, and it
+#: goes into the Float64MultiArray as it is); a kind's own fields default to NaN
+StateRow = namedtuple('StateRow', STATE_FIELDS,
+                      defaults=tuple(math.nan for f in STATE_TABLE if not f.filled))
 #: the field names as ``~/state`` carries them in ``layout.dim[0].label``
 STATE_LABEL = ','.join(STATE_FIELDS)
 #: index of the command [A] in a state row
@@ -230,6 +253,11 @@ class InputSupervisor:
             self._law = make_controller(law_config)
         else:
             self._law = reconfigure(self._law, law_config)
+        law = self._law
+        # a law with a model memory (ModelMemory) runs at its model's sample time and
+        # follows the samples answered without it; the others have neither
+        self._memory: Optional[ModelMemory] = law if isinstance(law, ModelMemory) else None
+        self._sample_time = None if self._memory is None else self._memory.sample_time
         self._config = config
         self._heat_threshold = config.heating_fraction * law_config.current_limits[1]
         self._check_period()
@@ -241,12 +269,11 @@ class InputSupervisor:
         self.status_changed = True
 
     # -- per-sample path ----------------------------------------------------
-    def force_sample(self, force: float, stamp: float) -> Optional[Tuple[float, ...]]:
+    def force_sample(self, force: float, stamp: float) -> Optional[StateRow]:
         """
         Answer one force sample [N] stamped ``stamp`` [s] (0: unstamped).
 
-        Return its state row (``STATE_FIELDS``; the command [A] at
-        ``COMMAND``), or None if it gets no command (non-finite, duplicated
+        Return its state row (a :class:`StateRow`: ``row.command`` [A]), or None if it gets no command (non-finite, duplicated
         or out of order, or beyond ``FORCE_LIMIT``).
         """
         if not math.isfinite(force):
@@ -271,7 +298,8 @@ class InputSupervisor:
         self._silent_ticks = 0
         if self._timed_out:
             self._timed_out = False
-            self._law.idle(self._missed_samples(previous, stamp))
+            if self._memory is not None:
+                self._memory.idle(self._missed_samples(previous, stamp))
             self._note('info', 'force samples are back: control resumes from 0 A')
             self.status_changed = True
         counts = self.counts
@@ -279,9 +307,10 @@ class InputSupervisor:
         reference = self._reference
         if reference is None or not self._enabled or self._rate_level == ERROR:
             self._end_heating()
-            self._law.idle(1, 0.0)
-            return (stamp, _NAN if reference is None else reference, force, _NAN, _NAN, _NAN,
-                    _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0, _NAN, _NAN, _NAN)
+            if self._memory is not None:
+                self._memory.idle(1, 0.0)
+            return StateRow(stamp, _NAN if reference is None else reference, force, _NAN, _NAN,
+                            _NAN, _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0)
         step = self._law.step(force, reference)
         command = step.command
         fault = step.fault
@@ -300,13 +329,13 @@ class InputSupervisor:
                                        config.heating_timeout, config.heating_min_rise)
         if heating is not None:
             self._heating_changed(heating)
-        return (stamp, reference, force, step.error, step.chi, step.a1, step.kp, step.ki,
-                command, 1.0 if step.saturated else 0.0, 1.0, step.theta, step.slope,
-                step.model_force)
+        return StateRow(stamp, reference, force, step.error, step.chi, step.a1, step.kp, step.ki,
+                        command, 1.0 if step.saturated else 0.0, 1.0, step.theta, step.slope,
+                        step.model_force)
 
     def _check_period(self) -> None:
         """Compare the measured force period with the model's sample time (module docstring)."""
-        expected = self._law.sample_time
+        expected = self._sample_time
         level = OK
         if expected and self._period == self._period:     # a sample time, and a measured period
             off = abs(self._period - expected) / expected
@@ -329,7 +358,7 @@ class InputSupervisor:
                        'from 0 A')
 
     def _rate_text(self) -> str:
-        expected = self._law.sample_time
+        expected = self._sample_time
         off = abs(self._period - expected) / expected
         if self._rate_level == ERROR:
             return (f'force samples come every {self._period:.4g} s ({1.0 / self._period:.4g} '
@@ -348,7 +377,7 @@ class InputSupervisor:
 
     def _missed_samples(self, previous: float, t: float) -> int:
         """Return how many samples a force timeout missed between stamps ``previous`` and ``t``."""
-        sample_time = self._law.sample_time
+        sample_time = self._sample_time
         if not (sample_time and previous > 0.0 and t > previous):
             return 0
         return max(int(round((t - previous) / sample_time)) - 1, 0)
@@ -541,5 +570,7 @@ class InputSupervisor:
             'last kp': 'none' if step is None else f'{step.kp:.6g}',
             'last ki': 'none' if step is None else f'{step.ki:.6g}',
         }
-        values.update(self._law.model_status())
+        memory = self._memory
+        values.update(memory.model_status() if memory is not None
+                      else {'model kind': self._law.config.kind})
         return Status(level, message, values)

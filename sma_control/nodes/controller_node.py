@@ -12,7 +12,7 @@ and what is answered (ignored inputs, reference clamping, the force timeout,
 0 A before the first reference and while disabled, the status) is decided by
 the pure :class:`sma_control.core.supervisor.InputSupervisor`; the law is
 the core's; parameter sets that could overflow are refused by
-``validate_parameters`` (docs/safety.md).  The per-sample path does no
+``parameters.parse`` (docs/safety.md).  The per-sample path does no
 parameter look-ups and builds no configuration.
 """
 import math
@@ -27,15 +27,11 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 
-from sma_control.core.bounds import (A1_LIMIT, B1_RANGE, CURRENT_OFFSET_LIMIT,
-                                     CURRENT_SCALE_RANGE, FORCE_LIMIT, FORCE_SCALE_RANGE)
 from sma_control.core.controller_kinds import KINDS
-from sma_control.core.model import INPUTS
-from sma_control.core.parameters import (config_from_parameters, DEFAULTS, NODE_DEFAULTS,
-                                         supervisor_config_from_parameters,
-                                         validate_parameters)
+from sma_control.core.parameters import (controller_rows, ControllerParameters, parse,
+                                         READ_ONLY)
 from sma_control.core.staged_load import abandoned_note, opening_note, StagedLoad
-from sma_control.core.supervisor import (COMMAND, ERROR as STATUS_ERROR, gain_range,
+from sma_control.core.supervisor import (ERROR as STATUS_ERROR, gain_range,
                                          InputSupervisor, OK as STATUS_OK, STATE_FIELDS,
                                          Status, WARN as STATUS_WARN)
 from sma_control.rosutil import topics
@@ -45,8 +41,9 @@ from sma_control.rosutil.params import (node_options, ParameterSet, ParamSpec, U
 from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import main_for
 
-#: ``~/state`` (std_msgs/Float64MultiArray) carries one row of ``STATE_FIELDS``
-#: per answered force sample; the same names are in ``layout.dim[0].label``.
+#: ``~/state`` (std_msgs/Float64MultiArray) carries one ``StateRow`` per answered force
+#: sample; its field names (``STATE_FIELDS``) are in ``layout.dim[0].label``, comma
+#: separated (docs/controller.md).
 
 #: Seconds between repeats of a throttled log line.
 WARN_THROTTLE = 2.0
@@ -60,116 +57,13 @@ PURPOSE = ('Gain-scheduled PI force control of one SMA wire: every force sample 
            'before the first reference, while ~/enable is false and when force samples '
            'stop for force_timeout.')
 
-SPECS = (
-    ParamSpec('model.b1', DEFAULTS['model.b1'],
-              'model input gain b1 of y[k+1] = -a1(chi) y[k] + b1 u[k] (model units)',
-              constraints=f'> 0 for kI > 0; {B1_RANGE[0]:g} <= |b1| <= {B1_RANGE[1]:g}'),
-    ParamSpec('model.a1', DEFAULTS['model.a1'],
-              'coefficients [c0, c1, ...] of a1(chi) = sum c_i chi^i, chi = sqrt(max(y, 0)); '
-              'one coefficient = the linear (fixed-gain) PI', element_type=float,
-              constraints=f'each |c_i| <= {A1_LIMIT:g}'),
-    ParamSpec('model.kind', DEFAULTS['model.kind'],
-              "model and law: 'tvp' (the paper's gain-scheduled PI; linear = one model.a1 "
-              "coefficient) or 'hysteresis' (inverse feedforward at the model's memory plus a "
-              'PI placed on its local linearisation: docs/hysteresis-control.md)',
-              constraints=' | '.join(KINDS)),
-    ParamSpec('model.force_offset', DEFAULTS['model.force_offset'],
-              'tvp: force at model output y = 0 (y = (F - force_offset) / force_scale); '
-              'hysteresis: force with every relay off (w0)', unit='N',
-              constraints=f'tvp: within [-{FORCE_LIMIT:g}, {FORCE_LIMIT:g}]'),
-    ParamSpec('model.force_scale', DEFAULTS['model.force_scale'],
-              'force per model output unit', unit='N',
-              constraints=f'in [{FORCE_SCALE_RANGE[0]:g}, {FORCE_SCALE_RANGE[1]:g}]'),
-    ParamSpec('model.current_offset', DEFAULTS['model.current_offset'],
-              'current at model input v = 0 (v = (I - current_offset) / current_scale); '
-              'hysteresis: the current that heats nothing', unit='A',
-              constraints=f'within [-{CURRENT_OFFSET_LIMIT:g}, {CURRENT_OFFSET_LIMIT:g}]'),
-    ParamSpec('model.current_scale', DEFAULTS['model.current_scale'],
-              'current per model input unit; hysteresis: the current of unit heating power',
-              unit='A',
-              constraints=f'in [{CURRENT_SCALE_RANGE[0]:g}, {CURRENT_SCALE_RANGE[1]:g}]'),
-    ParamSpec('model.input', DEFAULTS['model.input'],
-              'tvp model input u: current (u = v) or current_squared (u = v^2, Joule heating); '
-              'hysteresis: always heating power v^2 (this entry is not used)',
-              constraints=' | '.join(INPUTS)),
-    ParamSpec('model.sample_time', DEFAULTS['model.sample_time'],
-              'hysteresis: sampling time the model was identified at (the force samples must '
-              'come at this rate: sample_period_tolerance, sample_period_limit; 0: not set)',
-              unit='s', value_range=(0.0, 1.0e6)),
-    ParamSpec('model.tau', DEFAULTS['model.tau'],
-              'hysteresis: thermal time constant (0: not set)', unit='s',
-              value_range=(0.0, 1.0e6)),
-    ParamSpec('model.thresholds', DEFAULTS['model.thresholds'],
-              'hysteresis: grid q_0 < ... < q_n of the thermal state (normalised heating '
-              'power); empty: not set', element_type=float),
-    ParamSpec('model.weights', DEFAULTS['model.weights'],
-              'hysteresis: relay mass of each grid cell, n(n+1)/2 values row by row, >= 0; '
-              'empty: not set', element_type=float, unit='N'),
-    ParamSpec('model.reversible_weights', DEFAULTS['model.reversible_weights'],
-              'hysteresis: reversible ramp of each grid interval, n values >= 0; empty: not set',
-              element_type=float, unit='N'),
-    ParamSpec('poles', DEFAULTS['poles'],
-              'closed-loop pole locations [lambda1, lambda2] in the z-plane',
-              constraints='each in (0, 1)', element_type=float),
-    ParamSpec('current_limits', DEFAULTS['current_limits'],
-              '[min, max] of current_command', constraints='0 <= min < max <= max_current',
-              element_type=float, unit='A'),
-    ParamSpec('reference_limits', NODE_DEFAULTS['reference_limits'],
-              '[min, max]; a reference outside is clamped (WARN)',
-              constraints=f'min < max, within [-{FORCE_LIMIT:g}, {FORCE_LIMIT:g}]',
-              element_type=float, unit='N'),
-    ParamSpec('force_timeout', NODE_DEFAULTS['force_timeout'],
-              'no finite force sample for this long -> 0 A and ERROR',
-              value_range=(1e-3, 3600.0), unit='s'),
-    ParamSpec('heating_fraction', NODE_DEFAULTS['heating_fraction'],
-              'heating without effect: the watch runs while current_command is at or above '
-              'this fraction of current_limits max', value_range=(0.01, 1.0)),
-    ParamSpec('heating_timeout', NODE_DEFAULTS['heating_timeout'],
-              'heating without effect: a high command this long while the force, short of '
-              'the reference, rises less than heating_min_rise -> WARN',
-              value_range=(0.1, 3600.0), unit='s'),
-    ParamSpec('heating_min_rise', NODE_DEFAULTS['heating_min_rise'],
-              'heating without effect: the force rise that restarts the watch',
-              value_range=(0.001, 1000.0), unit='N'),
-    ParamSpec('sample_period_tolerance', NODE_DEFAULTS['sample_period_tolerance'],
-              'the period of the force stamps (median of the last 21 intervals) may be this '
-              'fraction off model.sample_time before WARN (a model with a sample time: '
-              'hysteresis)', constraints='0 < tolerance < sample_period_limit',
-              value_range=(0.0, 100.0)),
-    ParamSpec('sample_period_limit', NODE_DEFAULTS['sample_period_limit'],
-              'beyond this fraction off model.sample_time: 0 A and ERROR until the period is '
-              'back within it', constraints='> sample_period_tolerance',
-              value_range=(0.0, 100.0)),
-    ParamSpec('error_deadband', DEFAULTS['error_deadband'],
-              'while |reference - force| is below this, the integral increment is skipped '
-              '(0 = the paper\'s law)', value_range=(0.0, 100.0), unit='N'),
-    ParamSpec('feedforward', DEFAULTS['feedforward'],
-              'tvp: add the model steady-state current for the reference; hysteresis: the '
-              "inverse feedforward through the model's memory (inside the saturation)"),
-    ParamSpec('feedforward_pole', DEFAULTS['feedforward_pole'],
-              'hysteresis: pole with which the feedforward moves the thermal state to the one '
-              'the branch inverse asks for (0: in one sample)', constraints='0 <= pole < 1',
-              value_range=(0.0, 1.0)),
-    ParamSpec('reference_lead', DEFAULTS['reference_lead'],
-              'hysteresis: the feedforward aims at reference + lead * d(reference)/dt (a ramp '
-              'is led, a step is not)', unit='s', value_range=(0.0, 60.0)),
-    ParamSpec('lead_step', DEFAULTS['lead_step'],
-              'hysteresis: a reference change larger than this in one sample is a step (no '
-              'lead across it)', unit='N', constraints='> 0', value_range=(0.0, 1.0e3)),
-    ParamSpec('slope_floor', DEFAULTS['slope_floor'],
-              'hysteresis: least branch slope dF/dtheta the gains are placed on (a branch is '
-              'flat just after a reversal)', unit='N', constraints='> 0',
-              value_range=(0.0, 1.0e6)),
-    ParamSpec('tracking_poles', DEFAULTS['tracking_poles'],
-              'hysteresis: closed-loop poles while the reference moves (|d(reference)/dt| > '
-              'tracking_rate); poles otherwise (steps, holds)', constraints='each in (0, 1)'),
-    ParamSpec('tracking_rate', DEFAULTS['tracking_rate'],
-              'hysteresis: a reference changing faster than this is moving (tracking_poles)',
-              unit='N/s', constraints='> 0', value_range=(0.0, 1.0e3)),
-    ParamSpec('max_current', NODE_DEFAULTS['max_current'],
-              'rated current of the wire; caps current_limits',
-              read_only=True, value_range=(0.0, 10.0), unit='A'),
-)
+#: every parameter, one per row of the kinds' schemas and the node's limits
+#: (``parameters.controller_rows``): here only the rcl descriptor is added
+SPECS = tuple(
+    ParamSpec(row.name, row.default, row.meaning, read_only=row.name in READ_ONLY,
+              value_range=row.value_range, constraints=row.constraints,
+              element_type=row.element_type, unit=row.unit)
+    for row in controller_rows())
 
 
 class ControllerNode(Node):
@@ -179,6 +73,8 @@ class ControllerNode(Node):
         super().__init__('controller', **node_options())
         self._supervisor: Optional[InputSupervisor] = None
         self._applied: Optional[Values] = None   # the parameters in use (for change logs)
+        self._in_use: Optional[ControllerParameters] = None   # what they parse to
+        self._parsed: Optional[tuple] = None     # (values, parse(values)) of the last check
         self._watchdog = None
         self._watchdog_period = 0.0
         self._logged: Dict[str, float] = {}   # throttle key -> monotonic time of its last line
@@ -251,7 +147,9 @@ class ControllerNode(Node):
         self._staged = None
 
     def _validate(self, values: Values) -> Optional[str]:
-        reason = validate_parameters(values)
+        parsed = parse(values)
+        self._parsed = (values, parsed)      # _apply uses it: each set is parsed once
+        reason = parsed if isinstance(parsed, str) else None
         if reason and self._setting is not None:
             return (f'the {self._setting.kind} law file, its {len(self._setting.held)} '
                     f'entries set together, is refused and nothing changed: {reason}')
@@ -262,7 +160,11 @@ class ControllerNode(Node):
             self.get_logger().info(f'applied the {self._setting.kind} law file: its '
                                    f'{len(self._setting.held)} entries set together')
             self._setting = None
-        law, limits = config_from_parameters(values), supervisor_config_from_parameters(values)
+        checked, parsed = self._parsed if self._parsed is not None else (None, None)
+        if checked != values or isinstance(parsed, str):
+            parsed = parse(values)            # not the set _validate saw: parse it here
+        self._parsed = None
+        law, limits = parsed.law, parsed.limits
         if self._supervisor is None:
             self._supervisor = InputSupervisor(law, limits,
                                                self.resolve_topic_name(topics.FORCE))
@@ -275,19 +177,21 @@ class ControllerNode(Node):
             self._watchdog = self.create_timer(period, self._on_watchdog)
             self._watchdog_period = period
         if self._applied is not None:
-            self._log_model_change(self._applied, values)
+            self._log_model_change(self._applied, self._in_use, values, parsed)
         self._applied = dict(values)
+        self._in_use = parsed
         self._flush()
 
-    def _log_model_change(self, old: Values, new: Values) -> None:
+    def _log_model_change(self, old: Values, old_parsed: ControllerParameters, new: Values,
+                          new_parsed: ControllerParameters) -> None:
         """Log an accepted change of the model or poles with the gains before and after."""
         changed = [n for n in new if (n.startswith('model.') or n == 'poles')
                    and old.get(n) != new[n]]
         if not changed:
             return
         lo, hi = new['reference_limits']
-        before = gain_range(config_from_parameters(old), tuple(old['reference_limits']))
-        after = gain_range(config_from_parameters(new), (lo, hi))
+        before = gain_range(old_parsed.law, old_parsed.limits.reference_limits)
+        after = gain_range(new_parsed.law, (lo, hi))
         self.get_logger().info(f'model changed ({", ".join(changed)}): {before} -> {after} '
                                f'(model units, over reference_limits {lo:g} .. {hi:g} N)')
 
@@ -297,7 +201,7 @@ class ControllerNode(Node):
         supervisor = self._supervisor
         row = supervisor.force_sample(msg.wrench.force.z, stamp.sec + stamp.nanosec * 1e-9)
         if row is not None:
-            self._command_msg.data = row[COMMAND]
+            self._command_msg.data = row.command
             self._publish_command(self._command_msg)
             self._state_msg.data = array('d', row)
             self._publish_state(self._state_msg)
