@@ -48,12 +48,13 @@ from typing import Dict, List, Optional, Tuple
 from sma_control.core.bounds import FORCE_LIMIT
 from sma_control.core.controller_kinds import (AnyConfig, Controller, kind_of, make_controller,
                                                reconfigure)
-from sma_control.core.kind_schema import ModelMemory
 from sma_control.core.heating_watch import HeatingEffectWatch
+from sma_control.core.kind_schema import ModelMemory
 from sma_control.core.operating_range import validate_reference_limits
 
 #: status levels (the values of diagnostic_msgs/DiagnosticStatus)
 OK, WARN, ERROR = 0, 1, 2
+
 
 @dataclass(frozen=True)
 class StateField:
@@ -273,8 +274,9 @@ class InputSupervisor:
         """
         Answer one force sample [N] stamped ``stamp`` [s] (0: unstamped).
 
-        Return its state row (a :class:`StateRow`: ``row.command`` [A]), or None if it gets no command (non-finite, duplicated
-        or out of order, or beyond ``FORCE_LIMIT``).
+        Return its state row (a :class:`StateRow`: ``row.command`` [A]), or
+        None if it gets no command (non-finite, duplicated or out of order, or
+        beyond ``FORCE_LIMIT``).
         """
         if not math.isfinite(force):
             self.counts['nan_force'] += 1
