@@ -26,11 +26,12 @@ from typing import List, Optional, Tuple
 
 import benchlib  # noqa: I100 - sets the DDS domain first
 
+from sma_control.core.parameters import read_controller_file
 from sma_control.ident.hysteresis_fit import fit_hysteresis
 from sma_control.trajectories import paper_trajectories
 from sma_hw.plant.characterize import prs_current, run_open_loop, SAMPLE_TIME
 from sma_hw.plant.presets import preset
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 from sma_loop.engine import LoopController, ModelPlant, run_loop, WirePlant
 
 CASES = (('paper_rig', 'tvp'), ('flexinol_ht', 'tvp'), ('paper_rig', 'linear'),
@@ -51,8 +52,8 @@ def measure(plant_name: str, kind: str, repeats: int, files: dict) -> List[Tuple
     """Return (samples per wall s, per CPU s) of ``repeats`` runs of ``kind`` on ``plant_name``."""
     if kind not in files:
         files[kind] = (hysteresis_parameters() if kind == 'hysteresis' else
-                       controller_parameters(model_file(kind, 'paper_rig',
-                                                        {f'{kind}_file': ''})))
+                       read_controller_file(model_file(kind, 'paper_rig',
+                                                       {f'{kind}_file': ''})))
     loop = LoopController.from_parameters(files[kind])
     steps = paper_trajectories()['steps']
     rates = []

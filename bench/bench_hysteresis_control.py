@@ -37,10 +37,11 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 import benchlib  # noqa: I100 - sets the DDS domain first
+from sma_control.core.parameters import read_controller_file
 from sma_control.metrics import DEFAULT_SETTLING_BAND
 from sma_control.report import format_table, Score, score, SETTLING_FLOOR, Trace, write_csv
 from sma_control.trajectories import paper_trajectories, Waveform
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 from sma_loop.engine import LoopController, run_loop, WirePlant
 
 CONTROLLERS = ('linear', 'gain_scheduled', 'hysteresis')
@@ -70,7 +71,7 @@ def controller_files(overrides: Dict[str, object],
     for preset in PRESETS:
         for name in CONTROLLERS:
             options = {'hysteresis_file': hysteresis.get(preset, '')}
-            params = controller_parameters(model_file(KIND[name], preset, options))
+            params = read_controller_file(model_file(KIND[name], preset, options))
             if name == 'hysteresis':
                 params.update(overrides)
             files[preset, name] = params

@@ -26,10 +26,11 @@ from typing import Dict, List, Optional
 
 import benchlib  # noqa: I100 - sets the DDS domain first
 
+from sma_control.core.parameters import read_controller_file
 from sma_control.report import score
 from sma_control.rosutil.node_process import executable_path
 from sma_control.trajectories import paper_trajectories
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 from sma_loop.lockstep import LoopSetup, run_closed_loop
 
 PRESETS = ('paper_rig', 'flexinol_ht')
@@ -60,7 +61,7 @@ def run_tune(start: str, plant: str, grid: int, folder: str) -> Dict[str, object
 def dds_iae(preset: str, params_file: str, seed: int) -> float:
     """IAE of ``params_file`` on ``preset`` over DDS in lockstep (the paper's steps)."""
     steps = paper_trajectories()['steps']
-    trace = run_closed_loop(LoopSetup(preset, controller_parameters(params_file),
+    trace = run_closed_loop(LoopSetup(preset, read_controller_file(params_file),
                                       steps.waveform, steps.duration, seed=seed))
     return score(trace, preset, steps.name, 'x', steps.warmup).iae
 

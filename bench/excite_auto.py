@@ -13,7 +13,7 @@ read back from the bag's ``metadata.yaml`` (``sma_control.ident.excite_record``)
 the second's as ``validation_bag`` (every model kind fitted on the first and
 simulated on the second) and prints each kind's validation R_T^2 from
 ``summary.json``.  ``--parts`` runs identify's pipeline in process
-(``sma_control.ident.model_kinds.compare``, what ``identify model:=auto
+(``sma_control.ident.model_fits.compare``, what ``identify model:=auto
 validation_bag:=...`` runs) on the whole bags and on their main parts
 (``excite_record.main_part``), every fit part against every validation
 part.  ``-p`` passes excite parameters (e.g. ``-p samples:=12000``;
@@ -97,7 +97,7 @@ def aligned_parts(bag: str):
 
 def parts_rows(preset: str, fit_bag: str, validation_bag: str) -> List[List[object]]:
     """Return each kind's validation R_T^2, fitted and validated on whole bags or main parts."""
-    from sma_control.ident.model_kinds import compare
+    from sma_control.ident.model_fits import compare
 
     fit, val = aligned_parts(fit_bag), aligned_parts(validation_bag)
     rows = []
@@ -163,7 +163,7 @@ def main() -> int:
                     [[*r[:4], f'{r[4]:.4f}', f'{r[5]:.4f}', *r[6:]] for r in fits]))
     if parts:
         print(f'\nvalidation R_T^2, fitted on seed {args.seeds[0]} and validated on seed '
-              f'{args.seeds[1]}, whole bags or main parts (model_kinds.compare):\n')
+              f'{args.seeds[1]}, whole bags or main parts (model_fits.compare):\n')
         print(table(['preset', 'fit on', 'samples', 'validated on', 'samples', 'hysteresis',
                      'tvp', 'linear'], parts))
     return 0

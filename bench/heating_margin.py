@@ -20,6 +20,7 @@ import argparse
 import sys
 import time
 
+from sma_control.core.parameters import read_controller_file
 from sma_control.ident.auto_design import design_from_findings
 from sma_control.ident.excitation import PrsDesign
 from sma_control.ident.staircase import analyse_staircase, StaircaseDesign
@@ -27,7 +28,7 @@ from sma_hw.backends import SimulatedRig
 from sma_hw.plant.presets import preset
 from sma_hw.plant.wire import SmaWire
 from sma_hw.safety import SafetyConfig
-from sma_loop.demo import CONTROLLERS, controller_parameters, model_file, PRESETS
+from sma_loop.demo import CONTROLLERS, model_file, PRESETS
 from sma_loop.engine import LoopController, run_loop, WirePlant
 from sma_control.trajectories import paper_trajectories
 
@@ -137,7 +138,7 @@ def main() -> None:
     for name in PRESETS:
         for trajectory in trajectories.values():
             for controller, (kind, deadband) in CONTROLLERS.items():
-                values = controller_parameters(model_file(kind, name, {}))
+                values = read_controller_file(model_file(kind, name, {}))
                 if deadband:
                     values['error_deadband'] = 0.1
                 plant = WatchedPlant(name, 0, safety=safety)

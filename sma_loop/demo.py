@@ -23,10 +23,9 @@ import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
-import yaml
 
 from sma_control.core.gains import validate_poles
-from sma_control.core.parameters import load_params_file
+from sma_control.core.parameters import ParamsFileError, read_controller_file
 from sma_control.output_files import check_folder, NewFiles
 from sma_control.report import format_table, plot_runs, Score, score, Trace, write_csv
 from sma_control.rosutil.params import (create_node, node_options, ParameterSet, ParamSpec,
@@ -140,12 +139,12 @@ def installed_config(name: str) -> str:
     return os.path.join(get_package_share_directory('sma_control'), 'config', name)
 
 
-def controller_parameters(path: str) -> Dict[str, object]:
-    """Read the parameters a params file gives ``controller`` (dotted names)."""
+def controller_file(path: str) -> Dict[str, object]:
+    """Read the parameters a params file gives ``controller`` (``read_controller_file``)."""
     try:
-        return load_params_file(path)
-    except (OSError, ValueError, yaml.YAMLError) as exc:
-        raise ConfigurationError(f'cannot read controller parameters {path}: {exc}') from exc
+        return read_controller_file(path)
+    except ParamsFileError as exc:
+        raise ConfigurationError(str(exc)) from exc
 
 
 def model_file(kind: str, preset: str, options: Values) -> str:
@@ -229,7 +228,7 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     for preset in options['presets']:
         for controller in options['controllers']:
             kind, deadband = CONTROLLERS[controller]
-            params = controller_parameters(model_file(kind, preset, options))
+            params = controller_file(model_file(kind, preset, options))
             if deadband:
                 params['error_deadband'] = float(options['deadband'])
             if options['poles'] != [0.0]:

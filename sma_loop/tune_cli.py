@@ -18,12 +18,10 @@ import os
 import shutil
 from typing import Any, Dict, List, Optional
 
-import yaml
 
-from sma_control.core.parameters import (DEFAULTS, law_entries, load_params_file,
-                                         validate_parameters)
+from sma_control.core.parameters import (DEFAULTS, law_entries, ParamsFileError,
+                                         read_controller_file)
 from sma_control.ident.param_file import leading_comments, params_text
-from sma_control.nodes import controller_node
 from sma_control.output_files import check_outputs, NewFiles, OutputError
 from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
 from sma_control.rosutil.params import ParamSpec, Values
@@ -109,17 +107,9 @@ def _setup(v: Values, controller: Dict[str, Any]) -> SweepSetup:
 def read_start_file(path: str) -> Dict[str, Any]:
     """Return the controller parameters of ``path``, checked as the controller checks them."""
     try:
-        values = load_params_file(path)
-    except (OSError, ValueError, yaml.YAMLError) as exc:
-        raise TuneError(f'params_file: cannot read controller parameters: {exc}') from exc
-    declared = {s.name: s.default for s in controller_node.SPECS}
-    unknown = sorted(set(values) - set(declared) - {'use_sim_time'})
-    if unknown:
-        raise TuneError(f'params_file {path}: {unknown} are not controller parameters')
-    reason = validate_parameters(dict(declared, **values))
-    if reason:
-        raise TuneError(f'params_file {path} fails the controller\'s validation: {reason}')
-    return values
+        return read_controller_file(path, check=True)
+    except ParamsFileError as exc:
+        raise TuneError(f'params_file: {exc}') from exc
 
 
 def whole_law(start_values: Dict[str, Any], tuned: Dict[str, Any]) -> Dict[str, Any]:
@@ -136,8 +126,7 @@ def whole_law(start_values: Dict[str, Any], tuned: Dict[str, Any]) -> Dict[str, 
 
 
 def _start_candidate(values: Dict[str, Any]) -> Candidate:
-    defaults = {s.name: s.default for s in controller_node.SPECS}
-    merged = dict(defaults, **values)
+    merged = dict(DEFAULTS, **values)
     return Candidate(tuple(float(p) for p in merged['poles']),
                      float(merged['error_deadband']), bool(merged['feedforward']))
 

@@ -11,7 +11,7 @@ defaults, only without DDS:
 1. record ``excite -p design:=auto`` (the staircase, then the PRS designed
    from it) on the simulated wire, paced by its samples as in lockstep, and
    a second recording (another seed) to validate on;
-2. identify ``model:=auto`` on the main part (``model_kinds.compare``): the
+2. identify ``model:=auto`` on the main part (``model_fits.compare``): the
    linear, TVP and hysteresis models, each validated on the second
    recording;
 3. run each identified model's controller as identify writes it by default
@@ -30,7 +30,7 @@ import numpy as np
 from sma_control.core.gains import PAPER_POLES
 from sma_control.ident.experiment import Experiment, ExperimentPlan
 from sma_control.ident.excitation import PrsDesign
-from sma_control.ident.model_kinds import Comparison, compare
+from sma_control.ident.model_fits import Comparison, compare
 from sma_control.report import Score, score
 from sma_control.trajectories import Trajectory, Waveform
 from sma_hw.plant.characterize import settle
@@ -198,8 +198,8 @@ class TrialResult:
     control_faults: int
 
 
-def controller_parameters(comparison: Comparison, kind: str,
-                          span: Tuple[float, float]) -> Dict[str, object]:
+def trial_parameters(comparison: Comparison, kind: str,
+                     span: Tuple[float, float]) -> Dict[str, object]:
     """Return a controller's parameters: identify's file for ``kind``, the rig's limits."""
     return {**comparison.results[kind].model.file_parameters(POLES),
             'max_current': MAX_CURRENT, 'current_limits': [0.0, MAX_CURRENT],
@@ -228,7 +228,7 @@ def run_trial(wire: TrialWire, controllers: Sequence[str] = CONTROLLERS,
     for kind in controllers:
         try:
             controller = LoopController.from_parameters(
-                {**controller_parameters(comparison, kind, span),
+                {**trial_parameters(comparison, kind, span),
                  **(overrides or {}).get(kind, {})})
         except ValueError as exc:      # identify's model is unusable for this law
             failures.update({(kind, name): f'refused: {exc}' for name in names})

@@ -22,10 +22,11 @@ from std_msgs.msg import Float64, Float64MultiArray
 import yaml
 
 from ros_services import change_state
+from sma_control.core.parameters import read_controller_file
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.metrics import step_metrics
 from sma_control.nodes.controller_node import STATE_FIELDS
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 from sma_control.rosutil.qos import SENSOR_QOS
 
 pytestmark = pytest.mark.ros
@@ -53,7 +54,7 @@ class LoopRecord:
 
 def shipped_model(preset: str) -> dict:
     """Return the controller parameters of the gain-scheduled model shipped for ``preset``."""
-    return controller_parameters(model_file('tvp', preset, {'tvp_file': ''}))
+    return read_controller_file(model_file('tvp', preset, {'tvp_file': ''}))
 
 
 def run_loop(tmp_path, preset: str, model: dict, offset: float, amplitude: float,
@@ -175,7 +176,7 @@ def test_flexinol_ht_stays_bounded_and_tracks_a_60_s_step(tmp_path):
 
 def test_flexinol_ht_hysteresis_file_holds_and_steps(tmp_path):
     """The shipped flexinol_hysteresis.yaml on its own wire: a hold at 5 N, then a step to 8 N."""
-    model = controller_parameters(model_file('hysteresis', 'flexinol_ht', {}))
+    model = read_controller_file(model_file('hysteresis', 'flexinol_ht', {}))
     assert model['model.kind'] == 'hysteresis' and model['feedforward'] is True
     warm, hold = 40.0, 30.0
     record = run_loop(tmp_path, 'flexinol_ht', model, 5.0, 3.0, step_time=warm,

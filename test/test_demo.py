@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
+from sma_control.core.parameters import read_controller_file
 from sma_control.ident.bag_io import read_bag, typestore
 
 from sma_control.rosutil.node_process import NodeProcess
 from sma_loop.lockstep import LoopSetup, run_closed_loop
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 from sma_control.trajectories import Waveform
 
 pytestmark = pytest.mark.ros
@@ -178,7 +179,7 @@ def test_bad_options_are_refused_with_the_reason(params, message, tmp_path):
 
 
 def test_in_process_lockstep_is_deterministic_for_a_seed():
-    model = controller_parameters(model_file('tvp', 'paper_rig', {'tvp_file': ''}))
+    model = read_controller_file(model_file('tvp', 'paper_rig', {'tvp_file': ''}))
     step = Waveform('step', offset=4.0, amplitude=3.0, period=3.0)
 
     def run(seed):

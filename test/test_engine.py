@@ -11,9 +11,10 @@ import re
 import numpy as np
 import pytest
 
+from sma_control.core.parameters import read_controller_file
 from sma_control.core.controller import GainScheduledPI
 from sma_control.trajectories import Waveform
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 from sma_loop.engine import LoopController, ModelPlant, Plant, run_loop, WirePlant
 from sma_loop.lockstep import LoopSetup, run_closed_loop
 
@@ -24,7 +25,7 @@ STEPS = Waveform('steps', levels=(5.0, 8.0, 6.0), period=3.0)
 
 def shipped(preset: str = 'paper_rig') -> dict:
     """Return the shipped gain-scheduled controller parameters for ``preset``."""
-    return controller_parameters(model_file('tvp', preset, {'tvp_file': ''}))
+    return read_controller_file(model_file('tvp', preset, {'tvp_file': ''}))
 
 
 @pytest.mark.ros

@@ -23,10 +23,11 @@ from std_srvs.srv import Trigger
 import yaml
 
 from ros_services import call_once, change_state
+from sma_control.core.parameters import read_controller_file
 from sma_control.nodes.controller_node import STATE_FIELDS
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.rosutil.qos import SENSOR_QOS
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 
 pytestmark = pytest.mark.ros
 
@@ -70,7 +71,7 @@ def run_fault(tmp_path, fault: str, fault_at: float, reference: dict, reset: boo
               '-r', f'/diagnostics:={ns}/diagnostics']
     params_file = str(tmp_path / 'controller.yaml')
     with open(params_file, 'w') as f:
-        yaml.safe_dump({'/**/controller': {'ros__parameters': controller_parameters(
+        yaml.safe_dump({'/**/controller': {'ros__parameters': read_controller_file(
             model_file('tvp', 'paper_rig', {'tvp_file': ''}))}}, f)
     run = Run()
 

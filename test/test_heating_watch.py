@@ -10,6 +10,7 @@ import math
 
 import pytest
 
+from sma_control.core.parameters import read_controller_file
 from sma_control.core.parameters import config_from_parameters, validate_parameters
 from sma_control.core.supervisor import InputSupervisor, OK, SupervisorConfig, WARN
 from sma_control.trajectories import paper_trajectories, Waveform
@@ -18,7 +19,7 @@ from sma_hw.plant.faults import FaultSpec, FaultyLoadCell
 from sma_hw.plant.presets import preset
 from sma_hw.plant.wire import SmaWire
 from sma_hw.safety import SafetyConfig, SafetySupervisor
-from sma_loop.demo import CONTROLLERS, controller_parameters, model_file, PRESETS
+from sma_loop.demo import CONTROLLERS, model_file, PRESETS
 from sma_loop.engine import LoopController, run_loop, WirePlant
 
 T = 0.05   # s, the default sample period
@@ -200,7 +201,7 @@ def test_bad_faults_are_refused(spec, text):
 # --- the engine: the rig's rule on the demo and on a fault --------------------------------------
 def demo_loop(name: str, controller: str) -> LoopController:
     kind, deadband = CONTROLLERS[controller]
-    values = controller_parameters(model_file(kind, name, {}))
+    values = read_controller_file(model_file(kind, name, {}))
     if deadband:
         values['error_deadband'] = 0.1
     return LoopController.from_parameters(values)

@@ -46,8 +46,8 @@ def test_result_says_what_it_read_and_what_it_chose(bag, tvp_result):
     assert r.comparison.validation.samples == 150
 
 
-def test_controller_parameters_are_a_valid_controller_set(tvp_result):
-    params = tvp_result.controller_parameters([0.7, 0.75])
+def test_file_parameters_are_a_valid_controller_set(tvp_result):
+    params = tvp_result.file_parameters([0.7, 0.75])
     assert params['poles'] == [0.7, 0.75]
     assert set(tvp_result.model_parameters()) <= set(params)
     assert 'poles' not in tvp_result.model_parameters()
@@ -64,7 +64,7 @@ def test_the_parameter_file_holds_the_identified_model_exactly(bag, tvp_result, 
     model = r.comparison.written.model.model
     assert isinstance(model, TvpModel) and len(model.a1) == order
     path = tmp_path / 'model.yaml'
-    path.write_text(params_text(r.controller_parameters([0.8, 0.8]), ['identified']))
+    path.write_text(params_text(r.file_parameters([0.8, 0.8]), ['identified']))
     values = load_params_file(str(path))
     assert values['model.kind'] == 'tvp'
     assert TvpModel.from_parameters(values) == model
@@ -88,7 +88,7 @@ def test_text_console_and_comments_describe_the_same_model(tvp_result):
     model_line = next(line for line in comments if line.startswith('model: TVP'))
     # the a1 coefficients the console prints are the ones the comments state
     assert model_line.split('a1(chi) = ')[1].split(',')[0] in console
-    text = params_text(tvp_result.controller_parameters([0.8, 0.8]), comments)
+    text = params_text(tvp_result.file_parameters([0.8, 0.8]), comments)
     assert text.startswith('# rig 3, wire B\n')
 
 

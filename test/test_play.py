@@ -26,11 +26,12 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from std_msgs.msg import Float64, Float64MultiArray
 import yaml
 
+from sma_control.core.parameters import read_controller_file
 from sma_control.ident.bag_io import typestore
 from sma_control.nodes.controller_node import STATE_FIELDS
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.rosutil.qos import SENSOR_QOS
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 
 pytestmark = pytest.mark.ros
 
@@ -48,7 +49,7 @@ TYPES = {'reference': 'std_msgs/msg/Float64',
 
 
 def _controller_file(tmp_path) -> str:
-    model = controller_parameters(model_file('tvp', 'paper_rig', {'tvp_file': ''}))
+    model = read_controller_file(model_file('tvp', 'paper_rig', {'tvp_file': ''}))
     path = str(tmp_path / 'controller.yaml')
     with open(path, 'w') as f:
         yaml.safe_dump({'/**/controller': {'ros__parameters': model}}, f)

@@ -9,10 +9,11 @@ rows carry their field names.
 import numpy as np
 from rosbags.rosbag2 import Reader
 
+from sma_control.core.parameters import read_controller_file
 from sma_control.core.supervisor import STATE_FIELDS, STATE_LABEL
 from sma_control.ident.bag_io import read_bag, typestore
 from sma_control.trajectories import Waveform
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 from sma_loop.engine import LoopController, run_loop, WirePlant
 from sma_loop.run_bag import RunBag, StateEncoder, WrenchEncoder
 
@@ -35,7 +36,7 @@ def test_the_encoders_give_what_rosbags_serializes():
 
 
 def test_an_engine_run_as_a_bag_holds_every_sample_of_its_trace(tmp_path):
-    params = controller_parameters(model_file('tvp', 'paper_rig', {}))
+    params = read_controller_file(model_file('tvp', 'paper_rig', {}))
     loop = LoopController.from_parameters(params)
     bag = RunBag(str(tmp_path / 'run'))
     step = Waveform(kind='step', offset=4.0, amplitude=2.0, period=5.0)

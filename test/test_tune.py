@@ -9,10 +9,11 @@ import pytest
 import yaml
 
 from ros_services import ParamClient
+from sma_control.core.parameters import read_controller_file
 from sma_control.core.parameters import law_entries, load_params_file
 from sma_control.ident.bag_io import read_bag
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executable_path
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 from sma_loop.progress import ProgressBar
 from sma_loop.sweep import (Candidate, candidates, pole_grid, rank, run_candidate, sweep,
                             SweepSetup, trajectory_named)
@@ -27,7 +28,7 @@ def shipped_path() -> str:
 
 
 def shipped() -> dict:
-    return controller_parameters(shipped_path())
+    return read_controller_file(shipped_path())
 
 
 def runaway() -> dict:

@@ -28,11 +28,12 @@ from websockets.sync.client import connect
 import yaml
 
 from ros_services import change_state
+from sma_control.core.parameters import read_controller_file
 from sma_control.nodes.controller_node import STATE_FIELDS
 from sma_control.nodes.view_channels import CHANNELS
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from sma_control.rosutil.qos import SENSOR_QOS
-from sma_loop.demo import controller_parameters, model_file
+from sma_loop.demo import model_file
 
 pytestmark = pytest.mark.ros
 
@@ -101,7 +102,7 @@ def _values_equal(a, b) -> bool:
 
 
 def _shipped_model() -> dict:
-    return controller_parameters(model_file('tvp', 'paper_rig', {'tvp_file': ''}))
+    return read_controller_file(model_file('tvp', 'paper_rig', {'tvp_file': ''}))
 
 
 def test_a_websocket_client_sees_the_loop_as_it_was_published(tmp_path):

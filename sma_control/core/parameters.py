@@ -64,16 +64,19 @@ def _merged(name: str, rows: List[Tuple[str, ParamRow]]) -> ParamRow:
     Return one row for a name several kinds declare (the first kind's default and type).
 
     A meaning (or constraint) every kind shares is said once; otherwise each
-    kind's is said after its name (``tvp: ...; hysteresis: ...``).
+    kind's is said after its name (``tvp: ...; hysteresis: ...``), except
+    the constraint of a name only one kind has.
     """
     first = rows[0][1]
     everyone = len(rows) == len(KINDS)
 
-    def said(attr: str) -> str:
+    def said(attr: str, tag_one: bool) -> str:
         texts = [(kind, getattr(row, attr)) for kind, row in rows if getattr(row, attr)]
         if not texts:
             return ''
         if everyone and len({t for _, t in texts}) == 1 and len(texts) == len(rows):
+            return texts[0][1]
+        if len(rows) == 1 and not tag_one:
             return texts[0][1]
         return '; '.join(f'{kind}: {text}' for kind, text in texts)
 
@@ -81,7 +84,8 @@ def _merged(name: str, rows: List[Tuple[str, ParamRow]]) -> ParamRow:
         return replace(first, meaning='model and law: ' + '; '.join(
             row.meaning for _, row in rows), constraints=' | '.join(KINDS), required=False)
     ranges = [row.value_range for _, row in rows if row.value_range is not None]
-    return replace(first, meaning=said('meaning'), constraints=said('constraints'),
+    # the meaning says whose a name is; a rule of one kind's name needs no tag
+    return replace(first, meaning=said('meaning', True), constraints=said('constraints', False),
                    value_range=ranges[0] if ranges else None,
                    required=all(row.required for _, row in rows))
 
@@ -116,17 +120,17 @@ class ControllerParameters:
     max_current: float     # A, the rated current
 
 
-def law_options(kind: str) -> Dict[str, Any]:
+def law_options(model_fit: str) -> Dict[str, Any]:
     """
-    Return every option of the law of identify's ``kind`` (tvp, linear, hysteresis), as written.
+    Return every option of the law of identify's ``model_fit`` (tvp, linear, hysteresis).
 
-    ``feedforward`` as identify writes it for the kind, the kind's own
-    options at their defaults: a file or an ``apply_to`` push carries them
-    all, so the law that runs is the written one, whatever ran before.
+    ``feedforward`` as identify writes it for the fit, the ``model.kind``'s
+    own options at their defaults: a file or an ``apply_to`` push carries
+    them all, so the law that runs is the written one, whatever ran before.
     """
-    model_kind = 'tvp' if kind == 'linear' else kind
-    return {'feedforward': FILE_FEEDFORWARD[kind],
-            **{name: DEFAULTS[name] for name in kind_of(model_kind).options}}
+    kind = 'tvp' if model_fit == 'linear' else model_fit
+    return {'feedforward': FILE_FEEDFORWARD[model_fit],
+            **{name: DEFAULTS[name] for name in kind_of(kind).options}}
 
 
 def law_entries(kind: str) -> Tuple[str, ...]:
@@ -255,6 +259,35 @@ def supervisor_config_from_parameters(values: Mapping[str, Any],
                             heating_min_rise=_number(v['heating_min_rise']),
                             sample_period_tolerance=_number(v['sample_period_tolerance']),
                             sample_period_limit=_number(v['sample_period_limit']))
+
+
+class ParamsFileError(ValueError):
+    """A controller parameter file that cannot be read, names no parameter, or cannot run."""
+
+
+def read_controller_file(path, check: bool = False, node_name: str = 'controller',
+                         namespace: str = '/') -> Dict[str, Any]:
+    """
+    Return the controller parameters a params file gives ``namespace/node_name``: the one reader.
+
+    ``load_params_file`` reads it; a name the controller does not declare is
+    refused (as the node refuses it); ``check``: the set, over the defaults,
+    must also pass ``parse`` (the controller's own validation).  Raises
+    :class:`ParamsFileError` naming the file.
+    """
+    try:
+        values = load_params_file(path, node_name, namespace)
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        raise ParamsFileError(f'cannot read controller parameters {path}: {exc}') from exc
+    declared = {row.name for row in controller_rows()}
+    unknown = sorted(set(values) - declared - {'use_sim_time'})
+    if unknown:
+        raise ParamsFileError(f'{unknown} in {path} are not controller parameters')
+    if check:
+        parsed = parse(values)
+        if isinstance(parsed, str):
+            raise ParamsFileError(f"{path} fails the controller's validation: {parsed}")
+    return values
 
 
 def load_params_file(path, node_name: str = 'controller', namespace: str = '/') -> Dict[str, Any]:

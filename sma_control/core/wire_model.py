@@ -7,7 +7,7 @@ controller parameters and back, and runs from a state that the caller owns
 (so that a controller can save it, restore it and try moves on a copy).
 ``sma_control.core.model.TvpModel`` (the paper's TVP and linear models)
 and ``sma_control.core.hysteresis.HysteresisModel`` implement it; which
-class a ``model.kind`` names is ``controller_kinds.MODELS``.
+class a ``model.kind`` names is its schema's ``model`` (``controller_kinds.REGISTRY``).
 """
 import math
 from typing import Any, Dict, Mapping, Optional, Protocol, Sequence

@@ -5,9 +5,9 @@ The one entry point of identification, for the ``identify`` executable and
 for scripts alike: read the bag (and the validation bag), put force and
 current on the force samples' grid, keep the part asked for (an ``excite
 design:=auto`` bag's main sequence without its staircase), fit the kinds,
-validate them and choose the one to write (``model_kinds.compare``).  It
+validate them and choose the one to write (``model_fits.compare``).  It
 writes nothing; the result knows the controller parameters it stands for
-(``controller_parameters``), ``report`` turns it into text, summary and
+(``file_parameters``), ``report`` turns it into text, summary and
 plots and ``param_file`` into the parameter file with its provenance.
 """
 import os
@@ -19,7 +19,7 @@ from sma_control.ident.bag_io import BagError, BagSeries, read_bag
 from sma_control.ident.data import DataError
 from sma_control.ident.excite_record import main_part, read_record, RecordError
 from sma_control.ident.hysteresis_fit import HysteresisOptions
-from sma_control.ident.model_kinds import Comparison, compare, MODELS
+from sma_control.ident.model_fits import Comparison, compare, MODEL_CHOICES
 from sma_control.ident.pipeline import Options
 
 #: which samples are fitted and validated (``IdentifyOptions.part``)
@@ -34,7 +34,7 @@ class IdentifyError(DataError):
 class IdentifyOptions:
     """What to read from the bags and what to fit; the defaults are ``identify``'s."""
 
-    model: str = 'auto'              # a kind of model_kinds.KINDS, or 'auto'
+    model: str = 'auto'              # a model fit (model_fits.MODEL_FITS), or 'auto'
     part: str = 'auto'               # PARTS
     validation_bag: str = ''         # '' = hold out the end of the bag
     force_topic: str = 'force'
@@ -45,8 +45,8 @@ class IdentifyOptions:
 
     def validate(self) -> Optional[str]:
         """Return why these options are unusable, or None."""
-        if self.model not in MODELS:
-            return f'model must be one of {list(MODELS)}, got {self.model!r}'
+        if self.model not in MODEL_CHOICES:
+            return f'model must be one of {list(MODEL_CHOICES)}, got {self.model!r}'
         if self.part not in PARTS:
             return f"part must be one of {', '.join(PARTS)}, got {self.part!r}"
         if not 0.0 < self.timing_tolerance < 0.5:
@@ -104,7 +104,7 @@ class IdentifyResult:
         """Return the written model's ``model.*`` entries and its law's options (``apply_to``)."""
         return self.comparison.written.model.law_parameters()
 
-    def controller_parameters(self, poles: Sequence[float]) -> Dict[str, Any]:
+    def file_parameters(self, poles: Sequence[float]) -> Dict[str, Any]:
         """Return the parameter file's entries: the model, the poles, its law's options."""
         return self.comparison.written.model.file_parameters(poles)
 

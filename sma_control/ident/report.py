@@ -24,7 +24,7 @@ import numpy as np
 
 from sma_control.core.hysteresis import first_order
 from sma_control.ident.hysteresis_fit import HysteresisFit
-from sma_control.ident.model_kinds import Comparison, rt2_rank
+from sma_control.ident.model_fits import Comparison, rt2_rank
 from sma_control.ident.pipeline import Identification, InputFit
 from sma_control.ident.sriv import SrivResult
 from sma_control.ident.structure_search import format_table, row_summary

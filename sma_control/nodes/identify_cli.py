@@ -12,7 +12,7 @@ final names all at once, each only if still free (``output_files``), then
 push to the controller if asked.  Exit status: 0 on success, 1 when the data or the
 controller refused, 2 for invalid parameters.  The kinds fitted, their validation
 (on ``validation_bag``, or the last 25 % held out) and the choice of ``model:=auto``
-are ``sma_control.ident.model_kinds``'s.
+are ``sma_control.ident.model_fits``'s.
 
 The work itself is ``sma_control.ident.identify_bag``'s, the text it prints
 ``ident.report``'s and the file's provenance ``ident.param_file``'s: this
@@ -147,7 +147,7 @@ class IdentifyNode(OneShotNode):
             if v['output']:
                 comments = report.identify_comments(result, v['comment'])
                 files.text(v['output'],
-                           params_text(result.controller_parameters(v['poles']), comments))
+                           params_text(result.file_parameters(v['poles']), comments))
             files.commit()     # every file, or (a name taken meanwhile) none
         if v['output']:
             print(f'wrote {v["output"]}')

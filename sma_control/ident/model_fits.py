@@ -1,7 +1,12 @@
 """
-The model kinds ``identify`` writes: fitted, validated on data they were not fitted on, compared.
+The model fits ``identify`` writes: fitted, validated on data they were not fitted on, compared.
 
-Every kind is judged the same way: the model as it would be written is
+A *model fit* is one of ``MODEL_FITS`` (tvp, linear, hysteresis): what
+``identify -p model:=...`` fits (``MODEL_CHOICES`` adds ``auto``).  It is not
+the controller's ``model.kind`` (``core.controller_kinds``): a ``linear`` fit
+is written as a tvp model with one a1 coefficient.
+
+Every fit is judged the same way: the model as it would be written is
 simulated from the first sample of the validation data (the measured force
 never enters the simulation after that) and scored by R_T^2.  The validation
 data are a second recording (``validation_bag``) or, without one, the last
@@ -31,8 +36,8 @@ from sma_control.ident.hysteresis_fit import HysteresisFit, HysteresisOptions, f
 from sma_control.ident.pipeline import Identification, InputFit, Options, identify
 from sma_control.ident.sriv import rt2
 
-KINDS = ('tvp', 'linear', 'hysteresis')
-MODELS = KINDS + ('auto',)
+MODEL_FITS = ('tvp', 'linear', 'hysteresis')
+MODEL_CHOICES = MODEL_FITS + ('auto',)
 #: share of the bag held out for validation when no validation bag is given
 HELD_OUT = 0.25
 #: fewest samples a validation recording may have
@@ -50,7 +55,7 @@ class WrittenModel:
     coefficient); the file holds ``model.to_parameters()``.
     """
 
-    kind: str
+    model_fit: str
     model: WireModel
 
     @property
@@ -60,11 +65,12 @@ class WrittenModel:
 
     def law_parameters(self) -> Dict[str, Value]:
         """Return the ``model.*`` entries and every option of its law (what apply_to pushes)."""
-        return {**self.parameters, **law_options(self.kind)}
+        return {**self.parameters, **law_options(self.model_fit)}
 
     def file_parameters(self, poles: Sequence[float] = PAPER_POLES) -> Dict[str, Value]:
         """Return the entries of the controller file identify writes: the model, poles, options."""
-        return {**self.parameters, 'poles': [float(p) for p in poles], **law_options(self.kind)}
+        return {**self.parameters, 'poles': [float(p) for p in poles],
+                **law_options(self.model_fit)}
 
     def simulate(self, force: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Return the force [N] this model simulates from the first sample (module docstring)."""
@@ -74,9 +80,9 @@ class WrittenModel:
         return model.simulate(current)       # from rest at 0 A, cold
 
 
-def tvp_model(fit: InputFit, kind: str) -> WrittenModel:
+def tvp_model(fit: InputFit, model_fit: str) -> WrittenModel:
     """Return the TVP model (kind 'tvp') or the first-order linear one ('linear') of a fit."""
-    return WrittenModel(kind, fit.linear_model if kind == 'linear' else fit.tvp)
+    return WrittenModel(model_fit, fit.linear_model if model_fit == 'linear' else fit.tvp)
 
 
 def hysteresis_model(fit: HysteresisFit) -> WrittenModel:
@@ -101,10 +107,10 @@ class ValidationData:
 
 
 @dataclass
-class KindResult:
+class FitResult:
     """One kind: the model written if chosen, and how well it predicted the validation data."""
 
-    kind: str
+    model_fit: str
     model: WrittenModel
     fit_rt2: float                 # simulation R_T^2 of ``model`` on the whole bag
     validation_rt2: float
@@ -116,7 +122,7 @@ class KindResult:
 class Comparison:
     """Everything identify prints and writes."""
 
-    results: Dict[str, KindResult]
+    results: Dict[str, FitResult]
     chosen: str
     validation: ValidationData
     ident: Optional[Identification]          # TVP and linear details (whole bag)
@@ -124,7 +130,7 @@ class Comparison:
     notes: List[str] = field(default_factory=list)
 
     @property
-    def written(self) -> KindResult:
+    def written(self) -> FitResult:
         """Return the result of the kind written."""
         return self.results[self.chosen]
 
@@ -148,9 +154,9 @@ def compare(force: np.ndarray, current: np.ndarray, period: float, requested: st
     ``validation_bag``: (force, current, path) of a second recording, or None
     to hold out the end of this one.  Raises DataError on unusable data.
     """
-    if requested not in MODELS:
-        raise DataError(f'model must be one of {list(MODELS)}, got {requested!r}')
-    kinds = KINDS if requested == 'auto' else (requested,)
+    if requested not in MODEL_CHOICES:
+        raise DataError(f'model must be one of {list(MODEL_CHOICES)}, got {requested!r}')
+    model_fits = MODEL_FITS if requested == 'auto' else (requested,)
     force = np.asarray(force, float)
     current = np.asarray(current, float)
     check_series(force, current, options.min_samples())
@@ -163,7 +169,7 @@ def compare(force: np.ndarray, current: np.ndarray, period: float, requested: st
             check_series(validation.force, validation.current, MIN_VALIDATION_SAMPLES)
         except DataError as exc:
             raise DataError(f'validation_bag {v_path}: {exc}') from None
-        whole = _fit(force, current, period, kinds, options, hysteresis, None)
+        whole = _fit(force, current, period, model_fits, options, hysteresis, None)
         validated = whole
     else:
         split = held_out_split(len(force))
@@ -171,27 +177,28 @@ def compare(force: np.ndarray, current: np.ndarray, period: float, requested: st
                                     start=split)
         light = replace(options, structure_min=(1, 1, 1), structure_max=(1, 1, 1))
         try:
-            validated = _fit(force[:split], current[:split], period, kinds, light, hysteresis,
+            validated = _fit(force[:split], current[:split], period, model_fits, light, hysteresis,
                              None)
         except DataError as exc:
             raise DataError(f'the first {split} samples (the rest held out for validation) '
                             f'cannot be fitted: {exc}; give a validation_bag or more data') \
                 from None
-        whole = _fit(force, current, period, kinds, options, hysteresis, validated)
+        whole = _fit(force, current, period, model_fits, options, hysteresis, validated)
     results = {}
-    for kind in kinds:
-        checked = validated.models[kind]
+    for model_fit in model_fits:
+        checked = validated.models[model_fit]
         if validation.held_out:
             sim = checked.simulate(force, current)[validation.start:]
         else:
             sim = checked.simulate(validation.force, validation.current)
-        written = whole.models[kind]
-        simulated = (whole.hysteresis.simulated if kind == 'hysteresis'
+        written = whole.models[model_fit]
+        simulated = (whole.hysteresis.simulated if model_fit == 'hysteresis'
                      else written.simulate(force, current))
-        results[kind] = KindResult(kind, written, fit_rt2=_finite_rt2(force, simulated),
-                                   validation_rt2=_finite_rt2(validation.force, sim),
-                                   validation_force=sim, refused=controller_refusal(written))
-    chosen = _choose(requested, kinds, results)
+        results[model_fit] = FitResult(
+            model_fit, written, fit_rt2=_finite_rt2(force, simulated),
+            validation_rt2=_finite_rt2(validation.force, sim),
+            validation_force=sim, refused=controller_refusal(written))
+    chosen = _choose(requested, model_fits, results)
     if whole.ident is not None and validated.ident is not None and \
             whole.ident.chosen != validated.ident.chosen and chosen in ('tvp', 'linear'):
         notes.append(f'input: the whole bag chose u = {whole.ident.chosen}, the validated fit '
@@ -210,7 +217,7 @@ def controller_refusal(written: WrittenModel) -> Optional[str]:
     return validate_model_parameters(written.law_parameters())
 
 
-def _choose(requested: str, kinds: Sequence[str], results: Dict[str, KindResult]) -> str:
+def _choose(requested: str, model_fits: Sequence[str], results: Dict[str, FitResult]) -> str:
     """Return the kind to write: the one asked for, or (auto) the best the controller accepts."""
     if requested != 'auto':
         refused = results[requested].refused
@@ -219,10 +226,10 @@ def _choose(requested: str, kinds: Sequence[str], results: Dict[str, KindResult]
                             f'{refused}; nothing written (model:=auto writes the best kind the '
                             f'controller accepts)')
         return requested
-    usable = [k for k in kinds if not results[k].refused]
+    usable = [k for k in model_fits if not results[k].refused]
     if not usable:
         raise DataError('no identified model can run the controller: ' + '; '.join(
-            f'{k}: {results[k].refused}' for k in kinds) + '; nothing written')
+            f'{k}: {results[k].refused}' for k in model_fits) + '; nothing written')
     return max(usable, key=lambda k: rt2_rank(results[k].validation_rt2))
 
 
@@ -239,16 +246,16 @@ class _Fits:
     hysteresis: Optional[HysteresisFit]
 
 
-def _fit(force: np.ndarray, current: np.ndarray, period: float, kinds: Sequence[str],
+def _fit(force: np.ndarray, current: np.ndarray, period: float, model_fits: Sequence[str],
          options: Options, hoptions: HysteresisOptions, start: Optional[_Fits]) -> _Fits:
     models: Dict[str, WrittenModel] = {}
     ident = hyst = None
-    if 'tvp' in kinds or 'linear' in kinds:
+    if 'tvp' in model_fits or 'linear' in model_fits:
         ident = identify(force, current, period, options)
-        for kind in ('tvp', 'linear'):
-            if kind in kinds:
-                models[kind] = tvp_model(ident.fit, kind)
-    if 'hysteresis' in kinds:
+        for model_fit in ('tvp', 'linear'):
+            if model_fit in model_fits:
+                models[model_fit] = tvp_model(ident.fit, model_fit)
+    if 'hysteresis' in model_fits:
         prior = start.hysteresis.model if start is not None and start.hysteresis else None
         hyst = fit_hysteresis(force, current, period, hoptions, start=prior)
         models['hysteresis'] = hysteresis_model(hyst)
