@@ -73,23 +73,26 @@ class StateField:
 #: here (``filled=False`` and a default of NaN unless every sample sets it) and its value
 #: in ``InputSupervisor.force_sample``; appended at the end, a layout's fields keep theirs.
 STATE_TABLE: Tuple[StateField, ...] = (
-    StateField('stamp', 's', 'header.stamp of the force sample this command answers'),
-    StateField('reference', 'N', 'reference used (after clamping); NaN before the first'),
+    StateField('stamp', 's', '`header.stamp` of the force sample this row answers'),
+    StateField('reference', 'N', 'reference used (after clamping)'),
     StateField('force', 'N', 'the force sample'),
-    StateField('error', 'N', 'reference - force'),
-    StateField('chi', '', 'scheduling variable: tvp sqrt(max(y, 0)) (model units); '
-               'hysteresis theta'),
-    StateField('a1', '', 'local model a1: tvp a1(chi); hysteresis -alpha (thermal pole)'),
-    StateField('kp', '', 'proportional gain (tvp: model units; hysteresis: heating power '
+    StateField('error', 'N', 'reference − force'),
+    StateField('chi', 'model units', 'scheduling variable √max(y, 0); hysteresis: the thermal '
+               'state θ'),
+    StateField('a1', '—', 'frozen-model a1(χ); hysteresis: −α, the thermal pole'),
+    StateField('kp', 'model units', 'proportional gain of this sample (hysteresis: heating '
+               'power per N)'),
+    StateField('ki', 'model units', 'integral gain of this sample (hysteresis: heating power '
                'per N)'),
-    StateField('ki', '', 'integral gain (same units as kp, per sample)'),
-    StateField('command', 'A', 'current_command published for this sample'),
-    StateField('saturated', '', '1 if the law asked for a current outside current_limits'),
-    StateField('enabled', '', '1 if ~/enable is true'),
-    StateField('theta', '', "the model's thermal state (normalised heating power)", False),
-    StateField('slope', 'N', 'branch slope dF/dtheta per unit theta, before the floor', False),
-    StateField('model_force', 'N', "the model's force at its memory (before this command)",
-               False),
+    StateField('command', 'A', 'the `current_command` published for this sample'),
+    StateField('saturated', '0/1', 'the law asked for a current outside `current_limits`'),
+    StateField('enabled', '0/1', 'state of `~/enable`'),
+    StateField('theta', '1', "the model's thermal state θ (normalised heating power) at this "
+               'sample', False),
+    StateField('slope', 'N', 'branch slope dF/dθ in the direction of the error, before '
+               '`slope_floor`', False),
+    StateField('model_force', 'N', "the model's force at its memory (what it predicts for "
+               'this sample)', False),
 )
 #: the field names, in order
 STATE_FIELDS: Tuple[str, ...] = tuple(f.name for f in STATE_TABLE)
