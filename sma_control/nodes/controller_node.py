@@ -203,7 +203,7 @@ class ControllerNode(Node):
         if row is not None:
             self._command_msg.data = row.command
             self._publish_command(self._command_msg)
-            self._state_msg.data = array('d', row)
+            self._state_msg.data = array('d', tuple(row))   # a tuple: the fast copy
             self._publish_state(self._state_msg)
         if supervisor.notes or supervisor.status_changed:
             self._flush()
