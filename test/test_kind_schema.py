@@ -9,8 +9,9 @@ import pytest
 from sma_control.core.controller import ControllerConfig, GainScheduledPI, TVP
 from sma_control.core.controller_kinds import KINDS, REGISTRY
 from sma_control.core.hysteresis_control import HYSTERESIS
-from sma_control.core.kind_schema import ControlLaw, ModelMemory, option_rows
+from sma_control.core.kind_schema import ControlLaw, ModelMemory, option_rows, SampleTimed
 from sma_control.core.model import TvpModel
+from sma_control.core.pi_control import PI
 from sma_control.core.parameters import (controller_rows, ControllerParameters, DEFAULTS,
                                          law_entries, NODE_DEFAULTS, parse, ParamsFileError,
                                          read_controller_file, validate_parameters)
@@ -22,8 +23,8 @@ MODEL_MEMORY = ['idle', 'model_status', 'sample_time']
 
 
 def test_the_registry_is_the_kinds_schemas():
-    assert REGISTRY == {'tvp': TVP, 'hysteresis': HYSTERESIS}
-    assert KINDS == ('tvp', 'hysteresis')
+    assert REGISTRY == {'tvp': TVP, 'hysteresis': HYSTERESIS, 'pi': PI}
+    assert KINDS == ('tvp', 'hysteresis', 'pi')
     for kind in REGISTRY.values():
         assert kind.entries[0] == 'model.kind'
         assert kind.options == tuple(r.name for r in kind.option_rows)
@@ -31,13 +32,14 @@ def test_the_registry_is_the_kinds_schemas():
     assert HYSTERESIS.options == ('feedforward_pole', 'reference_lead', 'lead_step',
                                   'slope_floor', 'tracking_poles', 'tracking_rate')
     assert TVP.options == () and TVP.required == ()
+    assert PI.entries == ('model.kind',) and PI.options == ('kp', 'ki', 'model.sample_time')
 
 
 @pytest.mark.parametrize('kind', list(REGISTRY.values()), ids=list(REGISTRY))
 def test_an_option_default_is_its_config_field(kind):
     defaults = {f.name: f.default for f in fields(kind.config)}
     for row in kind.option_rows:
-        expected = defaults[row.name]
+        expected = defaults[row.name.rsplit('.', 1)[-1]]    # model.sample_time: sample_time
         assert row.default == (list(expected) if isinstance(expected, tuple) else expected)
         assert DEFAULTS[row.name] == row.default
 
@@ -72,15 +74,20 @@ def test_a_name_two_kinds_share_says_each_meaning():
     text = by_name['model.force_offset'].meaning
     assert text.startswith('tvp: force at model output y = 0') and \
         'hysteresis: force with every relay off (w0)' in text
-    assert by_name['model.kind'].constraints == 'tvp | hysteresis'
+    assert by_name['model.kind'].constraints == 'tvp | hysteresis | pi'
     assert by_name['tracking_rate'].meaning.startswith('hysteresis: ')
-    assert by_name['poles'].meaning.startswith('closed-loop pole')     # every kind's
+    assert by_name['poles'].meaning.startswith('tvp, hysteresis: closed-loop pole')  # not pi's
+    assert by_name['current_limits'].meaning == '[min, max] of current_command'  # every kind's
+    sample_time = by_name['model.sample_time'].meaning
+    assert sample_time.startswith('hysteresis: sampling time')
+    assert '; pi: force sample' in sample_time
 
 
 def test_law_entries_are_the_kinds_rows():
     assert law_entries('hysteresis') == (HYSTERESIS.entries + ('poles', 'feedforward')
                                          + HYSTERESIS.options)
     assert law_entries('tvp') == TVP.entries + ('poles', 'feedforward')
+    assert law_entries('pi') == ('model.kind', 'feedforward', 'kp', 'ki', 'model.sample_time')
 
 
 def test_parse_gives_the_configuration_or_the_reason():
@@ -105,7 +112,9 @@ def test_every_law_is_a_control_law_and_only_a_memory_law_has_a_memory():
     assert not any(hasattr(GainScheduledPI, name) for name in MODEL_MEMORY)
     assert all(hasattr(HYSTERESIS.law, name) for name in MODEL_MEMORY)
     law = GainScheduledPI(parse({}).law)
-    assert not isinstance(law, ModelMemory)
+    assert not isinstance(law, ModelMemory) and not isinstance(law, SampleTimed)
+    pi = PI.law(parse({'model.kind': 'pi', 'kp': 0.01, 'model.sample_time': 0.05}).law)
+    assert isinstance(pi, SampleTimed) and not isinstance(pi, ModelMemory)
 
 
 def test_a_tvp_supervisor_reports_its_kind_without_a_memory():

@@ -4,6 +4,7 @@ One interface over the controller kinds, chosen by ``model.kind``: the one place
 ``tvp``: :class:`TvpModel` and :class:`GainScheduledPI`, the paper's law (a
 linear PI is a tvp model with one a1 coefficient).  ``hysteresis``:
 :class:`HysteresisModel` and :class:`HysteresisPI`, the model with memory.
+``pi``: :class:`FixedPI`, fixed kp and ki set by hand, no model.
 Each kind is one :class:`~sma_control.core.kind_schema.KindSchema`, declared
 in the kind's own module (``controller.TVP``, ``hysteresis_control.HYSTERESIS``):
 its parameter rows, config, law (a ``ControlLaw``) and state fields.  Every
@@ -18,13 +19,14 @@ from typing import Any, Dict, Mapping, Union
 from sma_control.core.controller import ControllerConfig, TVP
 from sma_control.core.hysteresis_control import HYSTERESIS, HysteresisControllerConfig
 from sma_control.core.kind_schema import ControlLaw, KindSchema
+from sma_control.core.pi_control import FixedPIConfig, PI
 from sma_control.core.wire_model import ModelError, WireModel
 
 #: the registry's row type (a kind's schema)
 Kind = KindSchema
 
 #: ``model.kind`` -> its schema
-REGISTRY: Dict[str, KindSchema] = {schema.name: schema for schema in (TVP, HYSTERESIS)}
+REGISTRY: Dict[str, KindSchema] = {schema.name: schema for schema in (TVP, HYSTERESIS, PI)}
 
 #: the values of the ``model.kind`` parameter
 KINDS = tuple(REGISTRY)
@@ -34,7 +36,7 @@ KINDS = tuple(REGISTRY)
 FILE_FEEDFORWARD: Dict[str, bool] = {
     'linear': TVP.file_feedforward, **{k.name: k.file_feedforward for k in REGISTRY.values()}}
 
-AnyConfig = Union[ControllerConfig, HysteresisControllerConfig]
+AnyConfig = Union[ControllerConfig, HysteresisControllerConfig, FixedPIConfig]
 #: a law of any kind
 Controller = ControlLaw
 
@@ -49,7 +51,10 @@ def kind_of(name: Any) -> KindSchema:
 
 def model_from_parameters(values: Mapping[str, Any]) -> WireModel:
     """Build the model of ``values['model.kind']`` (tvp when absent); ModelError says why not."""
-    return kind_of(values.get('model.kind', 'tvp')).model.from_parameters(values)
+    kind = kind_of(values.get('model.kind', 'tvp'))
+    if kind.model is None:
+        raise ModelError(f'model.kind {kind.name} has no model')
+    return kind.model.from_parameters(values)
 
 
 def validate_any_config(config: AnyConfig):

@@ -57,19 +57,22 @@ _TYPE_NAMES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
 
 def option_rows(config: type, table: Mapping[str, Mapping[str, Any]]) -> Tuple[ParamRow, ...]:
     """
-    Return a row per entry of ``table`` (name -> ParamRow fields but the default).
+    Return a row per entry of ``table`` (config field -> ParamRow fields but the default).
 
-    The default is the field of dataclass ``config`` of the same name (a
-    tuple default becomes a list, as a parameter holds it), so it is
-    written once, in the dataclass.
+    The default is the field of dataclass ``config`` (a tuple default
+    becomes a list, as a parameter holds it), so it is written once, in the
+    dataclass.  The parameter is named as the field, or ``model.<field>``
+    with ``model=True`` in the entry (an option read from a ``model.*`` name).
     """
     defaults = {f.name: f.default for f in fields(config) if f.default is not MISSING}
     rows = []
     for name, spec in table.items():
+        spec = dict(spec)
         default = defaults[name]
         if isinstance(default, tuple):
             default = list(default)
-        rows.append(ParamRow(name, default, **spec))
+        param = f'model.{name}' if spec.pop('model', False) else name
+        rows.append(ParamRow(param, default, **spec))
     return tuple(rows)
 
 
@@ -126,6 +129,15 @@ class ControlLaw(Protocol):
 
 
 @runtime_checkable
+class SampleTimed(Protocol):
+    """A law that holds only at one force sample period (the supervisor checks the stamps)."""
+
+    @property
+    def sample_time(self) -> float:
+        """Return the sampling time [s] the law was made for."""
+
+
+@runtime_checkable
 class ModelMemory(Protocol):
     """
     The extra members of a law that runs a model with memory alongside the wire.
@@ -161,7 +173,7 @@ class KindSchema:
     """
 
     name: str
-    model: type                                  # a WireModel class
+    model: Optional[type]                        # a WireModel class; None: no model
     config: type                                 # the law's configuration (dataclass)
     law: type                                    # a ControlLaw class
     validate: Callable[[Any], Optional[str]]     # why a configuration is unusable, or None
@@ -195,6 +207,16 @@ class KindSchema:
         """Return the model's parameter names (``model.kind`` first)."""
         return tuple(r.name for r in self.model_rows)
 
+    def common_rows(self) -> Tuple[ParamRow, ...]:
+        """Return the common rows this kind's config has (no model: no poles)."""
+        names = {f.name for f in fields(self.config)}
+        return tuple(r for r in COMMON_ROWS if r.name in names)
+
+    def law_names(self) -> Tuple[str, ...]:
+        """Return the names a whole law file of this kind holds: model, poles, options."""
+        poles = ('poles',) if 'poles' in {f.name for f in fields(self.config)} else ()
+        return self.entries + poles + ('feedforward',) + self.options
+
     def rows(self) -> Tuple[ParamRow, ...]:
         """Return every row of the kind's law: model, common, feedforward, options."""
-        return self.model_rows + COMMON_ROWS + (self.feedforward,) + self.option_rows
+        return self.model_rows + self.common_rows() + (self.feedforward,) + self.option_rows

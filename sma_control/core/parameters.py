@@ -19,7 +19,7 @@ import yaml
 from sma_control.core.controller_kinds import (AnyConfig, FILE_FEEDFORWARD, KINDS, kind_of,
                                                REGISTRY, validate_any_config)
 from sma_control.core.bounds import FORCE_LIMIT
-from sma_control.core.kind_schema import COMMON_ROWS, option_rows, ParamRow
+from sma_control.core.kind_schema import option_rows, ParamRow
 from sma_control.core.supervisor import SupervisorConfig, validate_supervisor_config
 from sma_control.core.wire_model import parameter_number as _number
 
@@ -45,8 +45,8 @@ NODE_ROWS: Tuple[ParamRow, ...] = option_rows(SupervisorConfig, {
         value_range=(0.001, 1000.0), unit='N'),
     'sample_period_tolerance': dict(
         meaning='the period of the force stamps (median of the last 21 intervals) may be '
-        'this fraction off model.sample_time before WARN (a model with a sample time: '
-        'hysteresis)', constraints='0 < tolerance < sample_period_limit',
+        'this fraction off model.sample_time before WARN (a kind with a sample time: '
+        'hysteresis, pi)', constraints='0 < tolerance < sample_period_limit',
         value_range=(0.0, 100.0)),
     'sample_period_limit': dict(
         meaning='beyond this fraction off model.sample_time: 0 A and ERROR until the period '
@@ -71,14 +71,15 @@ def _merged(name: str, rows: List[Tuple[str, ParamRow]]) -> ParamRow:
     everyone = len(rows) == len(KINDS)
 
     def said(attr: str, tag_one: bool) -> str:
-        texts = [(kind, getattr(row, attr)) for kind, row in rows if getattr(row, attr)]
-        if not texts:
+        groups: Dict[str, List[str]] = {}      # text -> the kinds that say it
+        for kind, row in rows:
+            if getattr(row, attr):
+                groups.setdefault(getattr(row, attr), []).append(kind)
+        if not groups:
             return ''
-        if everyone and len({t for _, t in texts}) == 1 and len(texts) == len(rows):
-            return texts[0][1]
-        if len(rows) == 1 and not tag_one:
-            return texts[0][1]
-        return '; '.join(f'{kind}: {text}' for kind, text in texts)
+        if len(groups) == 1 and (everyone or (len(rows) == 1 and not tag_one)):
+            return next(iter(groups))
+        return '; '.join(f"{', '.join(kinds)}: {text}" for text, kinds in groups.items())
 
     if name == 'model.kind':
         return replace(first, meaning='model and law: ' + '; '.join(
@@ -94,7 +95,7 @@ def law_rows() -> Tuple[ParamRow, ...]:
     """Return one row per law parameter of any kind: model entries, common, options."""
     by_name: Dict[str, List[Tuple[str, ParamRow]]] = {}
     for kind in REGISTRY.values():
-        for row in kind.model_rows + COMMON_ROWS + (kind.feedforward,) + kind.option_rows:
+        for row in kind.rows():
             by_name.setdefault(row.name, []).append((kind.name, row))
     return tuple(_merged(name, rows) for name, rows in by_name.items())
 
@@ -141,8 +142,7 @@ def law_entries(kind: str) -> Tuple[str, ...]:
     (``model.kind`` first); the controller applies a file that arrives one
     entry at a time (``ros2 param load``) only once all of them are there.
     """
-    k = kind_of(kind)
-    return k.entries + ('poles', 'feedforward') + k.options
+    return kind_of(kind).law_names()
 
 
 def config_from_parameters(values: Mapping[str, Any],
@@ -160,14 +160,14 @@ def config_from_parameters(values: Mapping[str, Any],
     v = dict(defaults)
     v.update(values)
     kind = kind_of(v['model.kind'])
-    return kind.config(
-        model=kind.model.from_parameters(v),
-        poles=tuple(_number(p) for p in v['poles']),
-        current_limits=tuple(_number(c) for c in v['current_limits']),
-        error_deadband=_number(v['error_deadband']),
-        feedforward=v['feedforward'],
-        **{name: _option(v[name]) for name in kind.options},
-    )
+    args = {'current_limits': tuple(_number(c) for c in v['current_limits']),
+            'error_deadband': _number(v['error_deadband']), 'feedforward': v['feedforward']}
+    if kind.model is not None:       # a kind without a model (pi) has no poles either
+        args['model'] = kind.model.from_parameters(v)
+        args['poles'] = tuple(_number(p) for p in v['poles'])
+    # an option's config field is its name without a 'model.' prefix
+    args.update({name.rsplit('.', 1)[-1]: _option(v[name]) for name in kind.options})
+    return kind.config(**args)
 
 
 def parse_law(values: Mapping[str, Any],

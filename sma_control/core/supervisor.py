@@ -49,7 +49,7 @@ from sma_control.core.bounds import FORCE_LIMIT
 from sma_control.core.controller_kinds import (AnyConfig, Controller, kind_of, make_controller,
                                                reconfigure)
 from sma_control.core.heating_watch import HeatingEffectWatch
-from sma_control.core.kind_schema import ModelMemory
+from sma_control.core.kind_schema import ModelMemory, SampleTimed
 from sma_control.core.operating_range import validate_reference_limits
 
 #: status levels (the values of diagnostic_msgs/DiagnosticStatus)
@@ -262,10 +262,10 @@ class InputSupervisor:
         else:
             self._law = reconfigure(self._law, law_config)
         law = self._law
-        # a law with a model memory (ModelMemory) runs at its model's sample time and
-        # follows the samples answered without it; the others have neither
+        # a law with a model memory (ModelMemory) follows the samples answered without
+        # it; a SampleTimed law (hysteresis, pi) holds only at its sample time
         self._memory: Optional[ModelMemory] = law if isinstance(law, ModelMemory) else None
-        self._sample_time = None if self._memory is None else self._memory.sample_time
+        self._sample_time = law.sample_time if isinstance(law, SampleTimed) else None
         self._config = config
         self._heat_threshold = config.heating_fraction * law_config.current_limits[1]
         self._check_period()
