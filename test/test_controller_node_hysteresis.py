@@ -143,7 +143,7 @@ def test_switching_to_tvp_and_back_is_bumpless(rig):
     (dict(model__tau=0.0), 'model.tau is not set'),
     (dict(slope_floor=0.0), 'slope_floor'),
     (dict(feedforward_pole=1.0), 'feedforward_pole'),
-    (dict(model__kind='preisach'), 'model.kind must be one of tvp, hysteresis'),
+    (dict(model__kind='preisach'), 'model.kind must be one of tvp, hysteresis, pi'),
 ])
 def test_invalid_hysteresis_parameters_are_refused_with_reason(rig, change, words):
     loop, _, _, _ = rig

@@ -189,5 +189,5 @@ def test_from_parameters_names_what_is_missing_and_numbers_are_checked_later():
         TvpModel.from_parameters(params)
     odd = TvpModel.from_parameters({**TVP.to_parameters(), 'model.b1': True})
     assert 'model.b1 must be a finite number' in odd.validate()
-    with pytest.raises(ModelError, match="model.kind must be one of tvp, hysteresis, got 'x'"):
+    with pytest.raises(ModelError, match="model.kind must be one of tvp, hysteresis, pi, got 'x'"):
         model_from_parameters({'model.kind': 'x'})
