@@ -140,7 +140,7 @@ def test_the_state_row_is_named_by_the_table():
 def test_the_one_reader_refuses_what_the_node_refuses(tmp_path):
     path = tmp_path / 'c.yaml'
     path.write_text('controller:\n  ros__parameters:\n    pols: [0.5, 0.5]\n')
-    with pytest.raises(ParamsFileError, match=r"\['pols'\] in .* are not controller"):
+    with pytest.raises(ParamsFileError, match=r"c.yaml: \['pols'\] are not controller"):
         read_controller_file(str(path))
     path.write_text('controller:\n  ros__parameters:\n    poles: [0.5, 1.5]\n')
     assert read_controller_file(str(path)) == {'poles': [0.5, 1.5]}

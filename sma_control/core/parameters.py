@@ -282,7 +282,7 @@ def read_controller_file(path, check: bool = False, node_name: str = 'controller
     declared = {row.name for row in controller_rows()}
     unknown = sorted(set(values) - declared - {'use_sim_time'})
     if unknown:
-        raise ParamsFileError(f'{unknown} in {path} are not controller parameters')
+        raise ParamsFileError(f'{path}: {unknown} are not controller parameters')
     if check:
         parsed = parse(values)
         if isinstance(parsed, str):
