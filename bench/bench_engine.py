@@ -26,12 +26,13 @@ from typing import List, Optional, Tuple
 
 import benchlib  # noqa: I100 - sets the DDS domain first
 
+from sma_control.core.parameters import read_controller_file
 from sma_control.ident.hysteresis_fit import fit_hysteresis
 from sma_control.trajectories import paper_trajectories
 from sma_hw.plant.characterize import prs_current, run_open_loop, SAMPLE_TIME
 from sma_hw.plant.presets import preset
 from sma_loop.engine import LoopController, ModelPlant, run_loop, WirePlant
-from sma_loop.model_files import controller_parameters, model_file
+from sma_loop.model_files import model_file
 
 CASES = (('paper_rig', 'tvp'), ('flexinol_ht', 'tvp'), ('paper_rig', 'linear'),
          ('model', 'tvp'), ('paper_rig', 'hysteresis'), ('model', 'hysteresis'))
@@ -51,8 +52,8 @@ def measure(plant_name: str, kind: str, repeats: int, files: dict) -> List[Tuple
     """Return (samples per wall s, per CPU s) of ``repeats`` runs of ``kind`` on ``plant_name``."""
     if kind not in files:
         files[kind] = (hysteresis_parameters() if kind == 'hysteresis' else
-                       controller_parameters(model_file(kind, 'paper_rig',
-                                                        {f'{kind}_file': ''})))
+                       read_controller_file(model_file(kind, 'paper_rig',
+                                                       {f'{kind}_file': ''})))
     loop = LoopController.from_parameters(files[kind])
     steps = paper_trajectories()['steps']
     rates = []

@@ -25,6 +25,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 
 from sma_control.core.gains import validate_poles
+from sma_control.core.parameters import ParamsFileError, read_controller_file
 from sma_control.output_files import check_folder, NewFiles
 from sma_control.report import format_table, plot_runs, Score, score, Trace, write_csv
 from sma_control.rosutil.params import (create_node, node_options, ParameterSet, ParamSpec,
@@ -33,7 +34,7 @@ from sma_control.rosutil import cli
 from sma_control.rosutil.runner import ConfigurationError, init_ros
 from sma_control.trajectories import paper_trajectories, Trajectory
 from sma_loop.engine import LoopController, run_loop, WirePlant
-from sma_loop.model_files import CONTROLLERS, controller_parameters, model_file, PRESETS
+from sma_loop.model_files import CONTROLLERS, model_file, PRESETS
 from sma_loop.run_bag import RunBag
 
 TRAJECTORIES = tuple(paper_trajectories())
@@ -123,6 +124,14 @@ def read_options(argv: Sequence[str]) -> Values:
         rclpy.shutdown(context=context)
 
 
+def controller_file(path: str) -> Dict[str, object]:
+    """Read the parameters a params file gives ``controller`` (``read_controller_file``)."""
+    try:
+        return read_controller_file(path)
+    except ParamsFileError as exc:
+        raise ConfigurationError(str(exc)) from exc
+
+
 class Progress:
     """One status line while the demo runs (rewritten in place on a terminal)."""
 
@@ -182,7 +191,7 @@ def run_demo(options: Values, stream=sys.stdout) -> List[Score]:
     for preset in options['presets']:
         for controller in options['controllers']:
             kind, deadband = CONTROLLERS[controller]
-            params = controller_parameters(model_file(kind, preset, options))
+            params = controller_file(model_file(kind, preset, options))
             if deadband:
                 params['error_deadband'] = float(options['deadband'])
             if options['poles'] != [0.0]:

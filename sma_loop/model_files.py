@@ -2,17 +2,14 @@
 The shipped controller files of the closed loops, and reading one (pure python, no rclpy).
 
 Which params file a preset's controller kind runs with (``config/<prefix>_<kind>.yaml``,
-installed into the package share) and the parameters it gives
-``controller``.  The ``demo``, ``tune``'s start, the in-process engine's
+installed into the package share; ``sma_control.core.parameters.read_controller_file``
+reads one).  The ``demo``, ``tune``'s start, the in-process engine's
 tests and the benches all take their controllers from here, without
 loading ROS.
 """
 import os
-from typing import Dict, Mapping
+from typing import Mapping
 
-import yaml
-
-from sma_control.core.parameters import load_params_file
 from sma_control.rosutil.errors import ConfigurationError
 
 PRESETS = ('paper_rig', 'flexinol_ht')
@@ -31,14 +28,6 @@ def installed_config(name: str) -> str:
     """Return the path of ``config/<name>`` in the installed package share."""
     from ament_index_python.packages import get_package_share_directory
     return os.path.join(get_package_share_directory('sma_control'), 'config', name)
-
-
-def controller_parameters(path: str) -> Dict[str, object]:
-    """Read the parameters a params file gives ``controller`` (dotted names)."""
-    try:
-        return load_params_file(path)
-    except (OSError, ValueError, yaml.YAMLError) as exc:
-        raise ConfigurationError(f'cannot read controller parameters {path}: {exc}') from exc
 
 
 def model_file(kind: str, preset: str, options: Mapping[str, object]) -> str:

@@ -40,7 +40,7 @@ the law; the node keeps parameters, topics and timers.  In the order applied:
 What the node should log comes back as :class:`Note` rows (``drain_notes``),
 and ``status_changed`` says when the status should be published at once.
 """
-from collections import deque
+from collections import deque, namedtuple
 from dataclasses import dataclass
 import math
 from typing import Dict, List, Optional, Tuple
@@ -50,31 +50,65 @@ from sma_control.core.controller_kinds import (AnyConfig, Controller, kind_of, m
                                                reconfigure)
 from sma_control.core.heating_watch import HeatingEffectWatch
 from sma_control.core.hunting import HuntingConfig, HuntingWatch, validate_hunting_config
+from sma_control.core.kind_schema import ModelMemory, SampleTimed
 from sma_control.core.operating_range import validate_reference_limits
 
 #: status levels (the values of diagnostic_msgs/DiagnosticStatus)
 OK, WARN, ERROR = 0, 1, 2
 
-#: Fields of a sample's state row (the node's ``~/state``), in this order.
-#: NaN marks a value not computed on that sample (no reference yet, disabled,
-#: or not of this model kind).
-STATE_FIELDS = (
-    'stamp',        # s: header.stamp of the force sample this command answers
-    'reference',    # N: reference used (after clamping)
-    'force',        # N: the force sample
-    'error',        # N: reference - force
-    'chi',          # scheduling variable: tvp sqrt(max(y, 0)) (model units); hysteresis theta
-    'a1',           # local model a1: tvp a1(chi); hysteresis -alpha (thermal pole)
-    'kp',           # proportional gain (tvp: model units; hysteresis: heating power per N)
-    'ki',           # integral gain (same units as kp, per sample)
-    'command',      # A: current_command published for this sample
-    'saturated',    # 1 if the law asked for a current outside current_limits
-    'enabled',      # 1 if ~/enable is true
-    'theta',        # hysteresis: the model's thermal state (normalised heating power)
-    'slope',        # hysteresis: branch slope dF/dtheta [N per unit theta], before the floor
-    'model_force',  # N, hysteresis: the model's force at its memory (before this command)
-    'hunting',      # A: the command's swing p-p while hunting is found in a hold, else 0
+
+@dataclass(frozen=True)
+class StateField:
+    """One column of ``~/state``: its name (also in ``layout.dim[0].label``), unit, meaning."""
+
+    name: str
+    unit: str
+    meaning: str
+    filled: bool = True    # False: NaN unless the law's ControlStep has it (a kind's own field)
+
+
+#: The columns of a sample's state row (the node's ``~/state``), in this order: the one
+#: table :class:`StateRow`, the label, the view's channels and docs/controller.md's table
+#: are made from.  NaN marks a value not computed on that sample (no reference yet,
+#: disabled, or not of this model kind: a kind's ``state_fields``).  A new field: a row
+#: here (``filled=False`` if only some kinds' laws set it: NaN in the others' rows) and
+#: its value in ``InputSupervisor.force_sample``; appended at the end, a layout's fields
+#: keep theirs.
+STATE_TABLE: Tuple[StateField, ...] = (
+    StateField('stamp', 's', '`header.stamp` of the force sample this row answers'),
+    StateField('reference', 'N', 'reference used (after clamping)'),
+    StateField('force', 'N', 'the force sample'),
+    StateField('error', 'N', 'reference − force'),
+    StateField('chi', 'model units', 'scheduling variable √max(y, 0); hysteresis: the thermal '
+               'state θ'),
+    StateField('a1', '—', 'frozen-model a1(χ); hysteresis: −α, the thermal pole'),
+    StateField('kp', 'model units', 'proportional gain of this sample (hysteresis: heating '
+               'power per N)'),
+    StateField('ki', 'model units', 'integral gain of this sample (hysteresis: heating power '
+               'per N)'),
+    StateField('command', 'A', 'the `current_command` published for this sample'),
+    StateField('saturated', '0/1', 'the law asked for a current outside `current_limits`'),
+    StateField('enabled', '0/1', 'state of `~/enable`'),
+    StateField('theta', '1', "the model's thermal state θ (normalised heating power) at this "
+               'sample', False),
+    StateField('slope', 'N', 'branch slope dF/dθ in the direction of the error, before '
+               '`slope_floor`', False),
+    StateField('model_force', 'N', "the model's force at its memory (what it predicts for "
+               'this sample)', False),
+    StateField('hunting', 'A', "the command's swing p-p while hunting is found in a hold "
+               '([hunting](#hunting)), else 0'),
 )
+#: the field names, in order
+STATE_FIELDS: Tuple[str, ...] = tuple(f.name for f in STATE_TABLE)
+#: one answered force sample, by name (a named tuple: one is built every sample, and it
+#: goes into the Float64MultiArray as it is)
+StateRow = namedtuple('StateRow', STATE_FIELDS)
+#: a row is built as ``_row(StateRow, values)`` on the per-sample path: a third of the
+#: cost of calling ``StateRow(...)`` (0.25 against 0.43 us)
+_row = tuple.__new__
+#: what follows ``enabled`` in a row no law answered: a kind's own fields NaN, the others 0
+_IDLE_TAIL = tuple(0.0 if f.filled else math.nan
+                   for f in STATE_TABLE[STATE_FIELDS.index('enabled') + 1:])
 #: the field names as ``~/state`` carries them in ``layout.dim[0].label``
 STATE_LABEL = ','.join(STATE_FIELDS)
 #: index of the command [A] in a state row
@@ -237,6 +271,11 @@ class InputSupervisor:
             self._law = make_controller(law_config)
         else:
             self._law = reconfigure(self._law, law_config)
+        law = self._law
+        # a law with a model memory (ModelMemory) follows the samples answered without
+        # it; a SampleTimed law (hysteresis, pi) holds only at its sample time
+        self._memory: Optional[ModelMemory] = law if isinstance(law, ModelMemory) else None
+        self._sample_time = law.sample_time if isinstance(law, SampleTimed) else None
         self._config = config
         self._heat_threshold = config.heating_fraction * law_config.current_limits[1]
         self._configure_hunting(law_config, config)
@@ -249,13 +288,13 @@ class InputSupervisor:
         self.status_changed = True
 
     # -- per-sample path ----------------------------------------------------
-    def force_sample(self, force: float, stamp: float) -> Optional[Tuple[float, ...]]:
+    def force_sample(self, force: float, stamp: float) -> Optional[StateRow]:
         """
         Answer one force sample [N] stamped ``stamp`` [s] (0: unstamped).
 
-        Return its state row (``STATE_FIELDS``; the command [A] at
-        ``COMMAND``), or None if it gets no command (non-finite, duplicated
-        or out of order, or beyond ``FORCE_LIMIT``).
+        Return its state row (a :class:`StateRow`: ``row.command`` [A]), or
+        None if it gets no command (non-finite, duplicated or out of order, or
+        beyond ``FORCE_LIMIT``).
         """
         if not math.isfinite(force):
             self.counts['nan_force'] += 1
@@ -279,7 +318,8 @@ class InputSupervisor:
         self._silent_ticks = 0
         if self._timed_out:
             self._timed_out = False
-            self._law.idle(self._missed_samples(previous, stamp))
+            if self._memory is not None:
+                self._memory.idle(self._missed_samples(previous, stamp))
             self._note('info', 'force samples are back: control resumes from 0 A')
             self.status_changed = True
         counts = self.counts
@@ -288,10 +328,11 @@ class InputSupervisor:
         if reference is None or not self._enabled or self._rate_level == ERROR:
             self._end_heating()
             self._end_hunting()
-            self._law.idle(1, 0.0)
-            return (stamp, _NAN if reference is None else reference, force, _NAN, _NAN, _NAN,
-                    _NAN, _NAN, 0.0, 0.0, 1.0 if self._enabled else 0.0, _NAN, _NAN, _NAN,
-                    0.0)
+            if self._memory is not None:
+                self._memory.idle(1, 0.0)
+            return _row(StateRow, (stamp, _NAN if reference is None else reference, force, _NAN,
+                                   _NAN, _NAN, _NAN, _NAN, 0.0, 0.0,
+                                   1.0 if self._enabled else 0.0) + _IDLE_TAIL)
         step = self._law.step(force, reference)
         command = step.command
         fault = step.fault
@@ -311,13 +352,13 @@ class InputSupervisor:
         if heating is not None:
             self._heating_changed(heating)
         hunting = self._watch_hunting(stamp, reference, force, command)
-        return (stamp, reference, force, step.error, step.chi, step.a1, step.kp, step.ki,
-                command, 1.0 if step.saturated else 0.0, 1.0, step.theta, step.slope,
-                step.model_force, hunting)
+        return _row(StateRow, (stamp, reference, force, step.error, step.chi, step.a1, step.kp,
+                               step.ki, command, 1.0 if step.saturated else 0.0, 1.0, step.theta,
+                               step.slope, step.model_force, hunting))
 
     def _check_period(self) -> None:
         """Compare the measured force period with the model's sample time (module docstring)."""
-        expected = self._law.sample_time
+        expected = self._sample_time
         level = OK
         if expected and self._period == self._period:     # a sample time, and a measured period
             off = abs(self._period - expected) / expected
@@ -340,7 +381,7 @@ class InputSupervisor:
                        'from 0 A')
 
     def _rate_text(self) -> str:
-        expected = self._law.sample_time
+        expected = self._sample_time
         off = abs(self._period - expected) / expected
         if self._rate_level == ERROR:
             return (f'force samples come every {self._period:.4g} s ({1.0 / self._period:.4g} '
@@ -359,7 +400,7 @@ class InputSupervisor:
 
     def _missed_samples(self, previous: float, t: float) -> int:
         """Return how many samples a force timeout missed between stamps ``previous`` and ``t``."""
-        sample_time = self._law.sample_time
+        sample_time = self._sample_time
         if not (sample_time and previous > 0.0 and t > previous):
             return 0
         return max(int(round((t - previous) / sample_time)) - 1, 0)
@@ -589,5 +630,7 @@ class InputSupervisor:
             'last kp': 'none' if step is None else f'{step.kp:.6g}',
             'last ki': 'none' if step is None else f'{step.ki:.6g}',
         }
-        values.update(self._law.model_status())
+        memory = self._memory
+        values.update(memory.model_status() if memory is not None
+                      else {'model kind': self._law.config.kind})
         return Status(level, message, values)
