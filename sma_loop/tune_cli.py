@@ -29,10 +29,11 @@ from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
 from sma_control.rosutil.params import ParamSpec, Values
 from sma_control.rosutil.runner import main_once_for, OneShotNode
 from sma_control.trajectories import paper_trajectories
-from sma_loop import tune_report
+from sma_loop import tune_live_cli, tune_report
+from sma_loop.live_wire import LiveError
 from sma_loop.progress import ProgressBar
-from sma_loop.sweep import (Candidate, candidates, PLANTS, pole_grid, rank, run_candidate,
-                            sweep, SweepSetup, trajectory_named, validate_setup)
+from sma_loop.sweep import (Candidate, candidates, MODEL_PLANT, PLANTS, pole_grid, rank,
+                            run_candidate, sweep, SweepSetup, trajectory_named, validate_setup)
 
 #: most points per pole axis (50 x 50: 1275 distinct pairs)
 MAX_GRID = 50
@@ -50,7 +51,8 @@ SPECS = [
     ParamSpec('params_file', '', 'controller parameter file to start from (e.g. written by '
               'identify): its model, limits and options; the sweep varies the poles'),
     ParamSpec('plant', 'model', "the plant of the simulated loop: 'model' (the file's own "
-              "model), or a simulator preset", constraints=' | '.join(PLANTS)),
+              "model), or a simulator preset; 'live': trials on the running controller "
+              "apply_to and its wire", constraints=' | '.join(PLANTS + (tune_live_cli.LIVE,))),
     ParamSpec('trajectory', 'steps', 'reference trajectory of the runs (the demo\'s): '
               + ', '.join(paper_trajectories()),
               constraints=' | '.join(paper_trajectories())),
@@ -74,6 +76,30 @@ SPECS = [
               constraints='>= 0'),
     ParamSpec('workers', 0, 'processes for the sweep (0 = one per available core)',
               constraints='>= 0'),
+    # plant:=live (docs/tune.md#live)
+    ParamSpec('trial_base', 4.0, 'live: the rest level each trial starts at', unit='N'),
+    ParamSpec('trial_levels', [8.0, 5.0, 6.5], 'live: the levels a trial steps through after '
+              'its rest, up and down through the band', element_type=float, unit='N'),
+    ParamSpec('trial_rest', 10.0, 'live: the rest at trial_base before the steps', unit='s',
+              constraints='> 0'),
+    ParamSpec('trial_hold', 15.0, 'live: the hold at each level (long enough to see hunting)',
+              unit='s', constraints='> 0'),
+    ParamSpec('trial_window', 8.0, 'live: the end of each hold that mean |e|, ripple and '
+              'current swing are scored over', unit='s', constraints='0 < window <= trial_hold'),
+    ParamSpec('force_min', 0.0, 'live: a force below this aborts the trial (start parameters '
+              'back, rest at trial_base)', unit='N'),
+    ParamSpec('force_max', 10.0, 'live: a force above this aborts the trial', unit='N'),
+    ParamSpec('max_trials', 12, 'live: most trials on the wire, the start parameters\' '
+              'included', constraints='>= 1'),
+    ParamSpec('time_budget', 900.0, 'live: most wire time of all trials (simulated time on a '
+              'lockstep plant)', unit='s', constraints='>= one trial'),
+    ParamSpec('live_candidates', 3, "live: the best of the model sweep's ranking tried live "
+              'before the local search', constraints='>= 0'),
+    ParamSpec('max_current_swing', 0.1, 'live: largest current swing (p-p) in a hold\'s '
+              'window a trial may have: hunting ages a wire (0 = no constraint)', unit='A',
+              constraints='>= 0'),
+    ParamSpec('live_step', 0.05, 'live: first pole step of the local search around the best '
+              'trial (halved down to 0.01)', constraints='in (0, 0.5)'),
 ]
 
 
@@ -97,6 +123,9 @@ def _validate(v: Values) -> Optional[str]:
         return f'deadbands must be numbers in [0, 100] N, not {bad}'
     if v['workers'] < 0:
         return f'workers must be >= 0 (0 = one per core), not {v["workers"]}'
+    if v['plant'] == tune_live_cli.LIVE:
+        return tune_live_cli.validate_live(v) or validate_setup(
+            _setup(dict(v, plant=MODEL_PLANT), {}))
     return validate_setup(_setup(v, {}))
 
 
@@ -151,14 +180,17 @@ class TuneNode(OneShotNode):
     def _check_outputs(self) -> None:
         """Every output path, before any work: usable, free, apart from each other."""
         v = self.params.values
-        check_outputs(v['output'], v['report'], tune_report.FILES + (tune_report.BAGS,),
-                      v['overwrite'])
+        files = (tune_report.LIVE_FILES if v['plant'] == tune_live_cli.LIVE
+                 else tune_report.FILES)
+        check_outputs(v['output'], v['report'], files + (tune_report.BAGS,), v['overwrite'])
 
     def run(self) -> int:
         """Tune, print, write, apply; raise TuneError with the reason on failure."""
         v = self.params.values
         start_values = read_start_file(v['params_file'])
         self._check_outputs()
+        if v['plant'] == tune_live_cli.LIVE:
+            return tune_live_cli.run_live(self, v, start_values, whole_law)
         pusher = ParameterPusher(self, v['apply_to']) if v['apply_to'] else None
         setup = _setup(v, start_values)
         start = _start_candidate(start_values)
@@ -292,6 +324,6 @@ class TuneNode(OneShotNode):
 
 
 #: what ends ``tune`` with status 1 (the start file, the runs, a file or the controller refused)
-ERRORS = (TuneError, ApplyError, OutputError)
+ERRORS = (TuneError, ApplyError, OutputError, LiveError)
 
 main = main_once_for(TuneNode, ERRORS)

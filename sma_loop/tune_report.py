@@ -222,3 +222,124 @@ def write_report(folder: str, table: str, outcomes: Sequence[Outcome],
         f.write('\n')
     plot_grid(os.path.join(folder, GRID_PLOT), grid, outcomes, best, start, title)
     plot_runs(traces, title, os.path.join(folder, TRACE_PLOT), warmup)
+
+
+# --- plant:=live: the trials on the wire ---------------------------------------------------
+LIVE_TRIALS = 'trials.csv'
+LIVE_PLOT = 'trials.png'
+#: the report files of a live run (the bag of every trial is ``BAGS``/``LIVE_BAG``)
+LIVE_FILES = (TABLE, LIVE_TRIALS, SUMMARY, LIVE_PLOT, TRACE_PLOT)
+LIVE_BAG = 'live'
+
+_LIVE_HEADER = ('trial', 'origin', 'poles', 'deadband N', 'feedforward', 'IAE N*s',
+                'overshoot %', 'mean |e| N', 'ripple N', 'swing A', 'wire s', 'constraints')
+
+
+def _live_cells(trial, chosen) -> List[str]:
+    c, s = trial.candidate, trial.score
+    head = [str(trial.number) + (' (chosen)' if trial is chosen else ''), trial.origin,
+            f'[{c.poles[0]:.3g}, {c.poles[1]:.3g}]', f'{c.error_deadband:g}',
+            'true' if c.feedforward else 'false']
+    if s is None:
+        return head + ['-'] * 5 + [f'{trial.wire_time:.0f}', trial.aborted or 'not run']
+    return head + [f'{s.iae:.3f}', f'{s.overshoot:.1f}', f'{s.mean_abs_error:.3f}',
+                   f'{s.ripple:.3f}', f'{s.swing:.3f}', f'{trial.wire_time:.0f}',
+                   '; '.join(trial.violations) or 'met']
+
+
+def format_trials(trials: Sequence[Any], chosen: Optional[Any] = None) -> str:
+    """Return the live trials in the order they ran as a Markdown table."""
+    rows = [_live_cells(t, chosen) for t in trials]
+    widths = [max(len(r[i]) for r in [list(_LIVE_HEADER)] + rows)
+              for i in range(len(_LIVE_HEADER))]
+
+    def line(cells: Sequence[str]) -> str:
+        return '| ' + ' | '.join(c.ljust(w) for c, w in zip(cells, widths)) + ' |'
+
+    rule = '|' + '|'.join('-' * (w + 2) for w in widths) + '|'
+    return '\n'.join([line(_LIVE_HEADER), rule] + [line(r) for r in rows])
+
+
+def live_summary(settings: Dict[str, Any], trials: Sequence[Any], chosen: Optional[Any],
+                 start_values: Dict[str, Any]) -> Dict[str, Any]:
+    """Return the JSON summary of a live run: settings, every trial, the chosen one."""
+    def entry(t) -> Dict[str, Any]:
+        data: Dict[str, Any] = {'trial': t.number, 'origin': t.origin,
+                                'parameters': t.candidate.parameters(),
+                                'wire_time': t.wire_time, 'model_iae': t.model_iae}
+        if t.score is not None:
+            s = t.score
+            data.update(iae=s.iae, overshoot=s.overshoot, mean_abs_error=s.mean_abs_error,
+                        ripple=s.ripple, swing=s.swing, violations=list(t.violations),
+                        levels=[vars(level) for level in s.levels])
+        else:
+            data['aborted'] = t.aborted
+        return data
+
+    return {'settings': settings, 'start': start_values,
+            'trials': [entry(t) for t in trials],
+            'chosen': entry(chosen) if chosen is not None else None,
+            'counts': {'trials': len(trials), 'ran': sum(t.score is not None for t in trials),
+                       'feasible': sum(t.feasible for t in trials),
+                       'wire_time': sum(t.wire_time for t in trials)}}
+
+
+def plot_trials(path: str, trials: Sequence[Any], title: str) -> None:
+    """Draw every trial's force and command one after the other on the wire's time."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+
+    fig, (ax_f, ax_i) = plt.subplots(2, 1, sharex=True, figsize=(10, 6),
+                                     gridspec_kw={'height_ratios': [2, 1]})
+    offset = 0.0
+    for t in trials:
+        if not t.time:
+            continue
+        x = np.asarray(t.time) + offset
+        ax_f.plot(x, t.reference, 'k--', lw=0.8)
+        line, = ax_f.plot(x, t.force, lw=0.9, label=f'{t.number}')
+        ax_i.step(x, np.asarray(t.command) * 1e3, where='post', lw=0.7, color=line.get_color())
+        ax_f.axvline(offset, color='0.8', lw=0.6)
+        offset = x[-1]
+    ax_f.set_ylabel('force [N]')
+    ax_f.set_title(title, fontsize=9)
+    ax_f.grid(True, alpha=0.3)
+    ax_f.legend(loc='upper right', fontsize=6, ncol=8, title='trial', title_fontsize=6)
+    ax_i.set_ylabel('current [mA]')
+    ax_i.set_xlabel('wire time [s] (trials one after another)')
+    ax_i.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_live_report(folder: str, trials: Sequence[Any], chosen: Optional[Any],
+                      data: Dict[str, Any], title: str) -> None:
+    """Write ``LIVE_FILES`` into ``folder`` (a staging folder of ``NewFiles``)."""
+    with open(os.path.join(folder, TABLE), 'w') as f:
+        f.write(format_trials(trials, chosen) + '\n')
+    with open(os.path.join(folder, LIVE_TRIALS), 'w', newline='') as f:
+        out = csv.writer(f)
+        out.writerow(['trial', 'origin', 'lambda1', 'lambda2', 'error_deadband N', 'feedforward',
+                      'IAE N*s', 'overshoot %', 'mean |e| N', 'ripple N', 'swing A',
+                      'wire time s', 'model IAE N*s', 'constraints', 'aborted'])
+        for t in trials:
+            c, s = t.candidate, t.score
+            scores = ([s.iae, s.overshoot, s.mean_abs_error, s.ripple, s.swing]
+                      if s is not None else [''] * 5)
+            out.writerow([t.number, t.origin, c.poles[0], c.poles[1], c.error_deadband,
+                          c.feedforward] + scores + [
+                t.wire_time, '' if t.model_iae is None else t.model_iae,
+                ('; '.join(t.violations) or 'met') if s is not None else '', t.aborted])
+    with open(os.path.join(folder, SUMMARY), 'w') as f:
+        json.dump(data, f, indent=2, allow_nan=False, default=str)
+        f.write('\n')
+    plot_trials(os.path.join(folder, LIVE_PLOT), trials, title)
+    shown = {f'trial {t.number} ({t.origin})': t for t in trials[:1]}
+    if chosen is not None:
+        shown[f'chosen: trial {chosen.number}'] = chosen
+    traces = {name: Trace(t.time, t.reference, t.force, t.command)
+              for name, t in shown.items() if t.time}
+    if traces:
+        plot_runs(traces, title, os.path.join(folder, TRACE_PLOT))
