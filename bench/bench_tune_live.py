@@ -92,7 +92,7 @@ def main() -> int:
     try:
         params = [f'params_file:={args.file}', 'plant:=live', f'apply_to:={ns}/controller',
                   f'report:={folder}/report', f'output:={folder}/tuned.yaml',
-                  'max_trials:=30', 'time_budget:=1800.0'] + args.tune
+                  'max_trials:=30'] + args.tune
         cmd = [executable_path('tune'), '--ros-args']
         for p in params:
             cmd += ['-p', p]

@@ -28,8 +28,8 @@ class TrialShape:
     base: float = 4.0
     levels: Tuple[float, ...] = (8.0, 5.0, 6.5)
     rest: float = 10.0
-    hold: float = 15.0
-    window: float = 8.0
+    hold: float = 25.0
+    window: float = 10.0
 
     @property
     def duration(self) -> float:
@@ -171,18 +171,23 @@ def no_force(force: Sequence[float], shape: TrialShape) -> Optional[str]:
     return None
 
 
-def score_trial(time: Sequence[float], force: Sequence[float], command: Sequence[float],
-                shape: TrialShape) -> TrialScore:
-    """
-    Score one trial's rows (``time`` in s from the trial's start, as its reference ran).
+Span = Tuple[float, float, float, float]
 
+
+def score_trial(time: Sequence[float], force: Sequence[float], command: Sequence[float],
+                shape: TrialShape, spans: Optional[Sequence[Span]] = None) -> TrialScore:
+    """
+    Score one trial's rows (``time`` in s from the trial's start).
+
+    ``spans``: (start, end, previous level, level) of each hold as the
+    controller took its reference (default: the shape's own timing).
     ValueError if a hold has no row in its window (the trial was cut short).
     """
     t = np.asarray(time, dtype=float)
     f = np.asarray(force, dtype=float)
     u = np.asarray(command, dtype=float)
     scores, iae = [], 0.0
-    for start, end, previous, level in shape.level_spans():
+    for start, end, previous, level in (shape.level_spans() if spans is None else spans):
         inside = (t >= start) & (t < end)
         window = inside & (t >= end - shape.window)
         if not window.any():

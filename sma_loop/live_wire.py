@@ -24,6 +24,7 @@ from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64, Float64MultiArray
 
@@ -35,6 +36,9 @@ from sma_control.rosutil.qos import DIAGNOSTICS_QOS, SENSOR_QOS
 SERVICE_TIMEOUT = 5.0
 #: how often a set whose answer was lost is read back before it counts as not answered
 READ_BACK_TRIES = 3
+#: ``~/state`` rows the subscription holds while tune is busy: a lockstep loop runs many
+#: times real time and does not wait for tune, so a short queue would lose rows
+STATE_DEPTH = 20000
 
 
 class LiveError(RuntimeError):
@@ -120,8 +124,11 @@ class LiveController:
         self._reference = node.create_publisher(Float64, self.reference_topic, SENSOR_QOS)
         self._reference_msg = Float64()
         self.last_reference: Optional[float] = None
+        state_qos = QoSProfile(history=SENSOR_QOS.history, depth=STATE_DEPTH,
+                               reliability=SENSOR_QOS.reliability,
+                               durability=SENSOR_QOS.durability)
         node.create_subscription(Float64MultiArray, f'{self.name}/state', self._on_state,
-                                 SENSOR_QOS)
+                                 state_qos)
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                  DIAGNOSTICS_QOS)
         self.interrupted: Optional[int] = None

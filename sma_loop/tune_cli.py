@@ -82,16 +82,16 @@ SPECS = [
               'its rest, up and down through the band', element_type=float, unit='N'),
     ParamSpec('trial_rest', 10.0, 'live: the rest at trial_base before the steps', unit='s',
               constraints='> 0'),
-    ParamSpec('trial_hold', 15.0, 'live: the hold at each level (long enough to see hunting)',
+    ParamSpec('trial_hold', 25.0, 'live: the hold at each level (long enough to see hunting)',
               unit='s', constraints='> 0'),
-    ParamSpec('trial_window', 8.0, 'live: the end of each hold that mean |e|, ripple and '
+    ParamSpec('trial_window', 10.0, 'live: the end of each hold that mean |e|, ripple and '
               'current swing are scored over', unit='s', constraints='0 < window <= trial_hold'),
     ParamSpec('force_min', 0.0, 'live: a force below this aborts the trial (start parameters '
               'back, rest at trial_base)', unit='N'),
     ParamSpec('force_max', 10.0, 'live: a force above this aborts the trial', unit='N'),
-    ParamSpec('max_trials', 12, 'live: most trials on the wire, the start parameters\' '
+    ParamSpec('max_trials', 20, 'live: most trials on the wire, the start parameters\' '
               'included', constraints='>= 1'),
-    ParamSpec('time_budget', 900.0, 'live: most wire time of all trials (simulated time on a '
+    ParamSpec('time_budget', 1800.0, 'live: most wire time of all trials (simulated time on a '
               'lockstep plant)', unit='s', constraints='>= one trial'),
     ParamSpec('live_candidates', 3, "live: the best of the model sweep's ranking tried live "
               'before the local search', constraints='>= 0'),

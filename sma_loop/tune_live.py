@@ -43,6 +43,11 @@ STALL_TIMEOUT = 10.0
 MIN_STEP = 0.01
 #: how far inside (0, 1) a searched pole stays
 POLE_MARGIN = 0.01
+#: seconds, of wire time (at least trial_rest) and of wall time (discovery), a sent level
+#: may take to reach the controller
+REFERENCE_WAIT = 5.0
+#: a gap between two rows' stamps longer than this [s] means rows were lost: not scored
+MAX_GAP = 0.5
 
 Log = Callable[[str], None]
 
@@ -54,8 +59,8 @@ class LiveSettings:
     shape: TrialShape
     force_min: float = 0.0          # N
     force_max: float = 10.0         # N
-    max_trials: int = 12
-    time_budget: float = 900.0      # s of wire time, rests included
+    max_trials: int = 20
+    time_budget: float = 1800.0     # s of wire time, rests included
     live_candidates: int = 3        # the model ranking's best tried live
     max_overshoot: float = 0.0      # %; 0 = none
     max_current_swing: float = 0.1  # A p-p in the holds' windows; 0 = none
@@ -167,7 +172,7 @@ class LiveTuner:
 
     # -- one trial -------------------------------------------------------------
     def budget_left(self) -> bool:
-        """Return True if another whole trial fits max_trials and time_budget."""
+        """Return True if another whole trial fits max_trials and time_budget (rests in)."""
         s = self.settings
         return (len(self.trials) < s.max_trials
                 and self.wire_time + s.shape.duration <= s.time_budget + 1e-9)
@@ -208,13 +213,34 @@ class LiveTuner:
                 self.bag.reference_sent(value)
 
     def rest(self, seconds: float) -> float:
-        """Hold the base level for ``seconds`` of wire time; return the wire time taken."""
-        t0 = None
+        """Hold the base level ``seconds`` from when the controller took it; return wire time."""
+        base = self.settings.shape.base
+        t0 = since = None
+        began_wall = time.monotonic()
         for row in self._next_rows():
             t0 = row.stamp if t0 is None else t0
-            self._send(self.settings.shape.base)
-            if row.stamp - t0 >= seconds:
+            if since is None and math.isclose(row.reference, base, abs_tol=1e-9):
+                since = row.stamp
+            elif since is None and time.monotonic() - began_wall > 2.0 * REFERENCE_WAIT:
+                raise LiveError(f'controller {self.live.name} does not take the references tune '
+                                f'publishes on {self.live.reference_topic}: still '
+                                f'{row.reference:g} N after {2.0 * REFERENCE_WAIT:g} s of '
+                                f'{base:g} N (another reference publisher? a remapped topic?)')
+            self._send(base)
+            if since is not None and row.stamp - since >= seconds:
                 return row.stamp - t0
+
+    def warm_up(self) -> None:
+        """
+        Rest at the base level once before the first trial (counted as wire time).
+
+        A controller that had no reference yet starts from 0 A and its law
+        (a hysteresis model's memory) from cold: the first trial would
+        otherwise score that start-up rather than its candidate.
+        """
+        shape = self.settings.shape
+        self.log(f'  warm-up: {shape.rest:g} s at {shape.base:g} N with the start parameters')
+        self.wire_time += self.rest(shape.rest)
 
     def run(self, candidate: Candidate, origin: str, model_iae: Optional[float] = None,
             ) -> Trial:
@@ -233,10 +259,19 @@ class LiveTuner:
             self.live.rows.popleft()
             if self.bag is not None and self.live.raw_rows:
                 self.bag.row(*self.live.raw_rows.popleft())
+        targets = (shape.base,) + tuple(shape.levels)
+        lengths = (shape.rest,) + (shape.hold,) * len(shape.levels)
+        phase, since = 0, None        # the phase, and when the controller took its level
+        began, began_wall = 0.0, time.monotonic()   # when the phase's level was first sent
+        spans: List[Tuple[float, float, float, float]] = []
         t0 = None
         for row in self._next_rows():
             t0 = row.stamp if t0 is None else t0
             t = row.stamp - t0
+            if trial.time and t - trial.time[-1] > MAX_GAP:
+                trial.aborted = (f'cut short at {t:.1f} s: {t - trial.time[-1]:.2f} s of '
+                                 f'~/state rows lost (tune fell behind the loop)')
+                break
             trial.time.append(t)
             trial.reference.append(row.reference)
             trial.force.append(row.force)
@@ -245,9 +280,24 @@ class LiveTuner:
             if breach:
                 trial.aborted = f'aborted at {t:.1f} s: {breach}'
                 break
-            if t >= shape.duration:
-                break
-            self._send(shape.reference(t))
+            # each phase is timed from the row whose reference is its level: a reference
+            # that reached the controller late shortens no hold
+            if since is None and math.isclose(row.reference, targets[phase], abs_tol=1e-9):
+                since = t
+            elif (since is None and t - began > max(REFERENCE_WAIT, shape.rest)
+                  and time.monotonic() - began_wall > REFERENCE_WAIT):
+                raise LiveError(f'controller {self.live.name} does not take the references tune '
+                                f'publishes on {self.live.reference_topic}: still '
+                                f'{row.reference:g} N after {t - began:.0f} s (wire time) of '
+                                f'{targets[phase]:g} N (another reference publisher? a '
+                                f'remapped topic?)')
+            if since is not None and t - since >= lengths[phase]:
+                if phase > 0:
+                    spans.append((since, t, targets[phase - 1], targets[phase]))
+                phase, since, began, began_wall = phase + 1, None, t, time.monotonic()
+                if phase == len(targets):
+                    break
+            self._send(targets[phase])
         trial.wire_time = trial.time[-1] if trial.time else 0.0
         if trial.aborted:
             self._event(trial, 'aborted', reason=trial.aborted)
@@ -261,7 +311,7 @@ class LiveTuner:
                 self._event(trial, 'no force', reason=missing)
                 raise LiveError(f'trial {trial.number} found no force: {missing} (is the wire '
                                 f'attached and the load cell live?)')
-            trial.score = score_trial(trial.time, trial.force, trial.command, shape)
+            trial.score = score_trial(trial.time, trial.force, trial.command, shape, spans)
             trial.violations = violations(trial.score, s.max_overshoot, s.max_current_swing)
             sc = trial.score
             self._event(trial, 'end', iae=sc.iae, overshoot=sc.overshoot,
@@ -287,6 +337,7 @@ class LiveTuner:
     def search(self, start: Candidate, ranked: Sequence[Tuple[Candidate, float]]) -> List[Trial]:
         """The start trial, the model ranking's best, then the local search; return the trials."""
         s = self.settings
+        self.warm_up()
         self.run(start, 'start parameters')
         for i, (candidate, iae) in enumerate(ranked[:s.live_candidates], start=1):
             if not self.budget_left():

@@ -67,7 +67,7 @@ def test_a_trial_is_scored_per_level_over_its_window():
     assert down.mean_abs_error == pytest.approx(0.05)
     assert score.iae == pytest.approx(0.4 * 0.2 + 0.05 * 1.0, rel=0.05)
     assert violations(score, 5.0, 0.1) == ('overshoot 10.0 % > 5 %',
-                                            'current swing 0.200 A > 0.1 A')
+                                           'current swing 0.200 A > 0.1 A')
     assert violations(score, 0.0, 0.0) == ()
     assert current_swing([0.1, float('nan'), 0.4]) == pytest.approx(0.3)
 
