@@ -40,7 +40,7 @@ CHECK = TrialShape(4.0, (8.0, 5.0, 6.5), rest=60.0, hold=60.0, window=20.0)
 def check(ns: str) -> None:
     """Run the 4 -> 8 -> 5 -> 6.5 N check on the controller as it is; print the figures."""
     context = Context()
-    rclpy.init(context=context)
+    rclpy.init(args=[], context=context)
     node = Node('bench_check', context=context)
     live = LiveController(node, f'{ns}/controller')
     try:

@@ -5,10 +5,11 @@ The third layer of the package.  ``sma_control`` (controller, identification,
 ROS plumbing) imports nothing from the other two; ``sma_hw`` (rig, drivers,
 simulated wire) imports only ``sma_control``'s ROS plumbing; this package
 composes both: lockstep runs of the real nodes over DDS, the ``demo``, and
-the in-process engine (its runs as bags: ``run_bag``), ``tune`` and trials of
-wires never seen (``wire_trial``).
+the in-process engine (its runs as bags: ``run_bag``), ``tune`` (and its live
+trials on a running controller: ``live_trial``, ``live_wire``, ``tune_live``,
+``tune_live_cli``) and trials of wires never seen (``wire_trial``).
 """
 
 #: the package's modules (``from sma_loop import *`` loads them all)
-__all__ = ['demo', 'engine', 'lockstep', 'progress', 'run_bag', 'sweep', 'tune_cli',
-           'tune_report', 'wire_trial']
+__all__ = ['demo', 'engine', 'live_trial', 'live_wire', 'lockstep', 'progress', 'run_bag',
+           'sweep', 'tune_cli', 'tune_live', 'tune_live_cli', 'tune_report', 'wire_trial']

@@ -124,11 +124,8 @@ class LiveController:
         self._reference = node.create_publisher(Float64, self.reference_topic, SENSOR_QOS)
         self._reference_msg = Float64()
         self.last_reference: Optional[float] = None
-        state_qos = QoSProfile(history=SENSOR_QOS.history, depth=STATE_DEPTH,
-                               reliability=SENSOR_QOS.reliability,
-                               durability=SENSOR_QOS.durability)
-        node.create_subscription(Float64MultiArray, f'{self.name}/state', self._on_state,
-                                 state_qos)
+        self._state_sub = None
+        self.watch_state()
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                  DIAGNOSTICS_QOS)
         self.interrupted: Optional[int] = None
@@ -154,6 +151,28 @@ class LiveController:
             raise Interrupted(self.interrupted)
 
     # -- topics ---------------------------------------------------------------
+    def watch_state(self) -> None:
+        """Subscribe to the controller's ``~/state`` (rows queue in ``rows`` as they come)."""
+        if self._state_sub is None:
+            qos = QoSProfile(history=SENSOR_QOS.history, depth=STATE_DEPTH,
+                             reliability=SENSOR_QOS.reliability,
+                             durability=SENSOR_QOS.durability)
+            self._state_sub = self.node.create_subscription(
+                Float64MultiArray, f'{self.name}/state', self._on_state, qos)
+
+    def stop_watching(self) -> None:
+        """
+        Drop the ``~/state`` subscription and the rows queued.
+
+        While tune is busy elsewhere (the model ranking) a lockstep loop runs
+        on; its rows would pile up and be worked through, stale, afterwards.
+        """
+        if self._state_sub is not None:
+            self.node.destroy_subscription(self._state_sub)
+            self._state_sub = None
+        self.rows.clear()
+        self.raw_rows.clear()
+
     def _on_state(self, msg: Float64MultiArray) -> None:
         if self._columns is None:
             names = (msg.layout.dim[0].label.split(',') if msg.layout.dim else [])

@@ -145,7 +145,7 @@ class TrialBag:
         self.writer.write(self.reference, self.last_ns, serialize_message(Float64(data=value)))
 
     def event(self, data: Dict[str, Any]) -> None:
-        """Write one trial event (JSON) at the newest row's stamp."""
+        """Write ``data``, one trial event, as JSON at the newest row's stamp."""
         text = json.dumps(data, allow_nan=False, default=str)
         self.writer.write(self.trial, self.last_ns, serialize_message(String(data=text)))
         self.writer.tick()
@@ -335,7 +335,7 @@ class LiveTuner:
 
     # -- the search ---------------------------------------------------------------
     def search(self, start: Candidate, ranked: Sequence[Tuple[Candidate, float]]) -> List[Trial]:
-        """The start trial, the model ranking's best, then the local search; return the trials."""
+        """Run the start trial, the model ranking's best, then the local search; return all."""
         s = self.settings
         self.warm_up()
         self.run(start, 'start parameters')

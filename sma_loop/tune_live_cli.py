@@ -101,6 +101,7 @@ def run_live(node, v: Mapping[str, Any], start_values: Dict[str, Any],
             raise LiveError(f'controller {live.name} is not matched to a wire: no row on '
                             f'{live.name}/state within {FIRST_ROW_TIMEOUT:g} s (is the rig or '
                             f'sim_plant running, on this ROS domain?); nothing changed')
+        live.stop_watching()           # no rows pile up during the model ranking
         first = start_candidate(start)
         setup = SweepSetup(dict(start_values, **start), 'model', trajectory_named(v['trajectory']),
                            int(v['seed']), float(v['max_overshoot']), 0.0)
@@ -125,6 +126,12 @@ def run_live(node, v: Mapping[str, Any], start_values: Dict[str, Any],
             shutil.rmtree(bag_path)
         os.makedirs(os.path.dirname(bag_path), exist_ok=True)
         bag = TrialBag(bag_path, f'{live.name}/state', live.reference_topic)
+        live.watch_state()
+        if not live.wait_for_rows(FIRST_ROW_TIMEOUT):
+            bag.close()
+            raise LiveError(f'no force: controller {live.name} sent no row on {live.name}/state '
+                            f'within {FIRST_ROW_TIMEOUT:g} s after the model ranking; nothing '
+                            f'changed')
         live.record = True
         live.watch_errors = True
         live.errors.clear()
