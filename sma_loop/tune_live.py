@@ -41,6 +41,9 @@ TRIAL_TOPIC = '/tune/trial'
 STALL_TIMEOUT = 10.0
 #: the smallest pole step of the local search
 MIN_STEP = 0.01
+#: a neighbour must lower the IAE by more than this fraction to move the search (a live
+#: trial's IAE repeats only to about this: smaller gains are noise that costs trials)
+MIN_GAIN = 0.01
 #: how far inside (0, 1) a searched pole stays
 POLE_MARGIN = 0.01
 #: seconds, of wire time (at least trial_rest) and of wall time (discovery), a sent level
@@ -98,6 +101,13 @@ class Trial:
     def key(self) -> Tuple[bool, float]:
         """Return the ranking key: those meeting the constraints first, each by IAE."""
         return (not self.feasible, self.score.iae if self.ran else math.inf)
+
+
+def better(trial: Trial, than: Trial) -> bool:
+    """Return True if ``trial`` beats ``than`` clearly: feasible where it is not, or MIN_GAIN."""
+    if trial.feasible != than.feasible:
+        return trial.feasible
+    return trial.score.iae < (1.0 - MIN_GAIN) * than.score.iae
 
 
 def rank_trials(trials: Sequence[Trial]) -> List[Trial]:
@@ -358,7 +368,7 @@ class LiveTuner:
                 if any(t.candidate == candidate for t in self.trials):
                     continue
                 trial = self.run(candidate, f'refine (step {step:g})')
-                if trial.ran and trial.key() < centre.key():
+                if trial.ran and better(trial, centre):
                     improved = True
                     break
             if not improved:

@@ -198,6 +198,28 @@ def test_a_signal_mid_trial_restores_the_start_parameters(loop, tmp_path, sig):
 
 
 @pytest.mark.ros
+def test_a_wire_that_stops_answering_mid_trial_restores_the_start_parameters(loop, tmp_path):
+    with RosTestNode('probe') as ros:
+        params = ParamClient(ros, f'{loop.ns}/controller')
+        assert params.ready(), loop.output()
+        start = params.get(list(TRIAL_PARAMETERS))
+        tune = tune_process(loop, tmp_path, 'trial_hold:=20.0')
+        deadline = time.monotonic() + 60.0
+        while params.get_one('poles') == start['poles']:
+            assert tune.alive() and time.monotonic() < deadline, tune.output()
+            ros.spin_for(0.2)
+        loop.plant.stop()                  # the force samples stop: no ~/state rows
+        code = wait_exit(tune, 40.0)
+        out = tune.output()
+        assert code == 1, out
+        assert (f'no force: controller {loop.ns}/controller sent no ~/state row for 10 s'
+                in out), out
+        assert f'start parameters of {loop.ns}/controller restored' in out, out
+        assert params.get(list(TRIAL_PARAMETERS)) == start
+    assert not (tmp_path / 'tuned.yaml').exists()
+
+
+@pytest.mark.ros
 def test_a_controller_that_is_not_there_or_not_matched_changes_nothing(tmp_path):
     # no controller at all
     res = subprocess.run([executable_path('tune'), '--ros-args', '-p',
