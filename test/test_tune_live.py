@@ -29,7 +29,8 @@ from sma_loop.live_trial import (current_swing, limit_breach, no_force, score_tr
                                  TrialShape, validate_shape, violations)
 from sma_loop.live_wire import LiveController, LiveError
 from sma_loop.sweep import Candidate
-from sma_loop.tune_live import LiveSettings, LiveTuner, neighbours, TRIAL_TOPIC
+from sma_loop.tune_live import (better, LiveSettings, LiveTuner, neighbours, Trial,
+                                TRIAL_TOPIC)
 from sma_loop.tune_live_cli import _restore, TRIAL_PARAMETERS
 
 SHORT = ['trial_rest:=3.0', 'trial_hold:=4.0', 'trial_window:=2.0', 'poles_grid:=3',
@@ -88,6 +89,25 @@ def test_the_local_search_moves_both_poles_then_each_and_stays_inside():
                                         (0.45, 0.6), (0.5, 0.65), (0.5, 0.55)]
     edge = neighbours(Candidate((0.005, 0.99), 0.0, False), 0.05)
     assert all(0.0 < p < 1.0 for c in edge for p in c.poles)
+
+
+def test_the_search_moves_only_on_a_clear_gain():
+    shape = TrialShape(4.0, (6.0,), rest=1.0, hold=2.0, window=1.0)
+    t = np.arange(0.0, 3.0, 0.05)
+
+    def trial(error: float, swing: float) -> Trial:
+        force = np.array([shape.reference(x) for x in t]) - error
+        command = np.where(np.arange(t.size) % 2, swing, 0.0)
+        made = Trial(1, Candidate((0.5, 0.5), 0.0, False), 'test')
+        made.score = score_trial(t, force, command, shape)
+        made.violations = violations(made.score, 0.0, 0.1)
+        return made
+
+    centre = trial(0.1, 0.0)
+    assert not better(trial(0.0995, 0.0), centre)        # 0.5 % lower: noise
+    assert better(trial(0.09, 0.0), centre)               # 10 % lower
+    assert better(centre, trial(0.01, 0.2))              # feasible beats a lower IAE
+    assert not better(trial(0.01, 0.2), centre)
 
 
 # --- over DDS -------------------------------------------------------------------------------
