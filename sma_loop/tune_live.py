@@ -46,9 +46,11 @@ MIN_STEP = 0.01
 MIN_GAIN = 0.01
 #: how far inside (0, 1) a searched pole stays
 POLE_MARGIN = 0.01
-#: seconds, of wire time (at least trial_rest) and of wall time (discovery), a sent level
-#: may take to reach the controller
+#: seconds of wire time (at least trial_rest) a sent level may take to reach the controller
 REFERENCE_WAIT = 5.0
+#: ... and of wall time: discovery of tune's publisher, and rows worked through late (on a
+#: loaded machine tune falls behind a lockstep loop and reads rows older than its send)
+REFERENCE_WAIT_WALL = 30.0
 #: a gap between two rows' stamps longer than this [s] means rows were lost: not scored
 MAX_GAP = 0.5
 
@@ -231,10 +233,10 @@ class LiveTuner:
             t0 = row.stamp if t0 is None else t0
             if since is None and math.isclose(row.reference, base, abs_tol=1e-9):
                 since = row.stamp
-            elif since is None and time.monotonic() - began_wall > 2.0 * REFERENCE_WAIT:
+            elif since is None and time.monotonic() - began_wall > REFERENCE_WAIT_WALL:
                 raise LiveError(f'controller {self.live.name} does not take the references tune '
                                 f'publishes on {self.live.reference_topic}: still '
-                                f'{row.reference:g} N after {2.0 * REFERENCE_WAIT:g} s of '
+                                f'{row.reference:g} N after {REFERENCE_WAIT_WALL:g} s of '
                                 f'{base:g} N (another reference publisher? a remapped topic?)')
             self._send(base)
             if since is not None and row.stamp - since >= seconds:
@@ -295,7 +297,7 @@ class LiveTuner:
             if since is None and math.isclose(row.reference, targets[phase], abs_tol=1e-9):
                 since = t
             elif (since is None and t - began > max(REFERENCE_WAIT, shape.rest)
-                  and time.monotonic() - began_wall > REFERENCE_WAIT):
+                  and time.monotonic() - began_wall > REFERENCE_WAIT_WALL):
                 raise LiveError(f'controller {self.live.name} does not take the references tune '
                                 f'publishes on {self.live.reference_topic}: still '
                                 f'{row.reference:g} N after {t - began:.0f} s (wire time) of '
