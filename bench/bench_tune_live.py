@@ -83,7 +83,8 @@ def main() -> int:
     args = parser.parse_args()
     ns = f'/bench_live_{os.getpid()}'
     folder = tempfile.mkdtemp(prefix='bench_tune_live_')
-    common = ['-r', f'__ns:={ns}', '-r', f'/diagnostics:={ns}/diagnostics']
+    common = ['-r', f'__ns:={ns}', '-r', f'/diagnostics:={ns}/diagnostics',
+              '-r', f'/clock:={ns}/clock']
     plant = NodeProcess('sim_plant', {'preset': args.preset, 'seed': args.seed,
                                       'lockstep': True, 'use_sim_time': True,
                                       'lockstep_timeout': 5.0}, ros_args=common)

@@ -116,7 +116,8 @@ class Loop:
 
     def __init__(self, ns: str, params_file: str) -> None:
         self.ns = ns
-        common = ['-r', f'__ns:={ns}', '-r', f'/diagnostics:={ns}/diagnostics']
+        common = ['-r', f'__ns:={ns}', '-r', f'/diagnostics:={ns}/diagnostics',
+                  '-r', f'/clock:={ns}/clock']
         self.plant = NodeProcess('sim_plant', {'preset': 'paper_rig', 'lockstep': True,
                                                'use_sim_time': True, 'lockstep_timeout': 5.0},
                                  ros_args=common)
