@@ -43,8 +43,10 @@ PURPOSE = ('Sweep the closed-loop poles (and, where asked, error_deadband and fe
            "controller's own core around a simulator preset or the file's own model -- rank "
            'the candidates by IAE under the overshoot and settling constraints, and write the '
            'best as a parameter file the controller loads as it is (model entries unchanged), '
-           'a report folder, and/or push it to a running controller (apply_to). Runs once and '
-           'exits: 0 done, 1 the input, the constraints or the controller refused, 2 invalid '
+           'a report folder, and/or push it to a running controller (apply_to). plant:=live: '
+           'trials on the running controller apply_to and its wire instead (ranked on the '
+           "file's model first; start parameters restored on any error or signal). Runs once "
+           'and exits: 0 done, 1 the input, the constraints or the controller refused, 2 invalid '
            'parameters.')
 
 SPECS = [
