@@ -21,6 +21,7 @@ with no computation), in A/B pairs alternated within one call so that their
 ratio survives a noisy machine.
 
     python bench/bench_latency.py                  # 20 Hz and 1 kHz, 2 pairs, 60 s at 1 kHz
+    python bench/bench_latency.py --nodes controller@events controller@single   # executors
     python bench/bench_latency.py --seconds-1k 10  # shorter
 """
 import argparse
@@ -132,12 +133,19 @@ def source_main(rate: float, seconds: float, node_pid: int, out: str) -> int:
 
 
 # --- the receiving side -----------------------------------------------------------------
-def node_process(kind: str) -> NodeProcess:
-    """Start the node under test: the installed controller or the echo script."""
+def node_process(node: str) -> NodeProcess:
+    """
+    Start the node under test: the installed controller or the echo script.
+
+    ``controller@single`` (or ``echo@events``, ...) spins that executor
+    (``SMA_EXECUTOR``, rosutil/runner.py) instead of the node's own.
+    """
+    kind, _, executor = node.partition('@')
+    env = {'SMA_EXECUTOR': executor} if executor else None
     if kind == 'echo':
         script = os.path.join(benchlib.BENCH, 'echo_node.py')
-        return NodeProcess('echo', command=[sys.executable, script])
-    return NodeProcess('controller')
+        return NodeProcess('echo', command=[sys.executable, script], env=env)
+    return NodeProcess('controller', env=env)
 
 
 def match_samples(kind: str, values: List[float], sources: List[int], states: List[tuple],
@@ -194,9 +202,9 @@ def match_by_order(received: List[int], stamps: List[int]) -> List[Optional[int]
     return out
 
 
-def run_once(kind: str, rate: float, seconds: float, state: bool = True) -> RunResult:
+def run_once(node: str, rate: float, seconds: float, state: bool = True) -> RunResult:
     """
-    Start ``kind`` and a source, record every command, stop both; return the figures.
+    Start ``node`` and a source, record every command, stop both; return the figures.
 
     ``state`` False: the controller's ``~/state`` has no subscriber (as when
     nobody records it) and commands are matched by order, which needs a run
@@ -216,8 +224,9 @@ def run_once(kind: str, rate: float, seconds: float, state: bool = True) -> RunR
     def on_state(msg: Float64MultiArray, info) -> None:
         states.append((msg.data[0], info['source_timestamp'], msg.data[8]))
 
+    kind = node.partition('@')[0]
     with tempfile.TemporaryDirectory() as tmp, RosTestNode('latency_probe') as ros, \
-            node_process(kind) as proc:
+            node_process(node) as proc:
         commands = ros.node.create_subscription(Float64, 'current_command', on_command,
                                                 PROBE_QOS)
         watch = state and kind != 'echo'
@@ -249,7 +258,7 @@ def run_once(kind: str, rate: float, seconds: float, state: bool = True) -> RunR
     if kind != 'echo' and not state and answered == 0:
         # order matching failed: count the answers in the window, no latency figures
         answered = sum(1 for t in received if stamps[0] <= t <= stamps[-1] + 300_000_000)
-    result = RunResult(node=kind, rate=rate, sent=len(stamps), received=answered,
+    result = RunResult(node=node, rate=rate, sent=len(stamps), received=answered,
                        latencies_ns=latencies,
                        cpu_percent=100.0 * src['node_cpu'] / src['wall'],
                        source_cpu_percent=100.0 * src['source_cpu'] / src['wall'],
@@ -270,7 +279,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument('--seconds-1k', type=float, default=60.0,
                         help='measured window at rates of 100 Hz and above [s]')
     parser.add_argument('--nodes', nargs=2, default=['controller', 'echo'],
-                        metavar=('A', 'B'), help='the pair: controller | echo')
+                        metavar=('A', 'B'),
+                        help='the pair: controller | echo, each optionally @single or @events '
+                             '(that executor instead of the node\'s own)')
     parser.add_argument('--no-state', action='store_true',
                         help='do not subscribe to the controller\'s ~/state (match commands '
                              'by order: latency only for runs without a dropped sample)')
@@ -286,10 +297,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         seconds = args.seconds_20 if rate < 100 else args.seconds_1k
         for pair in range(args.pairs):
             order = args.nodes if pair % 2 == 0 else args.nodes[::-1]
-            for kind in order:
-                r = run_once(kind, rate, seconds, state=not args.no_state)
+            for node in order:
+                r = run_once(node, rate, seconds, state=not args.no_state)
                 results.append(r)
-                print(f'  {kind:10s} {rate:6g} Hz pair {pair}: p50 {r.stats["p50"]:.3f} ms, '
+                print(f'  {node:17s} {rate:6g} Hz pair {pair}: p50 {r.stats["p50"]:.3f} ms, '
                       f'missed {r.missed}/{r.sent}', flush=True)
 
     rows = [[r.node, f'{r.rate:g}', f'{r.sent / r.rate:g}', r.sent, r.missed,

@@ -2,7 +2,8 @@
 The middleware floor: republish each force sample's value as ``current_command``.
 
 No computation, no parameters, same topics and QoS as ``controller``, and the
-same runner (so the same executor and spin loop).  Whatever latency this node
+same runner, executor and spin loop (``PER_SAMPLE_EXECUTOR``, or
+``SMA_EXECUTOR``).  Whatever latency this node
 shows is what DDS, rclpy and one Python callback cost; ``bench_latency.py``
 divides the controller's latency by it.  Run it as a plain Python process::
 
@@ -14,7 +15,7 @@ from std_msgs.msg import Float64
 
 from sma_control.rosutil import topics
 from sma_control.rosutil.qos import SENSOR_QOS
-from sma_control.rosutil.runner import main_for
+from sma_control.rosutil.runner import main_for, PER_SAMPLE_EXECUTOR
 
 PURPOSE = "Benchmark floor: republish each force sample's value as current_command."
 SPECS = ()   # no parameters
@@ -34,7 +35,7 @@ class EchoNode(Node):
         self._pub.publish(self._msg)
 
 
-main = main_for(EchoNode)
+main = main_for(EchoNode, executor=PER_SAMPLE_EXECUTOR)
 
 if __name__ == '__main__':
     main()

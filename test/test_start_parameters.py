@@ -16,7 +16,7 @@ from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters
 
 from ros_services import call_once, ParamClient
-from sma_control.rosutil import cli
+from sma_control.rosutil import cli, runner
 from sma_control.rosutil.node_process import executable_path, NodeProcess, RosTestNode
 
 pytestmark = pytest.mark.ros
@@ -105,6 +105,26 @@ def test_broken_ros_arguments_are_one_error_line(tmp_path):
     assert res.returncode == 2 and "Couldn't parse params file" in res.stderr
 
 
+def test_the_executor_is_the_nodes_own_unless_the_environment_names_one(monkeypatch):
+    monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
+    assert runner.executor_name(runner.PER_SAMPLE_EXECUTOR) == 'events'
+    assert runner.executor_name() == 'single'
+    monkeypatch.setenv(runner.EXECUTOR_ENV, 'single')
+    assert runner.executor_name(runner.PER_SAMPLE_EXECUTOR) == 'single'
+    monkeypatch.setenv(runner.EXECUTOR_ENV, '')
+    assert runner.executor_name('events') == 'events'
+
+
+@pytest.mark.parametrize('exe', ['controller', 'sim_plant', 'reference'])
+def test_an_unknown_executor_is_one_error_line(exe):
+    env = dict(os.environ, SMA_EXECUTOR='fast')
+    res = subprocess.run([executable_path(exe)], env=env, capture_output=True, text=True,
+                         timeout=30.0)
+    assert res.returncode == 2
+    assert res.stderr.strip() == (f"[{exe}] error: SMA_EXECUTOR must be one of single, "
+                                  "events, not 'fast'"), res.stderr
+
+
 def test_integers_for_doubles_are_taken_as_doubles():
     with NodeProcess('controller', ros_args=['-p', 'force_timeout:=2', '-p', 'poles:=[0, 1]',
                                              '-p', 'model.a1:=[-1]']) as bad, \
@@ -156,6 +176,16 @@ DESCRIBE_NAMES = {
     ParameterType.PARAMETER_DOUBLE_ARRAY: 'double array',
     ParameterType.PARAMETER_STRING_ARRAY: 'string array',
 }
+
+
+def test_the_executor_is_the_nodes_own_unless_the_environment_names_one(monkeypatch):
+    monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
+    assert runner.executor_name(runner.PER_SAMPLE_EXECUTOR) == 'events'
+    assert runner.executor_name() == 'single'
+    monkeypatch.setenv(runner.EXECUTOR_ENV, 'single')
+    assert runner.executor_name(runner.PER_SAMPLE_EXECUTOR) == 'single'
+    monkeypatch.setenv(runner.EXECUTOR_ENV, '')
+    assert runner.executor_name('events') == 'events'
 
 
 @pytest.mark.parametrize('exe', ['controller', 'sim_plant', 'reference'])

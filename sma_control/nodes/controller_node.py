@@ -43,7 +43,7 @@ from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WAR
 from sma_control.rosutil.params import (node_options, ParameterSet, ParamSpec, USE_SIM_TIME,
                                         Values)
 from sma_control.rosutil.qos import SENSOR_QOS
-from sma_control.rosutil.runner import main_for
+from sma_control.rosutil.runner import main_for, PER_SAMPLE_EXECUTOR
 
 #: ``~/state`` (std_msgs/Float64MultiArray) carries one row of ``STATE_FIELDS``
 #: per answered force sample; the same names are in ``layout.dim[0].label``.
@@ -369,4 +369,4 @@ class ControllerNode(Node):
         self._command_zero()
 
 
-main = main_for(ControllerNode)
+main = main_for(ControllerNode, executor=PER_SAMPLE_EXECUTOR)

@@ -12,6 +12,15 @@ that sets ``exit_requested`` (e.g. a lifecycle node finalized by its
 with the node's ``exit_code`` if it has one (``play`` sets 1 on a bag that
 cannot be read to its end).
 
+The executor: rclpy's ``SingleThreadedExecutor`` rebuilds its wait set in
+Python on every wake-up, a few hundred microseconds a sample on this
+project's machine; the nodes on the per-sample path (``controller``,
+``sim_plant``, ``hardware``) spin rclpy's C++ ``EventsExecutor`` instead
+(``main_for(..., executor=PER_SAMPLE_EXECUTOR)``; figures in
+docs/benchmarks.md).
+The environment variable ``SMA_EXECUTOR`` (``single`` or ``events``)
+overrides the choice for any node, to compare the two or to step back.
+
 The one-shot tools (``identify``, ``tune``) run once and exit with a status
 that says who refused: ``main_once_for(SomeNode, errors)`` builds the node
 (a ``OneShotNode``: its validated parameters and ``run()``), calls ``run()``
@@ -19,6 +28,7 @@ and maps the outcome to 0 (done), 1 (one of ``errors``: the data, a file or
 a peer refused), 2 (invalid parameters) or 130 (interrupted; nothing
 written), each error as one line.
 """
+import os
 import re
 import signal
 import sys
@@ -27,7 +37,8 @@ from typing import Callable, List, Optional, Sequence, Type, Union
 
 import rclpy
 import rclpy.logging
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -42,6 +53,12 @@ SIGNAL_LATENCY = 0.05
 EXIT_LINGER = 0.3
 #: exit status of a one-shot tool stopped by Ctrl-C (128 + SIGINT, as a shell reports it)
 EXIT_INTERRUPTED = 130
+#: the executors a node can spin, by the names ``main_for`` and ``SMA_EXECUTOR`` take
+EXECUTORS = {'single': SingleThreadedExecutor, 'events': EventsExecutor}
+#: environment variable that overrides every node's executor (``EXECUTORS``)
+EXECUTOR_ENV = 'SMA_EXECUTOR'
+#: the executor of the nodes that answer every sample (controller, sim_plant, hardware)
+PER_SAMPLE_EXECUTOR = 'events'
 
 
 #: rcl's logger: on bad arguments it logs 'Failed to parse global arguments' itself
@@ -75,11 +92,25 @@ def rcl_message(exc: Exception) -> str:
     return re.sub(r',? at \S+\.c:\d+', '', str(exc)).strip()
 
 
+def executor_name(default: str = 'single') -> str:
+    """Return the executor to spin: ``SMA_EXECUTOR`` if set, else ``default``."""
+    name = os.environ.get(EXECUTOR_ENV, '') or default
+    if name not in EXECUTORS:
+        raise ConfigurationError(f'{EXECUTOR_ENV} must be one of {", ".join(EXECUTORS)}, '
+                                 f'not {name!r}')
+    return name
+
+
 def run_node(factory: Callable[..., Union[Node, Sequence[Node]]],
-             args: Optional[List[str]] = None) -> int:
-    """Create the node (or nodes) from ``factory`` and spin until shutdown; return an exit code."""
+             args: Optional[List[str]] = None, executor: str = 'single') -> int:
+    """
+    Create the node (or nodes) from ``factory`` and spin until shutdown; return an exit code.
+
+    ``executor`` names the executor (``EXECUTORS``) unless ``SMA_EXECUTOR`` is set.
+    """
     argv = sys.argv if args is None else args
     try:
+        executor_class = EXECUTORS[executor_name(executor)]
         init_ros(argv, signal_handler_options=SignalHandlerOptions.NO)
     except ConfigurationError as exc:
         cli.print_error(str(exc), cli.executable_name(argv))
@@ -99,18 +130,18 @@ def run_node(factory: Callable[..., Union[Node, Sequence[Node]]],
     try:
         made = create_node(factory)
         nodes = list(made) if isinstance(made, (list, tuple)) else [made]
-        executor = SingleThreadedExecutor()
+        spinner: Executor = executor_class()
         for node in nodes:
             refuse_unknown_parameters(node)   # done already by a node's last ParameterSet
-            executor.add_node(node)
+            spinner.add_node(node)
         # spin_once with a short timeout so that a signal is acted on within
         # SIGNAL_LATENCY even when no callback is due.
         while not stop and rclpy.ok() and not _exit_requested():
-            executor.spin_once(timeout_sec=SIGNAL_LATENCY)
+            spinner.spin_once(timeout_sec=SIGNAL_LATENCY)
         if _exit_requested() and rclpy.ok():
             end = time.monotonic() + EXIT_LINGER
             while time.monotonic() < end:
-                executor.spin_once(timeout_sec=SIGNAL_LATENCY)
+                spinner.spin_once(timeout_sec=SIGNAL_LATENCY)
             code = max((getattr(n, 'exit_code', 0) for n in nodes), default=0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -131,19 +162,21 @@ def run_node(factory: Callable[..., Union[Node, Sequence[Node]]],
     return code
 
 
-def main_for(factory: Callable[..., Node]) -> Callable[[], None]:
+def main_for(factory: Callable[..., Node], executor: str = 'single') -> Callable[[], None]:
     """
-    Return a console-script ``main`` for ``factory``.
+    Return a console-script ``main`` for ``factory``, spun by ``executor`` (``EXECUTORS``).
 
     The factory's module must define ``PURPOSE`` and ``SPECS`` (``rosutil.cli``):
     they are its ``--help``.
     """
+    if executor not in EXECUTORS:
+        raise ValueError(f'unknown executor {executor!r}')
     module = sys.modules[factory.__module__]
     cli.module_convention(module)   # a missing PURPOSE/SPECS fails at import, in the tests
 
     def main() -> None:
         cli.exit_on_help(module.__name__)
-        sys.exit(run_node(factory))
+        sys.exit(run_node(factory, executor=executor))
     return main
 
 

@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from sma_control.rosutil.params import ParamSpec, Values
-from sma_control.rosutil.runner import main_for
+from sma_control.rosutil.runner import main_for, PER_SAMPLE_EXECUTOR
 from sma_hw.backends import DriverRig
 from sma_hw.calibration import Calibration
 from sma_hw.drivers import registry
@@ -148,4 +148,4 @@ class HardwareNode(RigNode):
         return response
 
 
-main = main_for(HardwareNode)
+main = main_for(HardwareNode, executor=PER_SAMPLE_EXECUTOR)

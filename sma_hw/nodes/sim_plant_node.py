@@ -38,7 +38,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sma_control.rosutil import topics
 from sma_control.rosutil.params import ParameterSet, ParamSpec, Values
 from sma_control.rosutil.qos import SENSOR_QOS
-from sma_control.rosutil.runner import ConfigurationError, main_for
+from sma_control.rosutil.runner import ConfigurationError, main_for, PER_SAMPLE_EXECUTOR
 from sma_hw.backends import SimulatedRig
 from sma_hw.nodes import wire_set
 from sma_hw.nodes.rig_node import common_specs, RigNode
@@ -327,4 +327,4 @@ def sim_plant_nodes():
     return wire_set.make_nodes(SimPlantNode)
 
 
-main = main_for(sim_plant_nodes)
+main = main_for(sim_plant_nodes, executor=PER_SAMPLE_EXECUTOR)
