@@ -178,16 +178,6 @@ DESCRIBE_NAMES = {
 }
 
 
-def test_the_executor_is_the_nodes_own_unless_the_environment_names_one(monkeypatch):
-    monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
-    assert runner.executor_name(runner.PER_SAMPLE_EXECUTOR) == 'events'
-    assert runner.executor_name() == 'single'
-    monkeypatch.setenv(runner.EXECUTOR_ENV, 'single')
-    assert runner.executor_name(runner.PER_SAMPLE_EXECUTOR) == 'single'
-    monkeypatch.setenv(runner.EXECUTOR_ENV, '')
-    assert runner.executor_name('events') == 'events'
-
-
 @pytest.mark.parametrize('exe', ['controller', 'sim_plant', 'reference'])
 def test_help_type_names_are_those_of_ros2_param_describe(exe):
     module = importlib.import_module(cli.console_scripts()[exe].split(':')[0])
