@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from lifecycle_msgs.msg import Transition
 import pytest
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 
@@ -29,6 +30,10 @@ WIRES = {'left_wire': ('paper_rig', 1, 6.0), 'right_wire': ('flexinol_ht', 2, 5.
 SAMPLES = 150
 SIM = {'lockstep': True, 'use_sim_time': True, 'autostart': False, 'lockstep_timeout': 5.0}
 
+#: the observer keeps every row and clock tick: a lockstep loop on the EventsExecutor can
+#: outrun this process's executor by more than SENSOR_QOS's 500 samples (on a loaded
+#: machine it lost a block of 71-81 rows: docs/reliability.md, "Known middleware behaviour")
+DEEP = QoSProfile(depth=50000)
 #: the columns of the controller's ~/state a trace keeps
 COLUMNS = [STATE_FIELDS.index(name) for name in ('stamp', 'force', 'command')]
 
@@ -70,12 +75,12 @@ def closed_loops(plant: NodeProcess, wires: List[str],
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     node.create_subscription(Clock, '/clock', lambda m: clocks.append(stamp_s(m.clock)),
-                             SENSOR_QOS)
+                             DEEP)
     references = {}
     for wire in wires:
         node.create_subscription(
             Float64MultiArray, f'/{wire}/controller/state',
-            lambda m, t=traces[wire]: t.append(tuple(m.data[i] for i in COLUMNS)), SENSOR_QOS)
+            lambda m, t=traces[wire]: t.append(tuple(m.data[i] for i in COLUMNS)), DEEP)
         references[wire] = node.create_publisher(Float64, f'/{wire}/reference', SENSOR_QOS)
     assert ros.spin_until(lambda: all(
         references[w].get_subscription_count() > 0
