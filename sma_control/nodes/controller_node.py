@@ -39,7 +39,7 @@ from sma_control.rosutil.diagnostics import DiagnosticsPublisher, ERROR, OK, WAR
 from sma_control.rosutil.params import (node_options, ParameterSet, ParamSpec, USE_SIM_TIME,
                                         Values)
 from sma_control.rosutil.qos import SENSOR_QOS
-from sma_control.rosutil.runner import main_for
+from sma_control.rosutil.runner import main_for, PER_SAMPLE_EXECUTOR
 
 #: ``~/state`` (std_msgs/Float64MultiArray) carries one ``StateRow`` per answered force
 #: sample; its field names (``STATE_FIELDS``) are in ``layout.dim[0].label``, comma
@@ -273,4 +273,4 @@ class ControllerNode(Node):
         self._command_zero()
 
 
-main = main_for(ControllerNode)
+main = main_for(ControllerNode, executor=PER_SAMPLE_EXECUTOR)
