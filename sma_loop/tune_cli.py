@@ -76,7 +76,7 @@ SPECS = [
               constraints='>= 0'),
     ParamSpec('workers', 0, 'processes for the sweep (0 = one per available core)',
               constraints='>= 0'),
-    # plant:=live (docs/tune.md#live)
+    # plant:=live (docs/tune.md, "tune -p plant:=live")
     ParamSpec('trial_base', 4.0, 'live: the rest level each trial starts at', unit='N'),
     ParamSpec('trial_levels', [8.0, 5.0, 6.5], 'live: the levels a trial steps through after '
               'its rest, up and down through the band', element_type=float, unit='N'),
