@@ -8,7 +8,8 @@ Wires the package was never tuned on: record, identify and control each, in one 
 Each wire is ``sma_loop.wire_trial.random_wire(seed, physics)`` for each
 physics family of ``--physics`` (the family's datasheet wire with its
 transformation temperatures, heat loss, preload, length and load-path
-stiffness, 1e3-4e5 N/m, drawn at random); each trial records ``excite -p design:=auto``
+stiffness, 1e3-4e5 N/m, drawn at random; rated ``wire_rating``: 0.4 A,
+or the least more at which the rig's heating watch answers); each trial records ``excite -p design:=auto``
 twice (seeds 0 and 1), identifies ``model:=auto`` on the first validated on
 the second, and runs the linear, TVP and hysteresis controllers identify
 would write on the demo's shapes scaled to the wire's range, and on
@@ -84,9 +85,9 @@ def main() -> None:
     families = [f for f in args.physics.split(',') if f]
     results: List[TrialResult] = []
     stopped: List[str] = []
-    print('| wire | physics | k N/m | range N | gap N | R_T^2 linear | R_T^2 tvp | '
+    print('| wire | physics | k N/m | rated A | range N | gap N | R_T^2 linear | R_T^2 tvp | '
           'R_T^2 hysteresis | auto writes | refused | s |')
-    print('|---|---|---:|---|---:|---:|---:|---:|---|---|---:|')
+    print('|---|---|---:|---:|---|---:|---:|---:|---:|---|---|---:|')
     drawn = [(f, s) for f in families
              for s in range(args.first_seed, args.first_seed + args.wires)]
     named = [(None, name) for name in args.presets.split(',') if name]
@@ -103,7 +104,7 @@ def main() -> None:
             stopped.append(f'{wire.name} ({physics}, k {wire.params.series_stiffness:.3g}'
                            f' N/m): {exc}')
             print(f'| {wire.name} | {physics} | {wire.params.series_stiffness:.3g} | '
-                  f'stopped: {exc} |', flush=True)
+                  f'{wire.max_current:.2f} | stopped: {exc} |', flush=True)
             continue
         elapsed = time.perf_counter() - start
         results.append(result)
@@ -112,6 +113,7 @@ def main() -> None:
                           if why.startswith('refused')})
         print(f'| {result.wire.name} | {physics} | '
               f'{result.wire.params.series_stiffness:.3g} | '
+              f'{result.wire.max_current:.2f} | '
               f'{result.span[0]:.2f}–{result.span[1]:.2f} | '
               f'{_gap(result):.2f} | '
               + ' | '.join(_f(comp.results[k].validation_rt2, '{:.4f}')

@@ -23,7 +23,7 @@ the package's own code and defaults, only without DDS:
 
 Everything is seeded: a trial is a function of its wire and its seed.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
@@ -33,6 +33,7 @@ from sma_control.core.gains import PAPER_POLES
 from sma_control.ident.experiment import Experiment, ExperimentPlan
 from sma_control.ident.excitation import PrsDesign
 from sma_control.ident.model_kinds import Comparison, compare
+from sma_control.ident.staircase import StaircaseDesign
 from sma_control.report import Score, score
 from sma_control.trajectories import Trajectory, Waveform
 from sma_hw.plant.characterize import settle
@@ -57,11 +58,19 @@ LOAD_CELL_RANGE = (1.2e5, 4.0e5)
 STAIR_BELOW = 0.875
 #: what ``random_wire`` can draw the load path from
 LOAD_PATHS = ('any', 'load_cell')
-#: A, the rated current of every trial wire (the datasheet's for 0.008 in, as the presets)
+#: A, the datasheet's rated current for 0.008 in, as the presets: the least a trial wire
+#: is rated (``wire_rating``), and the rating of every wire it heats enough
 MAX_CURRENT = 0.4
-#: N, the least force a trial wire must add to its preload at MAX_CURRENT (else it is redrawn)
+#: A, the steps in which a wire's rating is raised above MAX_CURRENT, and the most it gets
+#: (1.5 x the datasheet's; a wire needing more is redrawn)
+RATING_STEP = 0.01
+RATING_MAX = 0.6
+#: the rig's derivation of heating_timeout (docs/safety.md): a healthy wire's rise from
+#: cold at the watch's threshold current, with half as much again, fits inside the timeout
+RISE_MARGIN = 1.5
+#: N, the least force a trial wire must add to its preload at its rating (else it is redrawn)
 MIN_SPAN = 3.0
-#: N, the most a trial wire may pull at MAX_CURRENT: 13 N leaves room under the rig's
+#: N, the most a trial wire may pull at its rating: 13 N leaves room under the rig's
 #: default overload limit (``SafetyConfig.max_force``, 15 N) for noise and overshoot
 MAX_TOP = 13.0
 #: the share of the wire's span the references stay in: clear of the preload and the top
@@ -105,6 +114,20 @@ class TrialWire:
         """Return the wire's physical constants."""
         return preset(self.base, **dict(self.overrides))
 
+    @property
+    def max_current(self) -> float:
+        """Return the wire's rated current [A]: the rig's, the excite's and the controller's."""
+        return self.params.max_current
+
+    @property
+    def safety(self) -> SafetyConfig:
+        """Return the rig's safety rules for this wire (the defaults at its rating)."""
+        return SafetyConfig(max_current=self.max_current)
+
+    def plant(self, seed: int) -> WirePlant:
+        """Return the wire behind the rig's rules at its rating (not started)."""
+        return WirePlant(self.base, seed=seed, overrides=self.overrides, safety=self.safety)
+
 
 def random_wire(seed: int, physics: str = 'cosine', load_path: str = 'any') -> TrialWire:
     """
@@ -112,14 +135,22 @@ def random_wire(seed: int, physics: str = 'cosine', load_path: str = 'any') -> T
 
     ``load_path``: ``any`` draws the stiffness log-uniform over
     ``STIFFNESS_RANGE``; ``load_cell`` uniform over ``LOAD_CELL_RANGE`` (the
-    earlier draw: with ``physics='cosine'`` the same wires as before).
+    earlier draw, all at MAX_CURRENT: with ``physics='cosine'`` the same wires
+    as before, for the figures measured on them).
 
-    Usable: a valid parameter set whose force at ``MAX_CURRENT`` (heating
-    branch, settled) exceeds its preload by ``MIN_SPAN`` and stays below
-    ``MAX_TOP``, and that answers the rig's heating watch (``answers``).  On
-    a soft load path the force a transformation can make is about k eps_L L
-    (1e3 N/m, 0.18 m: 7.2 N), so a soft wire is usable when it transforms
-    far enough within ``MAX_CURRENT`` and stays under the top.
+    Rated (``any``): every wire is rated ``wire_rating`` (the datasheet's
+    0.4 A, or more for a wire that 0.4 A barely heats): the rig's heating watch
+    assumes that its threshold current, ``heating_fraction`` of the rating,
+    makes a healthy wire pull; a rig whose rating does not is one no user
+    runs, and its own excite stops on its own safety rule.
+
+    Usable: a valid parameter set with a rating at most ``RATING_MAX``, whose
+    force at its rating (heating branch, settled) exceeds its preload by
+    ``MIN_SPAN`` and stays below ``MAX_TOP``, and that answers the rig's
+    heating watch (``answers``).  On a soft load path the force a
+    transformation can make is about k eps_L L (1e3 N/m, 0.18 m: 7.2 N), so
+    a soft wire is usable when it transforms far enough within its rating
+    and stays under the top.
     """
     if physics not in BASE_PRESETS:
         raise ValueError(f'unknown physics {physics!r}; choose one of: '
@@ -149,6 +180,15 @@ def random_wire(seed: int, physics: str = 'cosine', load_path: str = 'any') -> T
         }
         overrides = {k: float(round(v, 4)) for k, v in overrides.items()}
         prefix = 'wire' if physics == 'cosine' else physics
+        try:
+            rating = (MAX_CURRENT if load_path == 'load_cell' else
+                      wire_rating(preset(BASE_PRESETS[physics], **overrides), physics))
+        except ValueError:
+            continue
+        if rating is None:
+            continue
+        if rating > MAX_CURRENT:          # else the overrides are as the draw made them
+            overrides['max_current'] = rating
         wire = TrialWire(f'{prefix}_{seed}', overrides, seed, physics)
         try:
             low, high = force_span(wire.params, physics)
@@ -159,7 +199,45 @@ def random_wire(seed: int, physics: str = 'cosine', load_path: str = 'any') -> T
     raise TrialError(f'no usable wire drawn in 100 tries from seed {seed}')
 
 
-def answers(wire: TrialWire, safety: SafetyConfig = SafetyConfig()) -> bool:
+def rise_time(params: WireParams, physics: str, current: float, seconds: float,
+              min_rise: float) -> float:
+    """Return how long [s] a cold wire held at ``current`` takes to pull ``min_rise`` (inf)."""
+    model = make_wire(physics, params)
+    rest = settle(model, 0.0, 10.0)
+    dt = 0.05
+    for k in range(1, int(round(seconds / dt)) + 1):
+        model.step(current, dt)
+        if model.tension >= rest + min_rise:
+            return k * dt
+    return math.inf
+
+
+def wire_rating(params: WireParams, physics: str = 'cosine',
+                safety: SafetyConfig = SafetyConfig()) -> Optional[float]:
+    """
+    Return the wire's rated current [A]: MAX_CURRENT, or the least more that heats it enough.
+
+    Enough is the premise of the rig's heating watch, as docs/safety.md
+    derives its timeout: a cold wire held at the threshold
+    (``heating_fraction`` of the rating) pulls ``heating_min_rise`` within
+    ``heating_timeout / RISE_MARGIN`` (the datasheet wire ``flexinol_ht`` at
+    0.4 A: 12.7 s of 13.3 s).  A real rig's rated current heats its wire well
+    past A_f; a wire that 0.9 x 0.4 A leaves below its A_s under the preload
+    (the force never moves, as on a slack wire) is rated higher, in
+    ``RATING_STEP``.  None if even ``RATING_MAX`` is not enough.
+    """
+    fraction, bound = safety.heating_fraction, safety.heating_timeout / RISE_MARGIN
+    steps = int(round((RATING_MAX - MAX_CURRENT) / RATING_STEP))
+    for n in range(steps + 1):
+        rating = round(MAX_CURRENT + n * RATING_STEP, 4)
+        probe = replace(params, max_current=rating)
+        if rise_time(probe, physics, fraction * rating, bound,
+                     safety.heating_min_rise) <= bound:
+            return rating
+    return None
+
+
+def answers(wire: TrialWire, safety: Optional[SafetyConfig] = None) -> bool:
     """
     Return whether the wire answers the rig's heating watch on excite's staircase.
 
@@ -169,19 +247,23 @@ def answers(wire: TrialWire, safety: SafetyConfig = SafetyConfig()) -> bool:
     ``heating_timeout`` of the top stair the force must rise more than
     ``heating_min_rise`` above the rest force, or the rig stops excite.  A
     wire can pass this and still be stopped later, by a PRS level that
-    excite puts between the threshold and the top: ``run_trial`` raises
-    ``TrialError`` then.
+    excite puts between the threshold and the top (``wire_rating`` rates a
+    wire so that its threshold answers): ``run_trial`` raises ``TrialError``
+    then.  ``safety``: the rig's rules, by default the defaults at the wire's
+    rating.
     """
+    safety = safety or wire.safety
+    rating = safety.max_current
     model = make_wire(wire.physics, wire.params)
     rest = settle(model, 0.0, 10.0)
-    settle(model, STAIR_BELOW * MAX_CURRENT, 30.0)
-    return settle(model, MAX_CURRENT, safety.heating_timeout) > rest + safety.heating_min_rise
+    settle(model, STAIR_BELOW * rating, 30.0)
+    return settle(model, rating, safety.heating_timeout) > rest + safety.heating_min_rise
 
 
 def force_span(params: WireParams, physics: str = 'cosine') -> Tuple[float, float]:
-    """Return the settled force [N] at 0 A and at ``MAX_CURRENT`` from cold (heating branch)."""
+    """Return the settled force [N] at 0 A and at the rating (``params.max_current``) from cold."""
     wire = make_wire(physics, params)
-    return settle(wire, 0.0, 10.0), settle(wire, MAX_CURRENT, 60.0)
+    return settle(wire, 0.0, 10.0), settle(wire, params.max_current, 60.0)
 
 
 def wire_trajectories(low: float, high: float) -> Dict[str, Trajectory]:
@@ -234,9 +316,11 @@ class Recording:
 def record(wire: TrialWire, seed: int, sample_rate: float = SAMPLE_RATE) -> Recording:
     """Run ``excite -p design:=auto`` (seed ``seed``) on the wire, paced by its samples."""
     plan = ExperimentPlan(design='auto', prs=PrsDesign(sample_rate=sample_rate, seed=seed),
-                          max_current=MAX_CURRENT)
+                          staircase=StaircaseDesign(max_current=wire.max_current,
+                                                    sample_rate=sample_rate),
+                          max_current=wire.max_current)
     experiment = Experiment(plan)
-    plant = WirePlant(wire.base, seed=wire.seed * 1000 + seed, overrides=wire.overrides)
+    plant = wire.plant(seed=wire.seed * 1000 + seed)
     plant.start()
     period_ns = int(round(1e9 / sample_rate))
     forces: List[float] = []
@@ -275,11 +359,11 @@ class TrialResult:
     holds: Dict[str, List[Hold]] = field(default_factory=dict)   # per kind: the holds run
 
 
-def controller_parameters(comparison: Comparison, kind: str,
-                          span: Tuple[float, float]) -> Dict[str, object]:
+def controller_parameters(comparison: Comparison, kind: str, span: Tuple[float, float],
+                          max_current: float = MAX_CURRENT) -> Dict[str, object]:
     """Return a controller's parameters: identify's file for ``kind``, the rig's limits."""
     return {**comparison.results[kind].model.file_parameters(POLES),
-            'max_current': MAX_CURRENT, 'current_limits': [0.0, MAX_CURRENT],
+            'max_current': max_current, 'current_limits': [0.0, max_current],
             'reference_limits': [0.0, math.ceil(span[1] + 1.0)]}
 
 
@@ -306,14 +390,14 @@ def run_trial(wire: TrialWire, controllers: Sequence[str] = CONTROLLERS,
     for kind in controllers:
         try:
             controller = LoopController.from_parameters(
-                {**controller_parameters(comparison, kind, span),
+                {**controller_parameters(comparison, kind, span, wire.max_current),
                  **(overrides or {}).get(kind, {})})
         except ValueError as exc:      # identify's model is unusable for this law
             failures.update({(kind, name): f'refused: {exc}' for name in names})
             continue
         for name in names:
             trajectory = chosen[name]
-            plant = WirePlant(wire.base, seed=wire.seed * 1000 + 7, overrides=wire.overrides)
+            plant = wire.plant(seed=wire.seed * 1000 + 7)
             run = run_loop(controller, plant, trajectory.waveform, trajectory.duration,
                            sample_rate=1.0 / fit.period)
             faults += run.control_faults

@@ -14,13 +14,15 @@ import math
 import numpy as np
 import pytest
 
+from sma_hw.plant.presets import preset
+from sma_hw.safety import SafetyConfig
 from sma_loop import wire_trial
 from sma_loop.wire_trial import (MAX_CURRENT, MAX_TOP, MIN_SPAN, random_wire, record,
                                  run_trial, TrialError, TrialWire, wire_trajectories)
 
-#: wires drawn for the tests (physics, seed): a load cell's (1.15e5 N/m; wire_7's linear fit
-#: has b1 < 0: the controller refuses it) and a compliant fixture's of the sublayer family
-#: (1.12e4 N/m)
+#: wires drawn for the tests (physics, seed): a load cell's (1.15e5 N/m, rated 0.4 A; wire_7's
+#: linear fit has b1 < 0: the controller refuses it) and a compliant fixture's of the sublayer
+#: family (4.61e4 N/m, rated 0.42 A)
 WIRES = (('cosine', 7), ('sublayer', 1))
 
 
@@ -51,14 +53,44 @@ def test_wires_are_drawn_reproducibly_inside_their_bounds():
     assert random_wire(2, load_path='load_cell').overrides['series_stiffness'] == 135441.0557
 
 
-@pytest.mark.xfail(strict=True, raises=TrialError,
-                   reason='a known failure: on this bias-spring wire (1.39e3 N/m, band at the top '
-                   "of the rating) excite design:=auto puts PRS levels where the rig's heating "
-                   'watch stops it (heating without effect at 0.36 A); docs/simulated-wire.md')
-def test_excite_runs_on_a_soft_wire_whose_band_is_at_the_top_of_the_rating():
+def test_every_drawn_wire_is_rated_so_that_the_rigs_heating_watch_sees_it_answer():
+    # the watch's premise (docs/safety.md): a cold healthy wire held at the threshold,
+    # heating_fraction of the rating, pulls heating_min_rise within heating_timeout / 1.5
+    safety = SafetyConfig()
+    bound = safety.heating_timeout / wire_trial.RISE_MARGIN
+    for physics in ('cosine', 'sublayer'):
+        for seed in range(1, 9):
+            wire = random_wire(seed, physics)
+            assert MAX_CURRENT <= wire.max_current <= wire_trial.RATING_MAX
+            assert wire.safety.max_current == wire.max_current
+            rise = wire_trial.rise_time(wire.params, physics,
+                                        safety.heating_fraction * wire.max_current, bound,
+                                        safety.heating_min_rise)
+            assert rise <= bound, (wire.name, wire.max_current, rise)
+    # the datasheet wire keeps the datasheet's rating (12.7 s of 13.3 s at 0.36 A) ...
+    assert wire_trial.wire_rating(preset('flexinol_ht')) == MAX_CURRENT
+    assert wire_trial.wire_rating(preset('sublayer_ht'), 'sublayer') == MAX_CURRENT
+    # ... and the load-cell draw stays the earlier one, all at the datasheet's rating
+    for seed in range(1, 9):
+        wire = random_wire(seed, load_path='load_cell')
+        assert 'max_current' not in wire.overrides and wire.max_current == MAX_CURRENT
+
+
+def test_excite_runs_on_a_soft_wire_that_0_4_a_barely_heats_at_its_rating():
     wire = random_wire(2)
     assert wire.overrides['series_stiffness'] < 2e3 and wire_trial.answers(wire)
-    record(wire, seed=0)
+    assert wire.max_current == pytest.approx(0.42)
+    rec = record(wire, seed=0)
+    force, current = rec.main_part()
+    assert len(force) > 1000 and force.max() - force.min() > 3.0
+    assert rec.current.max() == pytest.approx(0.42)
+    # the same wire rated 0.4 A: 0.36 A leaves it below A_s under its preload (the force
+    # never moves, as on a slack wire), and the rig's watch stops excite at a PRS level there
+    at_datasheet = TrialWire(wire.name, {k: v for k, v in wire.overrides.items()
+                                         if k != 'max_current'}, wire.seed, wire.physics)
+    assert at_datasheet.max_current == MAX_CURRENT
+    with pytest.raises(TrialError, match=r'heating without effect: 0\.36 A for 20\.0 s'):
+        record(at_datasheet, seed=0)
 
 
 def test_excite_runs_on_the_bias_spring_preset():
@@ -96,7 +128,7 @@ def test_auto_writes_the_hysteresis_model_and_it_predicts_a_second_recording(tri
 
 
 def test_no_run_commands_more_than_the_rated_current_or_faults(trial):
-    assert trial.peak_current <= MAX_CURRENT
+    assert trial.peak_current <= trial.wire.max_current
     assert trial.control_faults == 0
     assert not [why for why in trial.failures.values() if not why.startswith('refused')]
 
