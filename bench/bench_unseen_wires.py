@@ -9,8 +9,8 @@ Each wire is ``sma_loop.wire_trial.random_wire(seed, physics)`` for each
 physics family of ``--physics`` (the family's datasheet wire with its
 transformation temperatures, heat loss, preload, length and load-path
 stiffness, 1e3-4e5 N/m, drawn at random; rated ``wire_rating``: 0.4 A,
-or the least more at which the rig's heating watch answers); each trial records ``excite -p design:=auto``
-twice (seeds 0 and 1), identifies ``model:=auto`` on the first validated on
+or the least more at which the rig's heating watch answers); each trial
+records ``excite -p design:=auto`` twice (seeds 0 and 1), identifies ``model:=auto`` on the first validated on
 the second, and runs the linear, TVP and hysteresis controllers identify
 would write on the demo's shapes scaled to the wire's range, and on
 ``holds`` (the issue-19 reference 4 -> 8 -> 5 -> 6.5 N mapped onto the
@@ -42,8 +42,10 @@ from sma_loop.wire_trial import (CONTROLLERS, LOAD_PATHS, random_wire, run_trial
 
 
 def _gap(result: TrialResult) -> float:
-    heating, cooling = branch_sweep(result.wire.params, seconds=40.0,
-                                    physics=result.wire.physics)
+    rating = result.wire.max_current        # 16 stairs of 0.025 A for a 0.4 A wire
+    heating, cooling = branch_sweep(result.wire.params,
+                                    tuple(round(rating * k / 16, 4) for k in range(17)),
+                                    seconds=40.0, physics=result.wire.physics)
     return max(abs(h - c) for h, c in zip(heating, cooling))
 
 
