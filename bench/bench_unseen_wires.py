@@ -12,7 +12,8 @@ stiffness, 1e3-4e5 N/m, drawn at random; rated ``wire_rating``: 0.4 A,
 or the least more at which the rig's heating watch answers); each trial
 records ``excite -p design:=auto`` twice (seeds 0 and 1), identifies
 ``model:=auto`` on the first validated on the second, and runs the
-linear, TVP and hysteresis controllers identify would write on the demo's shapes scaled to the wire's range, and on
+linear, TVP and hysteresis controllers identify would write on the demo's
+shapes scaled to the wire's range, and on
 ``holds`` (the issue-19 reference 4 -> 8 -> 5 -> 6.5 N mapped onto the
 wire's range, 60 s a level).  Prints one row per wire (family,
 stiffness, range, hysteresis gap, validation R_T^2 of each kind, the kind
