@@ -8,10 +8,12 @@ Wires the package was never tuned on: record, identify and control each, in one 
 Each wire is ``sma_loop.wire_trial.random_wire(seed, physics)`` for each
 physics family of ``--physics`` (the family's datasheet wire with its
 transformation temperatures, heat loss, preload, length and load-path
-stiffness, 1e3-4e5 N/m, drawn at random); each trial records ``excite -p design:=auto``
-twice (seeds 0 and 1), identifies ``model:=auto`` on the first validated on
-the second, and runs the linear, TVP and hysteresis controllers identify
-would write on the demo's shapes scaled to the wire's range, and on
+stiffness, 1e3-4e5 N/m, drawn at random; rated ``wire_rating``: 0.4 A,
+or the least more at which the rig's heating watch answers); each trial
+records ``excite -p design:=auto`` twice (seeds 0 and 1), identifies
+``model:=auto`` on the first validated on the second, and runs the
+linear, TVP and hysteresis controllers identify would write on the demo's
+shapes scaled to the wire's range, and on
 ``holds`` (the issue-19 reference 4 -> 8 -> 5 -> 6.5 N mapped onto the
 wire's range, 60 s a level).  Prints one row per wire (family,
 stiffness, range, hysteresis gap, validation R_T^2 of each kind, the kind
@@ -41,8 +43,10 @@ from sma_loop.wire_trial import (CONTROLLERS, LOAD_PATHS, random_wire, run_trial
 
 
 def _gap(result: TrialResult) -> float:
-    heating, cooling = branch_sweep(result.wire.params, seconds=40.0,
-                                    physics=result.wire.physics)
+    rating = result.wire.max_current        # 16 stairs of 0.025 A for a 0.4 A wire
+    heating, cooling = branch_sweep(result.wire.params,
+                                    tuple(round(rating * k / 16, 4) for k in range(17)),
+                                    seconds=40.0, physics=result.wire.physics)
     return max(abs(h - c) for h, c in zip(heating, cooling))
 
 
@@ -84,9 +88,9 @@ def main() -> None:
     families = [f for f in args.physics.split(',') if f]
     results: List[TrialResult] = []
     stopped: List[str] = []
-    print('| wire | physics | k N/m | range N | gap N | R_T^2 linear | R_T^2 tvp | '
+    print('| wire | physics | k N/m | rated A | range N | gap N | R_T^2 linear | R_T^2 tvp | '
           'R_T^2 hysteresis | auto writes | refused | s |')
-    print('|---|---|---:|---|---:|---:|---:|---:|---|---|---:|')
+    print('|---|---|---:|---:|---|---:|---:|---:|---:|---|---|---:|')
     drawn = [(f, s) for f in families
              for s in range(args.first_seed, args.first_seed + args.wires)]
     named = [(None, name) for name in args.presets.split(',') if name]
@@ -103,7 +107,7 @@ def main() -> None:
             stopped.append(f'{wire.name} ({physics}, k {wire.params.series_stiffness:.3g}'
                            f' N/m): {exc}')
             print(f'| {wire.name} | {physics} | {wire.params.series_stiffness:.3g} | '
-                  f'stopped: {exc} |', flush=True)
+                  f'{wire.max_current:.2f} | stopped: {exc} |', flush=True)
             continue
         elapsed = time.perf_counter() - start
         results.append(result)
@@ -112,6 +116,7 @@ def main() -> None:
                           if why.startswith('refused')})
         print(f'| {result.wire.name} | {physics} | '
               f'{result.wire.params.series_stiffness:.3g} | '
+              f'{result.wire.max_current:.2f} | '
               f'{result.span[0]:.2f}–{result.span[1]:.2f} | '
               f'{_gap(result):.2f} | '
               + ' | '.join(_f(comp.results[k].validation_rt2, '{:.4f}')
