@@ -2,7 +2,11 @@
 A sweep of controller candidates on the in-process closed loop: run, score, rank.
 
 A candidate is the start file with other poles (and, where asked, another
-``error_deadband`` or ``feedforward``); its model entries never change.
+``error_deadband`` or ``feedforward``); its model entries never change.  A
+``pi`` candidate is the fixed-gain kind instead (``pi_control.py``): a
+``kp`` x ``ki`` grid, log-spaced over the ``tune_span`` of the pi kind's own
+schema rows, run on the same plant (with ``plant:=model`` the start file's
+model: a pi law has none of its own).
 Each candidate runs the whole trajectory on the engine
 (:mod:`sma_loop.engine`) and is scored by :func:`sma_control.report.score`
 (IAE from the end of the warm-up, step overshoot and settling) against the
@@ -26,6 +30,8 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 
 import numpy as np
 
+from sma_control.core.parameters import parse
+from sma_control.core.pi_control import KIND as PI_KIND, PI
 from sma_control.report import Score, score, Trace
 from sma_control.trajectories import paper_trajectories, Trajectory
 from sma_hw.plant.presets import PRESETS, SUBLAYER_PRESETS
@@ -46,20 +52,47 @@ Progress = Callable[[int, int], None]
 
 @dataclass(frozen=True)
 class Candidate:
-    """The controller options a sweep varies."""
+    """
+    The controller options a sweep varies: poles of the start file's kind, or a pi law's gains.
 
-    poles: Tuple[float, float]
+    ``kind`` '' keeps the start file's kind (its model, these poles);
+    ``PI_KIND`` is the fixed-gain kind with ``gains`` (kp [A/N], ki
+    [A/(N s)]) and no poles.  The period ki is integrated over is the
+    loop's, not the candidate's (``pi_sample_time``).
+    """
+
+    poles: Tuple[float, ...]
     error_deadband: float
     feedforward: bool
+    kind: str = ''
+    gains: Tuple[float, ...] = ()
+
+    @property
+    def is_pi(self) -> bool:
+        """Return True for a fixed-gain pi candidate."""
+        return self.kind == PI_KIND
 
     def parameters(self) -> Dict[str, Any]:
-        """Return the controller parameters this candidate sets."""
+        """Return the controller parameters this candidate sets (a pi one: its kind too)."""
+        if self.is_pi:
+            return {'model.kind': PI_KIND, 'kp': float(self.gains[0]),
+                    'ki': float(self.gains[1]), 'error_deadband': float(self.error_deadband),
+                    'feedforward': False}
         return {'poles': [float(p) for p in self.poles],
                 'error_deadband': float(self.error_deadband),
                 'feedforward': bool(self.feedforward)}
 
+    def setting(self) -> str:
+        """Return the poles ``[a, b]``, or ``pi kp .. ki ..`` (the report's first column)."""
+        if self.is_pi:
+            return f'pi kp {self.gains[0]:.3g} ki {self.gains[1]:.3g}'
+        return f'[{self.poles[0]:.3g}, {self.poles[1]:.3g}]'
+
     def label(self) -> str:
-        """Return a short name: poles, deadband, feedforward."""
+        """Return a short name: poles (or pi gains), deadband, feedforward."""
+        if self.is_pi:
+            return (f'pi kp {self.gains[0]:.3g} A/N ki {self.gains[1]:.3g} A/(N s) deadband '
+                    f'{self.error_deadband:g} N')
         return (f'poles [{self.poles[0]:.3g}, {self.poles[1]:.3g}] deadband '
                 f'{self.error_deadband:g} N' + (' feedforward' if self.feedforward else ''))
 
@@ -75,8 +108,8 @@ class SweepSetup:
     max_overshoot: float = 0.0      # %, worst step; 0 = no constraint
     max_settling_time: float = 0.0  # s, slowest step; 0 = no constraint
     #: A, largest current swing p-p in the second half of any hold (hunting ages a wire;
-    #: docs/hysteresis-control.md#why-it-hunts); 0 = no constraint (tune's parameter is
-    #: not wired yet: off by default, see docs/tune.md)
+    #: docs/hysteresis-control.md#why-it-hunts); 0 = no constraint (tune's
+    #: ``max_current_swing`` sets it, on by default: docs/tune.md)
     max_current_swing: float = 0.0
 
 
@@ -118,6 +151,59 @@ def candidates(points: int, deadbands: Sequence[float],
             for i, a in enumerate(grid) for b in grid[i:]]
 
 
+def gain_span(name: str) -> Tuple[float, float]:
+    """Return the span [lo, hi] tune searches gain ``name`` of the pi kind over (its row's)."""
+    for row in PI.option_rows:
+        if row.name == name and row.tune_span is not None:
+            return row.tune_span
+    raise KeyError(f'the pi kind has no searched gain {name!r}')
+
+
+def gain_grid(name: str, points: int) -> List[float]:
+    """
+    Return ``points`` values of pi gain ``name`` log-spaced over its ``tune_span``, ends in.
+
+    Log-spaced because a gain matters by its ratio: kp 0.01 and 0.02 A/N
+    differ as much as 0.1 and 0.2.  One point: the span's geometric middle.
+    """
+    if points < 1:
+        raise ValueError(f'a gain grid needs at least 1 point per axis, got {points}')
+    lo, hi = gain_span(name)
+    if points == 1:
+        return [math.sqrt(lo * hi)]
+    return [float(lo * (hi / lo) ** (i / (points - 1))) for i in range(points)]
+
+
+def pi_candidates(points: int, deadbands: Sequence[float]) -> List[Candidate]:
+    """Return the fixed-gain candidates: a ``points`` x ``points`` kp x ki grid x deadbands."""
+    if points == 0:
+        return []
+    return [Candidate((), d, False, PI_KIND, (kp, ki))
+            for d in dict.fromkeys(float(d) for d in deadbands)
+            for kp in gain_grid('kp', points) for ki in gain_grid('ki', points)]
+
+
+def pi_sample_time(values: Mapping[str, Any], period: float) -> float:
+    """
+    Return the period [s] a pi candidate integrates ki over: the file's, else ``period``.
+
+    A hysteresis (or pi) file states its ``model.sample_time``; a tvp file
+    does not (its comment says the rate), so the loop's own period is used:
+    the engine's 1/SAMPLE_RATE, or the live controller's force period.
+    """
+    ts = values.get('model.sample_time', 0.0)
+    return float(ts) if isinstance(ts, (int, float)) and ts > 0.0 else float(period)
+
+
+def candidate_values(controller: Mapping[str, Any], candidate: Candidate,
+                     period: float = 1.0 / SAMPLE_RATE) -> Dict[str, Any]:
+    """Return the whole set a candidate runs: the start file's, the candidate's over it."""
+    params = dict(controller, **candidate.parameters())
+    if candidate.is_pi:
+        params['model.sample_time'] = pi_sample_time(controller, period)
+    return params
+
+
 def validate_setup(setup: SweepSetup) -> Optional[str]:
     """Return why ``setup`` cannot be swept, or None."""
     if setup.plant not in PLANTS:
@@ -140,10 +226,21 @@ def trajectory_named(name: str) -> Trajectory:
     return known[name]
 
 
-def make_plant(name: str, loop: LoopController, seed: int) -> Plant:
-    """Return the plant ``name``: a simulator preset, or the controller's own model."""
+def make_plant(name: str, controller: Mapping[str, Any], seed: int) -> Plant:
+    """
+    Return the plant ``name``: a simulator preset, or the start file's own model.
+
+    The start file's (``controller``), not the candidate's: a pi candidate
+    has no model, and every candidate must meet the same plant.
+    """
     if name == MODEL_PLANT:
-        return ModelPlant(loop.config.model)
+        parsed = parse(controller)
+        model = getattr(getattr(parsed, 'law', None), 'model', None)
+        if model is None:
+            raise ValueError(f"plant:=model runs the params_file's own model, and a "
+                             f"{controller.get('model.kind')} file has none: choose a "
+                             f'simulator preset')
+        return ModelPlant(model)
     return WirePlant(name, seed)
 
 
@@ -201,15 +298,16 @@ def run_candidate(setup: SweepSetup, candidate: Candidate,
 
     ``bag``: also write the run there as a rosbag2 bag (``sma_loop.run_bag``).
     """
-    params = dict(setup.controller, **candidate.parameters())
+    params = candidate_values(setup.controller, candidate)
     try:
         loop = LoopController.from_parameters(params)
     except ValueError as exc:
         return Outcome(candidate, failure=f'refused: {exc}'), None
     trajectory = setup.trajectory
+    plant = make_plant(setup.plant, setup.controller, setup.seed)
     run_bag = RunBag(bag) if bag else None
     try:
-        result = run_loop(loop, make_plant(setup.plant, loop, setup.seed), trajectory.waveform,
+        result = run_loop(loop, plant, trajectory.waveform,
                           trajectory.duration, bag=run_bag)
     finally:
         if run_bag is not None:

@@ -19,8 +19,10 @@ import shutil
 from typing import Any, Dict, List, Optional
 
 
+from sma_control.core.controller_kinds import KINDS
 from sma_control.core.parameters import (DEFAULTS, law_entries, ParamsFileError,
                                          read_controller_file)
+from sma_control.core.pi_control import KIND as PI_KIND
 from sma_control.ident.param_file import leading_comments, params_text
 from sma_control.output_files import check_outputs, NewFiles, OutputError
 from sma_control.rosutil.apply_params import ApplyError, ParameterPusher
@@ -30,16 +32,21 @@ from sma_control.trajectories import paper_trajectories
 from sma_loop import tune_live_cli, tune_report
 from sma_loop.live_wire import LiveError
 from sma_loop.progress import ProgressBar
-from sma_loop.sweep import (Candidate, candidates, MODEL_PLANT, PLANTS, pole_grid, rank,
-                            run_candidate, sweep, SweepSetup, trajectory_named, validate_setup)
+from sma_loop.sweep import (Candidate, gain_grid, gain_span, MODEL_PLANT, PLANTS, pole_grid,
+                            rank, run_candidate, sweep, SweepSetup, trajectory_named,
+                            validate_setup)
+from sma_loop.tune_candidates import (candidate_kinds, chosen_parameters, file_kind, KindsError,
+                                      make_candidates, start_candidate)
 
 #: most points per pole axis (50 x 50: 1275 distinct pairs)
 MAX_GRID = 50
 
 PURPOSE = ('Sweep the closed-loop poles (and, where asked, error_deadband and feedforward) '
-           'of a controller parameter file on a closed loop simulated in this process -- the '
+           'of a controller parameter file, and a fixed-gain pi law\'s kp x ki grid, on a '
+           'closed loop simulated in this process -- the '
            "controller's own core around a simulator preset or the file's own model -- rank "
-           'the candidates by IAE under the overshoot and settling constraints, and write the '
+           'the candidates by IAE under the overshoot, settling and current-swing constraints, '
+           'and write the '
            'best as a parameter file the controller loads as it is (model entries unchanged), '
            'a report folder, and/or push it to a running controller (apply_to). plant:=live: '
            'trials on the running controller apply_to and its wire instead (ranked on the '
@@ -58,7 +65,15 @@ SPECS = [
               constraints=' | '.join(paper_trajectories())),
     ParamSpec('poles_grid', 10, 'points per pole axis: poles (i + 0.5) / n, i = 0..n-1, '
               'each unordered pair once', constraints=f'1 to {MAX_GRID}'),
-    ParamSpec('output', '', "parameter file to write with the chosen poles ('' = none)"),
+    ParamSpec('kinds', [], "candidate kinds: the file's model.kind (its poles) and/or 'pi' "
+              "(a kp x ki grid); empty = both (a pi file: pi)", element_type=str,
+              constraints=f"the file's kind | {PI_KIND}"),
+    ParamSpec('gains_grid', 5, f'points per pi gain axis, log-spaced over kp '
+              f'{gain_span("kp")[0]:g}..{gain_span("kp")[1]:g} A/N and ki '
+              f'{gain_span("ki")[0]:g}..{gain_span("ki")[1]:g} A/(N s) (the pi kind\'s '
+              f'tune_span)', constraints=f'1 to {MAX_GRID}'),
+    ParamSpec('output', '', "parameter file to write with the chosen poles or gains "
+              "('' = none)"),
     ParamSpec('overwrite', False, 'replace an existing output file or report files'),
     ParamSpec('report', '', "folder for table.md, candidates.csv, summary.json and the "
               "plots ('' = none)"),
@@ -95,9 +110,10 @@ SPECS = [
               'lockstep plant)', unit='s', constraints='>= one trial'),
     ParamSpec('live_candidates', 3, "live: the best of the model sweep's ranking tried live "
               'before the local search', constraints='>= 0'),
-    ParamSpec('max_current_swing', 0.1, 'live: largest current swing (p-p) in a hold\'s '
-              'window a trial may have: hunting ages a wire (0 = no constraint)', unit='A',
-              constraints='>= 0'),
+    ParamSpec('max_current_swing', 0.1, 'largest current swing (p-p) in a hold a candidate '
+              'may have, on every plant (simulated: the second half of each hold of 2 s or '
+              'more; live: each hold\'s trial_window): hunting ages a wire (0 = no '
+              'constraint)', unit='A', constraints='>= 0'),
     ParamSpec('live_step', 0.05, 'live: first pole step of the local search around the best '
               'trial (halved down to 0.01)', constraints='in (0, 0.5)'),
 ]
@@ -118,6 +134,11 @@ def _validate(v: Values) -> Optional[str]:
         return f'poles_grid must be at least 1 point per pole axis, not {v["poles_grid"]}'
     if v['poles_grid'] > MAX_GRID:
         return f'poles_grid must be at most {MAX_GRID}, not {v["poles_grid"]}'
+    if not 1 <= v['gains_grid'] <= MAX_GRID:
+        return f'gains_grid must be 1 to {MAX_GRID} points per gain axis, not {v["gains_grid"]}'
+    unknown = [k for k in v['kinds'] if k not in KINDS]
+    if unknown:
+        return f'kinds must name controller kinds ({", ".join(KINDS)}), not {unknown}'
     bad = [d for d in v['deadbands'] if not (math.isfinite(d) and 0.0 <= d <= 100.0)]
     if bad:
         return f'deadbands must be numbers in [0, 100] N, not {bad}'
@@ -132,7 +153,7 @@ def _validate(v: Values) -> Optional[str]:
 def _setup(v: Values, controller: Dict[str, Any]) -> SweepSetup:
     return SweepSetup(controller, v['plant'], trajectory_named(v['trajectory']),
                       int(v['seed']), float(v['max_overshoot']),
-                      float(v['max_settling_time']))
+                      float(v['max_settling_time']), float(v['max_current_swing']))
 
 
 def read_start_file(path: str) -> Dict[str, Any]:
@@ -151,15 +172,13 @@ def whole_law(start_values: Dict[str, Any], tuned: Dict[str, Any]) -> Dict[str, 
     the defaults where the start file had none), so that the file loads
     whole into a running controller of any kind (``ros2 param load``).
     """
-    kind = start_values.get('model.kind', DEFAULTS['model.kind'])
+    own = file_kind(start_values)
+    kind = tuned.get('model.kind', own)
     law = {name: DEFAULTS[name] for name in law_entries(kind)}
-    return {**law, **start_values, 'model.kind': kind, **tuned}
-
-
-def _start_candidate(values: Dict[str, Any]) -> Candidate:
-    merged = dict(DEFAULTS, **values)
-    return Candidate(tuple(float(p) for p in merged['poles']),
-                     float(merged['error_deadband']), bool(merged['feedforward']))
+    # another kind chosen (pi): the start kind's own law entries go, the limits stay
+    dropped = set(law_entries(own)) - set(law_entries(kind))
+    kept = {k: x for k, x in start_values.items() if k not in dropped}
+    return {**law, **kept, 'model.kind': kind, **tuned}
 
 
 class TuneNode(OneShotNode):
@@ -182,11 +201,14 @@ class TuneNode(OneShotNode):
         self._check_outputs()
         if v['plant'] == tune_live_cli.LIVE:
             return tune_live_cli.run_live(self, v, start_values, whole_law)
+        start = start_candidate(start_values)
+        todo = make_candidates(v, start_values, start)
+        if v['plant'] == MODEL_PLANT and file_kind(start_values) == PI_KIND:
+            raise TuneError("plant:=model runs the params_file's own model, and a pi file has "
+                            'none: choose a simulator preset (plant:=paper_rig, ...) or '
+                            'plant:=live')
         pusher = ParameterPusher(self, v['apply_to']) if v['apply_to'] else None
         setup = _setup(v, start_values)
-        start = _start_candidate(start_values)
-        todo = candidates(int(v['poles_grid']), v['deadbands'] or [start.error_deadband],
-                          [False, True] if v['try_feedforward'] else [start.feedforward])
         trajectory = setup.trajectory
         print(f'tune: {v["params_file"]} on plant {setup.plant}, trajectory {trajectory.name} '
               f'({trajectory.duration:g} s, scored after {trajectory.warmup:g} s): '
@@ -232,7 +254,7 @@ class TuneNode(OneShotNode):
                                          best, start, traces or {'start file': start_trace},
                                          title, trajectory.warmup)
             if write_output:
-                params = whole_law(start_values, best.candidate.parameters())
+                params = whole_law(start_values, chosen_parameters(best.candidate, start_values))
                 files.text(v['output'], params_text(params, self._comments(
                     setup, best, start_outcome, result, len(failed))))
             files.commit()     # every file, or (a name taken meanwhile) none
@@ -242,7 +264,7 @@ class TuneNode(OneShotNode):
                   f'{tune_report.BAGS}/: {", ".join(runs)})')
         if best is None:
             raise TuneError(self._no_winner(ranked, len(outcomes)))
-        chosen = best.candidate.parameters()
+        chosen = chosen_parameters(best.candidate, start_values)
         if write_output:
             print(f'wrote {v["output"]}')
         if pusher is not None:
@@ -269,9 +291,24 @@ class TuneNode(OneShotNode):
                 'seed': setup.seed, 'trajectory': setup.trajectory.name,
                 'poles_grid': v['poles_grid'], 'deadbands': list(v['deadbands']),
                 'try_feedforward': v['try_feedforward'], 'objective': 'IAE',
+                'kinds': candidate_kinds(v, setup.controller),
+                'gains_grid': v['gains_grid'],
+                'kp_grid': gain_grid('kp', int(v['gains_grid'])),
+                'ki_grid': gain_grid('ki', int(v['gains_grid'])),
                 'max_overshoot': setup.max_overshoot,
                 'max_settling_time': setup.max_settling_time,
+                'max_current_swing': setup.max_current_swing,
                 'seconds': result.seconds, 'workers': result.workers}
+
+    def _grids(self, setup: SweepSetup) -> str:
+        v = self.params.values
+        kinds = candidate_kinds(v, setup.controller)
+        grids = []
+        if file_kind(setup.controller) in kinds and file_kind(setup.controller) != PI_KIND:
+            grids.append(f'{v["poles_grid"]} x {v["poles_grid"]} pole grid')
+        if PI_KIND in kinds:
+            grids.append(f'{v["gains_grid"]} x {v["gains_grid"]} pi kp x ki grid')
+        return ' and '.join(grids)
 
     @staticmethod
     def _no_winner(ranked: List, total: int) -> str:
@@ -280,7 +317,8 @@ class TuneNode(OneShotNode):
         best = ranked[0]
         return (f'no candidate meets the constraints (the lowest IAE, '
                 f'{best.candidate.label()}, misses {"; ".join(best.violations)}): relax '
-                f'max_overshoot or max_settling_time; no parameter file written')
+                f'max_overshoot, max_settling_time or max_current_swing; no parameter file '
+                f'written')
 
     def _comments(self, setup: SweepSetup, best, start, result, skipped: int) -> List[str]:
         v = self.params.values
@@ -288,7 +326,8 @@ class TuneNode(OneShotNode):
         constraints = ', '.join(
             f'{name} {value:g} {unit}' for name, value, unit in (
                 ('max_overshoot', setup.max_overshoot, '%'),
-                ('max_settling_time', setup.max_settling_time, 's')) if value > 0.0) or 'none'
+                ('max_settling_time', setup.max_settling_time, 's'),
+                ('max_current_swing', setup.max_current_swing, 'A')) if value > 0.0) or 'none'
         plant = ("the file's own model" if setup.plant == 'model'
                  else f'simulator preset {setup.plant} (seed {setup.seed})')
         lines = [
@@ -298,15 +337,19 @@ class TuneNode(OneShotNode):
             f'plant: {plant}; trajectory: {setup.trajectory.name}, '
             f'{setup.trajectory.duration:g} s, scored after {setup.trajectory.warmup:g} s',
             f'objective: IAE; constraints: {constraints}',
-            f'candidates: {v["poles_grid"]} x {v["poles_grid"]} pole grid, '
-            f'{len(result.outcomes)} runs, {skipped} skipped',
-            f'chosen: poles [{c.poles[0]:.6g}, {c.poles[1]:.6g}], error_deadband '
-            f'{c.error_deadband:g} N, feedforward {str(c.feedforward).lower()}: IAE '
-            f'{s.iae:.4g} N s, worst overshoot {s.overshoot:.3g} %, settled {s.settled}',
+            f'candidates: {self._grids(setup)}, {len(result.outcomes)} runs, {skipped} skipped',
+            (f'chosen: model.kind pi, kp {c.gains[0]:.6g} A/N, ki {c.gains[1]:.6g} A/(N s), '
+             f'error_deadband {c.error_deadband:g} N' if c.is_pi else
+             f'chosen: poles [{c.poles[0]:.6g}, {c.poles[1]:.6g}], error_deadband '
+             f'{c.error_deadband:g} N, feedforward {str(c.feedforward).lower()}')
+            + f': IAE {s.iae:.4g} N s, worst overshoot {s.overshoot:.3g} %, settled {s.settled}',
         ]
+        if c.is_pi and file_kind(setup.controller) != PI_KIND:
+            lines.append(f'the {file_kind(setup.controller)} law of the start file was not '
+                         f'chosen: its model entries are not in this pi file')
         if start.ran:
             lines.append(f'start file: IAE {start.score.iae:.4g} N s '
-                         f'(poles {list(start.candidate.poles)})')
+                         f'({start.candidate.setting()})')
         old = leading_comments(v['params_file'])
         if old:
             lines.append('the start file said:')
@@ -315,6 +358,6 @@ class TuneNode(OneShotNode):
 
 
 #: what ends ``tune`` with status 1 (the start file, the runs, a file or the controller refused)
-ERRORS = (TuneError, ApplyError, OutputError, LiveError)
+ERRORS = (TuneError, ApplyError, OutputError, LiveError, KindsError)
 
 main = main_once_for(TuneNode, ERRORS)

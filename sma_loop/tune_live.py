@@ -24,16 +24,18 @@ from dataclasses import dataclass, field
 import json
 import math
 import time
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64, String
 
+from sma_control.core.pi_control import MAX_KI, MAX_KP
 from sma_control.ident.rosbag_writer import BagWriter, BagWriterError
 from sma_loop.live_trial import (limit_breach, no_force, score_trial, TrialScore, TrialShape,
                                  violations)
 from sma_loop.live_wire import Interrupted, LiveController, LiveError, same
-from sma_loop.sweep import Candidate
+from sma_loop.sweep import Candidate, gain_span
+from sma_loop.tune_candidates import chosen_parameters, start_candidate
 
 #: the trial events' topic in the bag
 TRIAL_TOPIC = '/tune/trial'
@@ -118,7 +120,15 @@ def rank_trials(trials: Sequence[Trial]) -> List[Trial]:
 
 
 def neighbours(candidate: Candidate, step: float) -> List[Candidate]:
-    """Return the local search's next poles around ``candidate``: both together, then each."""
+    """
+    Return the local search's next points around ``candidate``: both together, then each.
+
+    Poles move by ``step``; a pi candidate's gains by the factor
+    ``(hi / lo) ** step`` of their ``tune_span`` (the same fraction of the
+    searched span, in log), inside the pi kind's ``value_range``.
+    """
+    if candidate.is_pi:
+        return _gain_neighbours(candidate, step)
     a, b = candidate.poles
     moves = [(step, step), (-step, -step), (step, 0.0), (-step, 0.0), (0.0, step),
              (0.0, -step)]
@@ -129,6 +139,20 @@ def neighbours(candidate: Candidate, step: float) -> List[Candidate]:
         poles = (round(min(pa, pb), 6), round(max(pa, pb), 6))
         c = Candidate(poles, candidate.error_deadband, candidate.feedforward)
         if c.poles != tuple(sorted(candidate.poles)) and c not in found:
+            found.append(c)
+    return found
+
+
+def _gain_neighbours(candidate: Candidate, step: float) -> List[Candidate]:
+    kp, ki = candidate.gains
+    fp = (gain_span('kp')[1] / gain_span('kp')[0]) ** step
+    fi = (gain_span('ki')[1] / gain_span('ki')[0]) ** step
+    found = []
+    for mp, mi in ((fp, fi), (1 / fp, 1 / fi), (fp, 1.0), (1 / fp, 1.0), (1.0, fi),
+                   (1.0, 1 / fi)):
+        gains = (round(min(MAX_KP, kp * mp), 9), round(min(MAX_KI, ki * mi), 9))
+        c = Candidate((), candidate.error_deadband, False, candidate.kind, gains)
+        if gains != tuple(candidate.gains) and c not in found:
             found.append(c)
     return found
 
@@ -172,10 +196,12 @@ class LiveTuner:
     """Trials on ``live`` with ``settings``; ``start`` are the controller's values to restore."""
 
     def __init__(self, live: LiveController, settings: LiveSettings, start: Dict[str, Any],
-                 bag: Optional[TrialBag] = None, log: Log = print) -> None:
+                 bag: Optional[TrialBag] = None, log: Log = print,
+                 period: float = 0.05) -> None:
         self.live = live
         self.settings = settings
         self.start = dict(start)
+        self.period = float(period)     # s, the force period a pi candidate's ki is meant at
         self.bag = bag
         self.log = log
         self.trials: List[Trial] = []
@@ -260,7 +286,7 @@ class LiveTuner:
         s, shape = self.settings, self.settings.shape
         trial = Trial(len(self.trials) + 1, candidate, origin, model_iae=model_iae)
         self.trials.append(trial)
-        refusal = self.live.set(candidate.parameters())
+        refusal = self.live.set(self.trial_values(candidate))
         if refusal:
             trial.aborted = f'refused: {refusal}'
             self._event(trial, 'refused', reason=refusal)
@@ -333,6 +359,17 @@ class LiveTuner:
         self.log(describe(trial))
         return trial
 
+    def trial_values(self, candidate: Candidate) -> Dict[str, Any]:
+        """
+        Return the whole set a trial of ``candidate`` sets: the start values, the candidate's over.
+
+        Every trial sets the same names (``start``'s: ``model.kind`` and the
+        entries any candidate changes) in one atomic call, so a pi trial after
+        a pole one, or the reverse, switches the kind whole and bumplessly,
+        and nothing of an earlier trial survives into the next.
+        """
+        return dict(self.start, **chosen_parameters(candidate, self.start, self.period))
+
     def restore(self) -> None:
         """Set the start parameters back (read back to be sure); LiveError if it cannot be."""
         refusal = self.live.set(self.start)
@@ -395,12 +432,6 @@ def model_ranking(outcomes: Sequence[Any], start: Candidate) -> List[Tuple[Candi
     ran = [o for o in outcomes if o.ran and o.candidate != start]
     ran.sort(key=lambda o: (not o.feasible, o.score.iae))
     return [(o.candidate, o.score.iae) for o in ran]
-
-
-def start_candidate(values: Mapping[str, Any]) -> Candidate:
-    """Return the controller's own values as a candidate (the start trial)."""
-    return Candidate(tuple(float(p) for p in values['poles']), float(values['error_deadband']),
-                     bool(values['feedforward']))
 
 
 __all__ = ['Interrupted', 'LiveController', 'LiveError', 'LiveSettings', 'LiveTuner',

@@ -11,6 +11,8 @@ written.  Anything that ends the trials early restores the controller's
 start parameters first.
 """
 import os
+import statistics
+import time
 from typing import Any, Callable, Dict, List, Mapping
 
 from sma_control.core.controller_kinds import kind_of
@@ -21,12 +23,20 @@ from sma_loop import tune_report
 from sma_loop.live_trial import TrialShape, validate_shape
 from sma_loop.live_wire import Interrupted, LiveController, LiveError, same
 from sma_loop.progress import ProgressBar
-from sma_loop.sweep import candidates, sweep, SweepSetup, trajectory_named
+from sma_loop.engine import SAMPLE_RATE
+from sma_loop.sweep import sweep, SweepSetup, trajectory_named
+from sma_loop.tune_candidates import (candidate_kinds, chosen_parameters, file_kind,
+                                      make_candidates, PI_KIND, start_candidate)
 from sma_loop.tune_live import (describe, LiveSettings, LiveTuner, model_ranking,
-                                rank_trials, start_candidate, TrialBag)
+                                rank_trials, TrialBag)
 
-#: the controller parameters a live trial sets (the sweep's candidate)
-TRIAL_PARAMETERS = ('poles', 'error_deadband', 'feedforward')
+#: the controller parameters a live trial sets: every one a candidate of either kind changes
+#: (the file kind's poles and options; a pi law's kind, gains and period), so that each trial,
+#: and the restore, sets the same whole set in one atomic call
+TRIAL_PARAMETERS = ('model.kind', 'poles', 'error_deadband', 'feedforward', 'kp', 'ki',
+                    'model.sample_time')
+#: ``~/state`` rows whose stamps give the force period (a pi candidate's ki is meant at it)
+PERIOD_ROWS = 21
 #: wall seconds to wait for the first ``~/state`` row
 FIRST_ROW_TIMEOUT = 10.0
 #: the plant name
@@ -87,6 +97,24 @@ def _check_matched(live: LiveController, start_values: Mapping[str, Any],
                         f'reference_limits [{lo:g}, {hi:g}] N; nothing changed')
 
 
+def force_period(live: LiveController, timeout: float = FIRST_ROW_TIMEOUT) -> float:
+    """
+    Return the median period [s] of the controller's ``~/state`` stamps (1/SAMPLE_RATE if few).
+
+    A pi candidate integrates ki over the period the force samples come at;
+    a tvp controller does not state it (``model.sample_time`` 0), the rows do.
+    """
+    stamps: List[float] = []
+    end = time.monotonic() + timeout
+    while len(stamps) < PERIOD_ROWS and time.monotonic() < end:
+        live.check_interrupt()
+        live.spin(0.05)
+        while live.rows:
+            stamps.append(live.rows.popleft().stamp)
+    steps = [b - a for a, b in zip(stamps, stamps[1:]) if b > a]
+    return statistics.median(steps) if steps else 1.0 / SAMPLE_RATE
+
+
 def run_live(node, v: Mapping[str, Any], start_values: Dict[str, Any],
              whole_law: Callable[[Dict[str, Any], Dict[str, Any]], Dict[str, Any]]) -> int:
     """Tune on the running controller ``apply_to``; 0 when the best trial is applied."""
@@ -101,12 +129,17 @@ def run_live(node, v: Mapping[str, Any], start_values: Dict[str, Any],
             raise LiveError(f'controller {live.name} is not matched to a wire: no row on '
                             f'{live.name}/state within {FIRST_ROW_TIMEOUT:g} s (is the rig or '
                             f'sim_plant running, on this ROS domain?); nothing changed')
+        if file_kind(start_values) == PI_KIND:
+            raise LiveError("plant:=live ranks the candidates on params_file's model first, "
+                            'and a pi file has none: start from a file of a kind with a model '
+                            '(identify writes one); nothing changed')
+        period = force_period(live)
         live.stop_watching()           # no rows pile up during the model ranking
         first = start_candidate(start)
         setup = SweepSetup(dict(start_values, **start), 'model', trajectory_named(v['trajectory']),
-                           int(v['seed']), float(v['max_overshoot']), 0.0)
-        todo = candidates(int(v['poles_grid']), v['deadbands'] or [first.error_deadband],
-                          [False, True] if v['try_feedforward'] else [first.feedforward])
+                           int(v['seed']), float(v['max_overshoot']), 0.0,
+                           float(v['max_current_swing']))
+        todo = make_candidates(v, start_values, first)
         print(f'tune: {v["params_file"]} live on {live.name}: trials of {shape.duration:g} s '
               f'(rest {shape.rest:g} s at {shape.base:g} N, {shape.hold:g} s at each of '
               f'{list(shape.levels)} N), at most {settings.max_trials} trials and '
@@ -136,7 +169,7 @@ def run_live(node, v: Mapping[str, Any], start_values: Dict[str, Any],
         live.watch_errors = True
         live.errors.clear()
         live.catch_signals()
-        tuner = LiveTuner(live, settings, start, bag)
+        tuner = LiveTuner(live, settings, start, bag, period=period)
         try:
             tuner.search(first, ranked)
             ranking = rank_trials(tuner.trials)
@@ -147,7 +180,7 @@ def run_live(node, v: Mapping[str, Any], start_values: Dict[str, Any],
                        else 'none ran to its end')
                 raise LiveError(f'no live trial meets the constraints ({why}): relax '
                                 f'max_current_swing or max_overshoot, or widen the search')
-            refusal = live.set(best.candidate.parameters())
+            refusal = live.set(tuner.trial_values(best.candidate))
             if refusal:
                 raise LiveError(f'controller {live.name} refused the best trial\'s parameters '
                                 f'({refusal})')
@@ -170,8 +203,8 @@ def run_live(node, v: Mapping[str, Any], start_values: Dict[str, Any],
               f'trial {best.number}\n{describe(best)}')
         print('\n' + tune_report.format_trials(tuner.trials, best) + '\n')
         _write(v, start_values, start, tuner, best, whole_law, result)
-        print(f'applied {len(best.candidate.parameters())} tuned parameters to {live.name} '
-              f'atomically; recorded every trial in {bag_note}')
+        print(f'applied {len(tuner.trial_values(best.candidate))} tuned parameters to '
+              f'{live.name} atomically; recorded every trial in {bag_note}')
         return 0
     finally:
         live.close()
@@ -196,6 +229,8 @@ def _write(v, start_values, start, tuner: LiveTuner, best, whole_law, result) ->
                 'live_candidates': tuner.settings.live_candidates,
                 'max_overshoot': tuner.settings.max_overshoot,
                 'max_current_swing': tuner.settings.max_current_swing,
+                'kinds': candidate_kinds(v, start_values),
+                'force_period': tuner.period,
                 'model_runs': len(result.outcomes), 'wire_time': tuner.wire_time}
     title = f'tune live: {os.path.basename(v["params_file"])} on {tuner.live.name}'
     with NewFiles(v['overwrite'], prefix='.tune_') as files:
@@ -220,7 +255,8 @@ def _write(v, start_values, start, tuner: LiveTuner, best, whole_law, result) ->
                 lines.append('the start file said:')
                 lines += [f'  {line}' for line in old]
             files.text(v['output'], params_text(
-                whole_law(start_values, best.candidate.parameters()), lines))
+                whole_law(start_values, chosen_parameters(best.candidate, start, tuner.period)),
+                lines))
         files.commit()
     if v['output']:
         print(f'wrote {v["output"]}')

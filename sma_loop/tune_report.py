@@ -29,7 +29,7 @@ BAGS = 'bags'
 START_BAG = 'start_file'
 TUNED_BAG = 'tuned'
 
-_HEADER = ('rank', 'poles', 'deadband N', 'feedforward', 'IAE N*s', 'overshoot %',
+_HEADER = ('rank', 'poles or pi gains', 'deadband N', 'feedforward', 'IAE N*s', 'overshoot %',
            'slowest settling s', 'settled', 'RMS N', 'peak A', 'constraints')
 
 
@@ -43,7 +43,7 @@ def _num(value: float, fmt: str) -> str:
 
 def _row(rank: str, o: Outcome, start: Optional[Candidate]) -> List[str]:
     c, s = o.candidate, o.score
-    name = f'[{c.poles[0]:.3g}, {c.poles[1]:.3g}]' + (' (start file)' if c == start else '')
+    name = c.setting() + (' (start file)' if c == start else '')
     return [rank, name, f'{c.error_deadband:g}', 'true' if c.feedforward else 'false',
             _num(s.iae, '{:.3f}'), _num(s.overshoot, '{:.1f}'),
             _num(s.worst_settling_time, '{:.2f}'), s.settled, _num(s.rms_error, '{:.3f}'),
@@ -60,7 +60,7 @@ def format_ranked(ranked: Sequence[Outcome], start: Optional[Outcome],
             rows.append(_row(str(i), o, start_candidate))
     if start is not None and not start.ran:
         c = start.candidate
-        rows.append(['-', f'[{c.poles[0]:.3g}, {c.poles[1]:.3g}] (start file)',
+        rows.append(['-', f'{c.setting()} (start file)',
                      f'{c.error_deadband:g}', str(c.feedforward).lower()]
                     + ['-'] * 6 + [f'skipped: {start.failure}'])
     widths = [max(len(r[i]) for r in [list(_HEADER)] + rows) for i in range(len(_HEADER))]
@@ -88,8 +88,12 @@ def _change(new: float, old: float, unit: str, fmt: str = '{:.3f}',
 def comparison(best: Outcome, start: Outcome) -> List[str]:
     """Return the lines that set the chosen candidate against the start file."""
     c = best.candidate
-    lines = [f'chosen: poles [{c.poles[0]:.6g}, {c.poles[1]:.6g}], error_deadband '
-             f'{c.error_deadband:g} N, feedforward {str(c.feedforward).lower()}']
+    if c.is_pi:
+        lines = [f'chosen: model.kind pi, kp {c.gains[0]:.6g} A/N, ki {c.gains[1]:.6g} '
+                 f'A/(N s), error_deadband {c.error_deadband:g} N, feedforward false']
+    else:
+        lines = [f'chosen: poles [{c.poles[0]:.6g}, {c.poles[1]:.6g}], error_deadband '
+                 f'{c.error_deadband:g} N, feedforward {str(c.feedforward).lower()}']
     if best.candidate == start.candidate:
         lines.append('  the start file is the best of the candidates: its settings are kept')
     if not start.ran:
@@ -140,12 +144,11 @@ def write_candidates_csv(path: str, outcomes: Sequence[Outcome]) -> None:
     """Write every candidate: its options, its scores or why it was skipped."""
     with open(path, 'w', newline='') as f:
         out = csv.writer(f)
-        out.writerow(['lambda1', 'lambda2', 'error_deadband N', 'feedforward', 'IAE N*s',
-                      'overshoot %', 'slowest settling s', 'settled', 'RMS N', 'peak A',
-                      'constraints', 'skipped'])
+        out.writerow(['kind', 'lambda1', 'lambda2', 'kp A/N', 'ki A/(N s)', 'error_deadband N',
+                      'feedforward', 'IAE N*s', 'overshoot %', 'slowest settling s', 'settled',
+                      'RMS N', 'peak A', 'constraints', 'skipped'])
         for o in outcomes:
-            c = o.candidate
-            head = [c.poles[0], c.poles[1], c.error_deadband, c.feedforward]
+            head = _csv_head(o.candidate)
             if o.ran:
                 s = o.score
                 out.writerow(head + [s.iae, s.overshoot, s.worst_settling_time, s.settled,
@@ -153,6 +156,13 @@ def write_candidates_csv(path: str, outcomes: Sequence[Outcome]) -> None:
                                      '; '.join(o.violations) or 'met', ''])
             else:
                 out.writerow(head + [''] * 7 + [o.failure])
+
+
+def _csv_head(c: Candidate) -> List[Any]:
+    """Return a candidate's kind, poles (blank for pi), gains (blank for poles), options."""
+    poles = list(c.poles) if not c.is_pi else ['', '']
+    gains = list(c.gains) if c.is_pi else ['', '']
+    return [c.kind or 'file'] + poles + gains + [c.error_deadband, c.feedforward]
 
 
 def plot_grid(path: str, grid: Sequence[float], outcomes: Sequence[Outcome],
@@ -168,6 +178,8 @@ def plot_grid(path: str, grid: Sequence[float], outcomes: Sequence[Outcome],
     meets = np.zeros((n, n), dtype=bool)
     skipped = np.zeros((n, n), dtype=bool)
     for o in outcomes:
+        if o.candidate.is_pi:          # no poles: in the table and candidates.csv only
+            continue
         a, b = o.candidate.poles
         if a not in where or b not in where:
             continue
@@ -194,8 +206,9 @@ def plot_grid(path: str, grid: Sequence[float], outcomes: Sequence[Outcome],
             elif np.isfinite(iae[j, i]) and not meets[j, i]:
                 ax.add_patch(plt.Rectangle((i * step, j * step), step, step, fill=False,
                                            hatch='///', edgecolor='w', lw=0))
-    ax.plot(*start.poles, 'o', mfc='none', mec='r', ms=10, mew=1.5, label='start file')
-    if best is not None:
+    if not start.is_pi:
+        ax.plot(*start.poles, 'o', mfc='none', mec='r', ms=10, mew=1.5, label='start file')
+    if best is not None and not best.candidate.is_pi:
         ax.plot(*best.candidate.poles, '*', color='gold', mec='k', ms=15, label='chosen')
     ax.set_xlabel('lambda1')
     ax.set_ylabel('lambda2')
@@ -231,14 +244,14 @@ LIVE_PLOT = 'trials.png'
 LIVE_FILES = (TABLE, LIVE_TRIALS, SUMMARY, LIVE_PLOT, TRACE_PLOT)
 LIVE_BAG = 'live'
 
-_LIVE_HEADER = ('trial', 'origin', 'poles', 'deadband N', 'feedforward', 'IAE N*s',
+_LIVE_HEADER = ('trial', 'origin', 'poles or pi gains', 'deadband N', 'feedforward', 'IAE N*s',
                 'overshoot %', 'mean |e| N', 'ripple N', 'swing A', 'wire s', 'constraints')
 
 
 def _live_cells(trial, chosen) -> List[str]:
     c, s = trial.candidate, trial.score
     head = [str(trial.number) + (' (chosen)' if trial is chosen else ''), trial.origin,
-            f'[{c.poles[0]:.3g}, {c.poles[1]:.3g}]', f'{c.error_deadband:g}',
+            c.setting(), f'{c.error_deadband:g}',
             'true' if c.feedforward else 'false']
     if s is None:
         return head + ['-'] * 5 + [f'{trial.wire_time:.0f}', trial.aborted or 'not run']
@@ -321,15 +334,15 @@ def write_live_report(folder: str, trials: Sequence[Any], chosen: Optional[Any],
         f.write(format_trials(trials, chosen) + '\n')
     with open(os.path.join(folder, LIVE_TRIALS), 'w', newline='') as f:
         out = csv.writer(f)
-        out.writerow(['trial', 'origin', 'lambda1', 'lambda2', 'error_deadband N', 'feedforward',
-                      'IAE N*s', 'overshoot %', 'mean |e| N', 'ripple N', 'swing A',
+        out.writerow(['trial', 'origin', 'kind', 'lambda1', 'lambda2', 'kp A/N', 'ki A/(N s)',
+                      'error_deadband N', 'feedforward', 'IAE N*s', 'overshoot %', 'mean |e| N',
+                      'ripple N', 'swing A',
                       'wire time s', 'model IAE N*s', 'constraints', 'aborted'])
         for t in trials:
             c, s = t.candidate, t.score
             scores = ([s.iae, s.overshoot, s.mean_abs_error, s.ripple, s.swing]
                       if s is not None else [''] * 5)
-            out.writerow([t.number, t.origin, c.poles[0], c.poles[1], c.error_deadband,
-                          c.feedforward] + scores + [
+            out.writerow([t.number, t.origin] + _csv_head(c) + scores + [
                 t.wire_time, '' if t.model_iae is None else t.model_iae,
                 ('; '.join(t.violations) or 'met') if s is not None else '', t.aborted])
     with open(os.path.join(folder, SUMMARY), 'w') as f:

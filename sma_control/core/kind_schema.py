@@ -31,7 +31,9 @@ class ParamRow:
     ``value_range`` is what ``ros2 param describe`` shows and rcl enforces;
     ``constraints`` is the rule in words (the kind's ``validate`` checks it,
     with the message of docs/errors.md).  ``required``: the default is a
-    placeholder (a file of the kind must set it).
+    placeholder (a file of the kind must set it).  ``tune_span``: the span
+    [lo, hi] ``tune`` searches a gain over (log-spaced, inside ``value_range``;
+    None: tune does not search it).
     """
 
     name: str
@@ -42,6 +44,7 @@ class ParamRow:
     constraints: str = ''
     element_type: Optional[type] = None     # for an empty array default
     required: bool = False
+    tune_span: Optional[Tuple[float, float]] = None
 
     @property
     def type_name(self) -> str:

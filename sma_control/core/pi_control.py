@@ -34,6 +34,12 @@ MAX_KP = 10.0
 MAX_KI = 1.0e3
 #: longest sample time [s] accepted (as the hysteresis model's)
 MAX_SAMPLE_TIME = 1.0e6
+#: the spans ``tune`` searches kp [A/N] and ki [A/(N·s)] over, log-spaced
+#: (docs/tune.md "Fixed-gain pi candidates"; bench/bench_tune_pi.py measured a wider grid):
+#: kp 0.01 A/N is a 1 N error worth 2.5 % of a 0.4 A wire's current, 1 A/N saturates it at
+#: 0.4 N; ki over the same two decades (integral times kp/ki from 0.01 s to 100 s)
+TUNE_KP = (0.01, 1.0)
+TUNE_KI = (0.01, 1.0)
 #: the PI law's input is the current itself: u = I [A]
 AMPERES = ModelUnits(current_offset=0.0, current_scale=1.0, input=INPUT_CURRENT)
 
@@ -59,9 +65,9 @@ class FixedPIConfig:
 #: kp, ki and the period: the defaults are FixedPIConfig's (0: a file sets them)
 OPTION_ROWS = option_rows(FixedPIConfig, {
     'kp': dict(meaning='proportional gain: amperes per newton of error change',
-               unit='A/N', value_range=(0.0, MAX_KP)),
+               unit='A/N', value_range=(0.0, MAX_KP), tune_span=TUNE_KP),
     'ki': dict(meaning='integral gain: amperes per newton of error per second',
-               unit='A/(N s)', value_range=(0.0, MAX_KI)),
+               unit='A/(N s)', value_range=(0.0, MAX_KI), tune_span=TUNE_KI),
     'sample_time': dict(
         model=True, meaning='force sample period ki is integrated over (the force '
         'samples must come at this rate: sample_period_tolerance, sample_period_limit)',
