@@ -56,6 +56,11 @@ def make_candidates(v: Values, values: Dict[str, Any], start: Candidate) -> List
     return todo
 
 
+def kind_of_candidate(candidate: Candidate, values: Mapping[str, Any]) -> str:
+    """Return the kind ``candidate`` runs: pi, or the start file's own."""
+    return PI_KIND if candidate.is_pi else file_kind(values)
+
+
 def chosen_parameters(candidate: Candidate, values: Dict[str, Any],
                       period: float = 1.0 / SAMPLE_RATE) -> Dict[str, Any]:
     """Return what the chosen candidate sets: a pi one also its period (``pi_sample_time``)."""

@@ -35,8 +35,9 @@ from sma_loop.progress import ProgressBar
 from sma_loop.sweep import (Candidate, gain_grid, gain_span, MODEL_PLANT, PLANTS, pole_grid,
                             rank, run_candidate, sweep, SweepSetup, trajectory_named,
                             validate_setup)
-from sma_loop.tune_candidates import (candidate_kinds, chosen_parameters, file_kind, KindsError,
-                                      make_candidates, start_candidate)
+from sma_loop.tune_candidates import (candidate_kinds, chosen_parameters, file_kind,
+                                      kind_of_candidate, KindsError, make_candidates,
+                                      start_candidate)
 
 #: most points per pole axis (50 x 50: 1275 distinct pairs)
 MAX_GRID = 50
@@ -222,7 +223,9 @@ class TuneNode(OneShotNode):
             result = sweep(setup, todo, int(v['workers']), bar)
         finally:
             bar.close()
-        outcomes = result.outcomes + ([] if start in todo else [start_outcome])
+        # the start file competes unless kinds leaves its kind out (kinds:=[pi] on a tvp file)
+        racing = kind_of_candidate(start, start_values) in candidate_kinds(v, start_values)
+        outcomes = result.outcomes + ([] if start in todo or not racing else [start_outcome])
         ranked = rank(outcomes)
         failed = [o for o in outcomes if not o.ran]
         print(f'{len(result.outcomes)} runs ({result.samples} samples) in {result.seconds:.1f} s '

@@ -35,7 +35,7 @@ from sma_loop.live_trial import (limit_breach, no_force, score_trial, TrialScore
                                  violations)
 from sma_loop.live_wire import Interrupted, LiveController, LiveError, same
 from sma_loop.sweep import Candidate, gain_span
-from sma_loop.tune_candidates import chosen_parameters, start_candidate
+from sma_loop.tune_candidates import chosen_parameters, kind_of_candidate, start_candidate
 
 #: the trial events' topic in the bag
 TRIAL_TOPIC = '/tune/trial'
@@ -197,11 +197,14 @@ class LiveTuner:
 
     def __init__(self, live: LiveController, settings: LiveSettings, start: Dict[str, Any],
                  bag: Optional[TrialBag] = None, log: Log = print,
-                 period: float = 0.05) -> None:
+                 period: float = 0.05, kinds: Optional[Sequence[str]] = None) -> None:
         self.live = live
         self.settings = settings
         self.start = dict(start)
         self.period = float(period)     # s, the force period a pi candidate's ki is meant at
+        #: the kinds a trial may be chosen of (None: any); the start trial of another kind is
+        #: the baseline only
+        self.kinds = None if kinds is None else tuple(kinds)
         self.bag = bag
         self.log = log
         self.trials: List[Trial] = []
@@ -359,6 +362,11 @@ class LiveTuner:
         self.log(describe(trial))
         return trial
 
+    def ranked(self) -> List[Trial]:
+        """Return the trials that ran and may be chosen (their kind in ``kinds``), best first."""
+        return [t for t in rank_trials(self.trials)
+                if self.kinds is None or kind_of_candidate(t.candidate, self.start) in self.kinds]
+
     def trial_values(self, candidate: Candidate) -> Dict[str, Any]:
         """
         Return the whole set a trial of ``candidate`` sets: the start values, the candidate's over.
@@ -396,7 +404,7 @@ class LiveTuner:
             self.run(candidate, f'model rank {i}', iae)
         step = s.step
         while self.budget_left() and step >= MIN_STEP:
-            best = rank_trials(self.trials)
+            best = self.ranked()
             if not best:
                 break
             centre = best[0]

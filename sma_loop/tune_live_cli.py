@@ -27,8 +27,7 @@ from sma_loop.engine import SAMPLE_RATE
 from sma_loop.sweep import sweep, SweepSetup, trajectory_named
 from sma_loop.tune_candidates import (candidate_kinds, chosen_parameters, file_kind,
                                       make_candidates, PI_KIND, start_candidate)
-from sma_loop.tune_live import (describe, LiveSettings, LiveTuner, model_ranking,
-                                rank_trials, TrialBag)
+from sma_loop.tune_live import describe, LiveSettings, LiveTuner, model_ranking, TrialBag
 
 #: the controller parameters a live trial sets: every one a candidate of either kind changes
 #: (the file kind's poles and options; a pi law's kind, gains and period), so that each trial,
@@ -169,10 +168,11 @@ def run_live(node, v: Mapping[str, Any], start_values: Dict[str, Any],
         live.watch_errors = True
         live.errors.clear()
         live.catch_signals()
-        tuner = LiveTuner(live, settings, start, bag, period=period)
+        tuner = LiveTuner(live, settings, start, bag, period=period,
+                          kinds=candidate_kinds(v, start_values))
         try:
             tuner.search(first, ranked)
-            ranking = rank_trials(tuner.trials)
+            ranking = tuner.ranked()
             best = ranking[0] if ranking and ranking[0].feasible else None
             if best is None:
                 why = (f'the best, trial {ranking[0].number}, misses '

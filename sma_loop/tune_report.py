@@ -58,6 +58,8 @@ def format_ranked(ranked: Sequence[Outcome], start: Optional[Outcome],
     for i, o in enumerate(ranked, start=1):
         if top is None or i <= top or o.candidate == start_candidate:
             rows.append(_row(str(i), o, start_candidate))
+    if start is not None and start.ran and all(o.candidate != start_candidate for o in ranked):
+        rows.append(_row('-', start, start_candidate)[:-1] + ['not a candidate (kinds)'])
     if start is not None and not start.ran:
         c = start.candidate
         rows.append(['-', f'{c.setting()} (start file)',

@@ -16,8 +16,12 @@ from sma_control.rosutil.node_process import NodeProcess, RosTestNode, executabl
 from sma_loop.demo import model_file
 from sma_loop.progress import ProgressBar
 from sma_control.report import Trace
-from sma_loop.sweep import (Candidate, candidates, hold_current_swing, pole_grid, rank,
-                            run_candidate, sweep, SweepSetup, trajectory_named, validate_setup)
+from sma_control.core.parameters import validate_parameters
+from sma_loop.sweep import (Candidate, candidates, gain_grid, hold_current_swing,
+                            pi_candidates, pole_grid, rank, run_candidate, sweep, SweepSetup,
+                            trajectory_named, validate_setup)
+from sma_loop.tune_candidates import (chosen_parameters, KindsError, make_candidates,
+                                      start_candidate)
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 MODEL_KEYS = ('model.b1', 'model.a1', 'model.force_offset', 'model.force_scale',
@@ -113,7 +117,7 @@ def tune(*params: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
 def test_tune_writes_a_file_the_controller_loads_and_a_report(tmp_path):
     out, rep = tmp_path / 'tuned.yaml', tmp_path / 'report'
     res = tune(f'params_file:={shipped_path()}', 'plant:=paper_rig', 'poles_grid:=3',
-               f'output:={out}', f'report:={rep}', 'deadbands:=[0.0, 0.05]')
+               f'output:={out}', f'report:={rep}', 'deadbands:=[0.0, 0.05]', 'kinds:=[tvp]')
     assert res.returncode == 0, res.stderr
     assert '12 runs' in res.stdout and '0 skipped' in res.stdout
     assert '(start file)' in res.stdout and 'chosen: poles [' in res.stdout
@@ -128,7 +132,8 @@ def test_tune_writes_a_file_the_controller_loads_and_a_report(tmp_path):
     assert written['poles'] == chosen['poles'] and set(chosen['poles']) <= set(pole_grid(3))
     assert written['error_deadband'] == chosen['error_deadband'] in (0.0, 0.05)
     assert chosen['iae'] <= summary['start']['iae']
-    assert summary['counts'] == {'ran': 13, 'feasible': 13, 'skipped': 0}
+    # max_current_swing 0.1 A (on by default): three candidates hunt in a hold
+    assert summary['counts'] == {'ran': 13, 'feasible': 10, 'skipped': 0}
     text = out.read_text()
     assert 'written by sma_control tune' in text and f'tuned from: {shipped_path()}' in text
     assert 'the start file said:' in text and 'written by sma_control identify' in text
@@ -163,11 +168,36 @@ def test_tune_pushes_the_chosen_poles_to_a_running_controller(tmp_path):
         params = ParamClient(ros, f'{ns}/controller')
         assert params.ready(), controller.output()
         res = tune(f'params_file:={shipped_path()}', 'plant:=model', 'poles_grid:=2',
-                   f'apply_to:={ns}/controller', f'report:={tmp_path / "r"}')
+                   f'apply_to:={ns}/controller', f'report:={tmp_path / "r"}', 'kinds:=[tvp]')
         assert res.returncode == 0, res.stderr + controller.output()
         assert f'applied 3 tuned parameters to {ns}/controller atomically' in res.stdout
         chosen = json.loads((tmp_path / 'r' / 'summary.json').read_text())['chosen']
         assert params.get_one('poles') == chosen['poles']
+
+
+@pytest.mark.ros
+def test_tune_chooses_a_pi_law_writes_it_whole_and_switches_a_running_controller(tmp_path):
+    ns = f'/tune_pi_{os.getpid()}'
+    out = tmp_path / 'pi.yaml'
+    with NodeProcess('controller', ros_args=['--params-file', shipped_path(),
+                                             '-r', f'__ns:={ns}']) as controller, \
+            RosTestNode('probe') as ros:
+        params = ParamClient(ros, f'{ns}/controller')
+        assert params.ready(), controller.output()
+        res = tune(f'params_file:={shipped_path()}', 'plant:=paper_rig', 'kinds:=[pi]',
+                   'gains_grid:=2', f'output:={out}', f'apply_to:={ns}/controller')
+        assert res.returncode == 0, res.stderr + controller.output()
+        assert '4 runs' in res.stdout and 'chosen: model.kind pi, kp ' in res.stdout
+        written = read_controller_file(str(out), check=True)   # the controller's validation
+        assert list(written)[0] == 'model.kind' and written['model.kind'] == 'pi'
+        assert set(law_entries('pi')) <= set(written) and 'model.b1' not in written
+        assert (written['kp'], written['ki']) in {(kp, ki) for kp in gain_grid('kp', 2)
+                                                  for ki in gain_grid('ki', 2)}
+        assert f'applied 6 tuned parameters to {ns}/controller atomically' in res.stdout
+        held = params.get(['model.kind', 'kp', 'ki', 'model.sample_time'])
+        assert held == {'model.kind': 'pi', 'kp': written['kp'], 'ki': written['ki'],
+                        'model.sample_time': 0.05}
+        assert controller.alive(), controller.output()
 
 
 @pytest.mark.ros
@@ -181,12 +211,20 @@ def test_tune_pushes_the_chosen_poles_to_a_running_controller(tmp_path):
      "unknown trajectory 'zigzag': choose from steps, random_steps"),
     (lambda d: shipped_path(), ['poles_grid:=0'], 2, 'poles_grid must be at least 1'),
     (lambda d: shipped_path(), ['plant:=rig'], 2, "plant must be one of paper_rig, "
-     "flexinol_ht, model, not 'rig'"),
+     "flexinol_ht, sublayer_ht, bias_spring, model, not 'rig'"),
     (lambda d: shipped_path(), ['max_overshoot:=-1.0'], 2, 'max_overshoot must be'),
-    (lambda d: write(d / 'runaway.yaml', runaway()), ['poles_grid:=2'], 1,
-     'all 4 candidates were skipped'),
-    (lambda d: shipped_path(), ['plant:=paper_rig', 'poles_grid:=2', 'max_overshoot:=0.001'],
+    (lambda d: write(d / 'runaway.yaml', runaway()), ['poles_grid:=2', 'gains_grid:=1'], 1,
+     'all 5 candidates were skipped'),          # 3 pole pairs, 1 pi, the start file
+    (lambda d: shipped_path(), ['plant:=paper_rig', 'poles_grid:=2', 'gains_grid:=1',
+                                'max_overshoot:=0.001'],
      1, 'no candidate meets the constraints'),
+    (lambda d: shipped_path(), ['kinds:=[hysteresis]'], 1,
+     "kinds: ['hysteresis'] cannot be candidates for a tvp file"),
+    (lambda d: shipped_path(), ['kinds:=[pid]'], 2, "kinds must name controller kinds"),
+    (lambda d: shipped_path(), ['gains_grid:=0'], 2, 'gains_grid must be 1 to 50 points'),
+    (lambda d: write(d / 'pi.yaml', {'model.kind': 'pi', 'model.sample_time': 0.05,
+                                     'kp': 0.1, 'ki': 0.1}), ['plant:=model'], 1,
+     "plant:=model runs the params_file's own model, and a pi file has none"),
     (lambda d: shipped_path(), ['poles_grid:=2', 'apply_to:=/no/such_controller'], 1,
      'no parameter service /no/such_controller/set_parameters_atomically'),
 ])
@@ -230,3 +268,84 @@ def test_hold_current_swing_is_a_constraint_of_the_score():
     assert outcome.feasible, outcome.violations
     bad = SweepSetup(shipped(), 'paper_rig', trajectory_named('steps'), max_current_swing=-1.0)
     assert 'max_current_swing must be' in validate_setup(bad)
+
+
+# --- fixed-gain pi candidates and the swing constraint (pure) --------------------------------
+def test_the_pi_grid_spans_the_pi_kinds_own_tune_span_log_spaced():
+    from sma_control.core.pi_control import PI
+    rows = {r.name: r for r in PI.option_rows}
+    for name in ('kp', 'ki'):
+        lo, hi = rows[name].tune_span
+        assert 0.0 < lo < hi <= rows[name].value_range[1]      # inside what the law accepts
+        grid = gain_grid(name, 5)
+        assert grid[0] == pytest.approx(lo) and grid[-1] == pytest.approx(hi)
+        ratios = np.diff(np.log(grid))
+        assert np.allclose(ratios, ratios[0]) and ratios[0] > 0.0   # evenly in log
+        assert gain_grid(name, 1) == [pytest.approx(np.sqrt(lo * hi))]
+    with pytest.raises(ValueError, match='at least 1 point'):
+        gain_grid('kp', 0)
+    todo = pi_candidates(3, [0.0, 0.05, 0.05])
+    assert len(todo) == 2 * 9 and len(set(todo)) == len(todo)
+    assert {c.gains for c in todo} == {(kp, ki) for kp in gain_grid('kp', 3)
+                                       for ki in gain_grid('ki', 3)}
+    c = todo[0]
+    assert c.is_pi and c.poles == () and c.label().startswith('pi kp ')
+    assert c.parameters() == {'model.kind': 'pi', 'kp': c.gains[0], 'ki': c.gains[1],
+                              'error_deadband': 0.0, 'feedforward': False}
+
+
+def test_kinds_choose_the_candidates_and_refuse_a_kind_tune_cannot_make():
+    values = shipped()
+    v = {'kinds': [], 'poles_grid': 3, 'gains_grid': 2, 'deadbands': [],
+         'try_feedforward': False}
+    start = start_candidate(values)
+    both = make_candidates(v, values, start)
+    assert sum(c.is_pi for c in both) == 4 and sum(not c.is_pi for c in both) == 6
+    assert all(c.is_pi for c in make_candidates(dict(v, kinds=['pi']), values, start))
+    assert not any(c.is_pi for c in make_candidates(dict(v, kinds=['tvp']), values, start))
+    with pytest.raises(KindsError, match=r"\['hysteresis'\] cannot be candidates for a tvp"):
+        make_candidates(dict(v, kinds=['hysteresis']), values, start)
+    pi_file = {'model.kind': 'pi', 'model.sample_time': 0.05, 'kp': 0.1, 'ki': 0.1}
+    own = start_candidate(pi_file)
+    assert own.is_pi and own.gains == (0.1, 0.1)
+    assert all(c.is_pi for c in make_candidates(v, pi_file, own))   # a pi file: no poles
+
+
+def test_a_pi_candidate_runs_on_the_start_files_plant_and_is_written_as_a_whole_pi_file():
+    from sma_loop.tune_cli import whole_law
+    hysteresis = read_controller_file(model_file('hysteresis', 'flexinol_ht', {}))
+    tvp = shipped()
+    pi = Candidate((), 0.0, False, 'pi', (0.3, 0.3))
+    for values, plant in ((tvp, 'model'), (tvp, 'paper_rig'), (hysteresis, 'model')):
+        outcome, trace = run_candidate(SweepSetup(values, plant, trajectory_named('steps')), pi)
+        assert outcome.ran, (plant, outcome.failure)
+        assert outcome.score.iae < 100.0 and max(trace.current) <= 0.4
+    chosen = chosen_parameters(pi, tvp)
+    assert chosen['model.sample_time'] == 0.05                # a tvp file: the loop's period
+    assert chosen_parameters(pi, dict(tvp, **{'model.sample_time': 0.02}))[
+        'model.sample_time'] == 0.02
+    for start in (tvp, hysteresis):
+        written = whole_law(start, chosen)
+        assert list(written)[0] == 'model.kind' and written['model.kind'] == 'pi'
+        assert set(law_entries('pi')) <= set(written)
+        others = set(law_entries(start['model.kind'])) - set(law_entries('pi'))
+        assert not others & set(written), others & set(written)   # no other kind's law
+        assert validate_parameters(written) is None
+    with pytest.raises(ValueError, match='a pi file has none'):
+        run_candidate(SweepSetup(dict(chosen, **{'model.sample_time': 0.05}), 'model',
+                                 trajectory_named('steps')), pi)
+
+
+def test_tune_holds_every_plant_to_max_current_swing_on_by_default():
+    from sma_loop.tune_cli import _setup, SPECS
+    spec = next(s for s in SPECS if s.name == 'max_current_swing')
+    assert spec.default == 0.1
+    v = {s.name: s.default for s in SPECS}
+    for plant in ('model', 'paper_rig', 'flexinol_ht'):
+        assert _setup(dict(v, plant=plant), shipped()).max_current_swing == 0.1
+    # the hysteresis file on flexinol_ht: poles that hunt in the holds are infeasible
+    setup = _setup(dict(v, plant='flexinol_ht'),
+                   read_controller_file(model_file('hysteresis', 'flexinol_ht', {})))
+    outcome, _ = run_candidate(setup, Candidate((0.01, 0.01), 0.0, True))
+    assert outcome.ran and any(x.startswith('current swing in a hold ')
+                               for x in outcome.violations), outcome.violations

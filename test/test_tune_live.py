@@ -34,7 +34,7 @@ from sma_loop.tune_live import (better, LiveSettings, LiveTuner, neighbours, Tri
 from sma_loop.tune_live_cli import _restore, TRIAL_PARAMETERS
 
 SHORT = ['trial_rest:=3.0', 'trial_hold:=4.0', 'trial_window:=2.0', 'poles_grid:=3',
-         'live_candidates:=1']
+         'live_candidates:=1', 'kinds:=[tvp]']
 
 
 def tvp_file() -> str:
@@ -89,6 +89,20 @@ def test_the_local_search_moves_both_poles_then_each_and_stays_inside():
                                         (0.45, 0.6), (0.5, 0.65), (0.5, 0.55)]
     edge = neighbours(Candidate((0.005, 0.99), 0.0, False), 0.05)
     assert all(0.0 < p < 1.0 for c in edge for p in c.poles)
+
+
+def test_the_local_search_moves_pi_gains_by_a_fraction_of_their_log_span():
+    from sma_control.core.pi_control import MAX_KI
+    from sma_loop.sweep import gain_span
+    centre = Candidate((), 0.0, False, 'pi', (0.1, 0.1))
+    found = neighbours(centre, 0.05)
+    assert len(found) == 6 and all(c.is_pi and c.poles == () for c in found)
+    factor = (gain_span('kp')[1] / gain_span('kp')[0]) ** 0.05
+    assert found[0].gains == (pytest.approx(0.1 * factor), pytest.approx(0.1 * factor))
+    assert found[1].gains == (pytest.approx(0.1 / factor), pytest.approx(0.1 / factor))
+    assert {c.gains[1] for c in found[2:4]} == {0.1}                # kp alone, then ki alone
+    edge = neighbours(Candidate((), 0.0, False, 'pi', (0.1, MAX_KI)), 0.05)
+    assert all(c.gains[1] <= MAX_KI for c in edge) and centre not in found
 
 
 def test_the_search_moves_only_on_a_clear_gain():
@@ -193,7 +207,7 @@ def test_tune_live_applies_the_best_trial_and_records_every_trial(loop, tmp_path
     assert rows > 3 * 15 * 20 * 0.9           # every trial's rows (15 s of 20 Hz each)
     for name in ('table.md', 'trials.csv', 'trials.png', 'best_trace.png'):
         assert (tmp_path / 'report' / name).stat().st_size > 0
-    assert 'applied 3 tuned parameters' in out
+    assert f'applied {len(TRIAL_PARAMETERS)} tuned parameters' in out
 
 
 @pytest.mark.ros
