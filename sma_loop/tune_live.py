@@ -87,6 +87,8 @@ class Trial:
     violations: Tuple[str, ...] = ()
     wire_time: float = 0.0                      # s, this trial and its return to rest
     model_iae: Optional[float] = None           # N s on plant:=model (the ranking)
+    #: the whole set the trial set on the controller (``LiveTuner.trial_values``)
+    parameters: Dict[str, Any] = field(default_factory=dict)
     time: List[float] = field(default_factory=list)       # s from the trial's start
     reference: List[float] = field(default_factory=list)  # N, as the controller used it
     force: List[float] = field(default_factory=list)      # N
@@ -221,7 +223,7 @@ class LiveTuner:
     def _event(self, trial: Trial, event: str, **extra: Any) -> None:
         if self.bag is not None:
             self.bag.event(dict({'trial': trial.number, 'event': event, 'origin': trial.origin,
-                                 'parameters': trial.candidate.parameters()}, **extra))
+                                 'parameters': trial.parameters}, **extra))
 
     def _next_rows(self):
         """Yield ``~/state`` rows as they come; LiveError when they stop."""
@@ -289,7 +291,8 @@ class LiveTuner:
         s, shape = self.settings, self.settings.shape
         trial = Trial(len(self.trials) + 1, candidate, origin, model_iae=model_iae)
         self.trials.append(trial)
-        refusal = self.live.set(self.trial_values(candidate))
+        trial.parameters = self.trial_values(candidate)
+        refusal = self.live.set(trial.parameters)
         if refusal:
             trial.aborted = f'refused: {refusal}'
             self._event(trial, 'refused', reason=refusal)

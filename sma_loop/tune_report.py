@@ -280,7 +280,7 @@ def live_summary(settings: Dict[str, Any], trials: Sequence[Any], chosen: Option
     """Return the JSON summary of a live run: settings, every trial, the chosen one."""
     def entry(t) -> Dict[str, Any]:
         data: Dict[str, Any] = {'trial': t.number, 'origin': t.origin,
-                                'parameters': t.candidate.parameters(),
+                                'parameters': t.parameters or t.candidate.parameters(),
                                 'wire_time': t.wire_time, 'model_iae': t.model_iae}
         if t.score is not None:
             s = t.score

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
 from ros_services import ParamClient
-from sma_control.core.parameters import load_params_file
+from sma_control.core.parameters import law_entries, load_params_file, validate_parameters
 from sma_control.rosutil.node_process import executable_path, NodeProcess, RosTestNode
 from sma_loop.demo import model_file
 from sma_loop.live_trial import (current_swing, limit_breach, no_force, score_trial,
@@ -31,7 +31,7 @@ from sma_loop.live_wire import LiveController, LiveError
 from sma_loop.sweep import Candidate
 from sma_loop.tune_live import (better, LiveSettings, LiveTuner, neighbours, Trial,
                                 TRIAL_TOPIC)
-from sma_loop.tune_live_cli import _restore, TRIAL_PARAMETERS
+from sma_loop.tune_live_cli import _restore, force_period, TRIAL_PARAMETERS
 
 SHORT = ['trial_rest:=3.0', 'trial_hold:=4.0', 'trial_window:=2.0', 'poles_grid:=3',
          'live_candidates:=1', 'kinds:=[tvp]']
@@ -304,6 +304,65 @@ def test_a_refused_set_restores_the_start_parameters(loop):
         live.close()
         node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+@pytest.mark.ros
+def test_a_pi_trial_switches_the_kind_whole_and_the_restore_switches_it_back(loop):
+    context = Context()
+    rclpy.init(context=context)
+    node = Node('tune_probe_pi', context=context)
+    live = LiveController(node, f'{loop.ns}/controller')
+    try:
+        live.find()
+        start = live.get(list(TRIAL_PARAMETERS))
+        assert start['model.kind'] == 'tvp' and start['model.sample_time'] == 0.0
+        assert live.wait_for_rows(20.0), loop.output()
+        period = force_period(live)
+        assert period == pytest.approx(0.05)            # sim_plant's 20 Hz, from the stamps
+        shape = TrialShape(4.0, (6.0,), rest=2.0, hold=3.0, window=1.0)
+        tuner = LiveTuner(live, LiveSettings(shape, max_current_swing=0.0), start,
+                          log=lambda _line: None, period=period)
+        trial = tuner.run(Candidate((), 0.0, False, 'pi', (0.3, 0.3)), 'test')
+        assert trial.ran, trial.aborted
+        held = live.get(list(TRIAL_PARAMETERS))
+        assert held == dict(start, **{'model.kind': 'pi', 'kp': 0.3, 'ki': 0.3,
+                                      'model.sample_time': pytest.approx(0.05)})
+        assert 0.0 <= min(trial.command) and max(trial.command) <= 0.4
+        tuner.run(Candidate((0.3, 0.4), 0.0, False), 'test')   # back to the file's kind
+        held = live.get(list(TRIAL_PARAMETERS))
+        assert held['model.kind'] == 'tvp' and held['poles'] == [0.3, 0.4]
+        assert (held['kp'], held['ki']) == (start['kp'], start['ki'])
+        _restore(tuner, live, shape)
+        assert live.get(list(TRIAL_PARAMETERS)) == start
+    finally:
+        live.close()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+@pytest.mark.ros
+def test_tune_live_chooses_a_pi_law_and_writes_it_whole(loop, tmp_path):
+    with RosTestNode('probe') as ros:
+        params = ParamClient(ros, f'{loop.ns}/controller')
+        assert params.ready(), loop.output()
+        # kinds:=[pi]: the start trial is the baseline, the model ranking's best pi is tried
+        tune = tune_process(loop, tmp_path, 'max_trials:=2', 'kinds:=[pi]', 'gains_grid:=2')
+        code = wait_exit(tune, 120.0)
+        out = tune.output()
+        assert code == 0, out + loop.output()
+        summary = json.loads((tmp_path / 'report' / 'summary.json').read_text())
+        assert summary['counts']['trials'] == 2, out
+        assert summary['trials'][0]['parameters']['model.kind'] == 'tvp'
+        chosen = summary['chosen']['parameters']
+        assert chosen['model.kind'] == 'pi', out
+        held = params.get(['model.kind', 'kp', 'ki', 'model.sample_time'])
+        assert held == {'model.kind': 'pi', 'kp': chosen['kp'], 'ki': chosen['ki'],
+                        'model.sample_time': pytest.approx(0.05)}
+        written = load_params_file(str(tmp_path / 'tuned.yaml'))
+        assert list(written)[0] == 'model.kind' and written['model.kind'] == 'pi'
+        assert set(law_entries('pi')) <= set(written) and 'model.b1' not in written
+        assert validate_parameters(written) is None
+    assert 'chosen: trial 2' in out
 
 
 def test_docs_name_the_live_errors():
