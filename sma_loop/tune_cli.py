@@ -336,7 +336,8 @@ class TuneNode(OneShotNode):
         lines = [
             'Controller parameters written by sma_control tune; load with',
             '  controller --ros-args --params-file <this file>',
-            f'tuned from: {os.path.abspath(v["params_file"])} (model entries unchanged)',
+            f'tuned from: {os.path.abspath(v["params_file"])} '
+            + ('(a pi law: no model)' if c.is_pi else '(model entries unchanged)'),
             f'plant: {plant}; trajectory: {setup.trajectory.name}, '
             f'{setup.trajectory.duration:g} s, scored after {setup.trajectory.warmup:g} s',
             f'objective: IAE; constraints: {constraints}',

@@ -243,7 +243,9 @@ def _write(v, start_values, start, tuner: LiveTuner, best, whole_law, result) ->
             lines: List[str] = [
                 'Controller parameters written by sma_control tune; load with',
                 '  controller --ros-args --params-file <this file>',
-                f'tuned from: {os.path.abspath(v["params_file"])} (model entries unchanged)',
+                f'tuned from: {os.path.abspath(v["params_file"])} '
+                + ('(a pi law: no model)' if best.candidate.is_pi
+                   else '(model entries unchanged)'),
                 f'plant: live, on {tuner.live.name}: {len(tuner.trials)} trials, '
                 f'{tuner.wire_time:.0f} s of wire time',
                 f'chosen: trial {best.number} ({best.origin}), {best.candidate.label()}: IAE '
