@@ -24,16 +24,18 @@ from dataclasses import dataclass, field
 import json
 import math
 import time
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64, String
 
+from sma_control.core.pi_control import MAX_KI, MAX_KP
 from sma_control.ident.rosbag_writer import BagWriter, BagWriterError
 from sma_loop.live_trial import (limit_breach, no_force, score_trial, TrialScore, TrialShape,
                                  violations)
 from sma_loop.live_wire import Interrupted, LiveController, LiveError, same
-from sma_loop.sweep import Candidate
+from sma_loop.sweep import Candidate, gain_span
+from sma_loop.tune_candidates import chosen_parameters, kind_of_candidate, start_candidate
 
 #: the trial events' topic in the bag
 TRIAL_TOPIC = '/tune/trial'
@@ -85,6 +87,8 @@ class Trial:
     violations: Tuple[str, ...] = ()
     wire_time: float = 0.0                      # s, this trial and its return to rest
     model_iae: Optional[float] = None           # N s on plant:=model (the ranking)
+    #: the whole set the trial set on the controller (``LiveTuner.trial_values``)
+    parameters: Dict[str, Any] = field(default_factory=dict)
     time: List[float] = field(default_factory=list)       # s from the trial's start
     reference: List[float] = field(default_factory=list)  # N, as the controller used it
     force: List[float] = field(default_factory=list)      # N
@@ -118,7 +122,15 @@ def rank_trials(trials: Sequence[Trial]) -> List[Trial]:
 
 
 def neighbours(candidate: Candidate, step: float) -> List[Candidate]:
-    """Return the local search's next poles around ``candidate``: both together, then each."""
+    """
+    Return the local search's next points around ``candidate``: both together, then each.
+
+    Poles move by ``step``; a pi candidate's gains by the factor
+    ``(hi / lo) ** step`` of their ``tune_span`` (the same fraction of the
+    searched span, in log), inside the pi kind's ``value_range``.
+    """
+    if candidate.is_pi:
+        return _gain_neighbours(candidate, step)
     a, b = candidate.poles
     moves = [(step, step), (-step, -step), (step, 0.0), (-step, 0.0), (0.0, step),
              (0.0, -step)]
@@ -129,6 +141,20 @@ def neighbours(candidate: Candidate, step: float) -> List[Candidate]:
         poles = (round(min(pa, pb), 6), round(max(pa, pb), 6))
         c = Candidate(poles, candidate.error_deadband, candidate.feedforward)
         if c.poles != tuple(sorted(candidate.poles)) and c not in found:
+            found.append(c)
+    return found
+
+
+def _gain_neighbours(candidate: Candidate, step: float) -> List[Candidate]:
+    kp, ki = candidate.gains
+    fp = (gain_span('kp')[1] / gain_span('kp')[0]) ** step
+    fi = (gain_span('ki')[1] / gain_span('ki')[0]) ** step
+    found = []
+    for mp, mi in ((fp, fi), (1 / fp, 1 / fi), (fp, 1.0), (1 / fp, 1.0), (1.0, fi),
+                   (1.0, 1 / fi)):
+        gains = (round(min(MAX_KP, kp * mp), 9), round(min(MAX_KI, ki * mi), 9))
+        c = Candidate((), candidate.error_deadband, False, candidate.kind, gains)
+        if gains != tuple(candidate.gains) and c not in found:
             found.append(c)
     return found
 
@@ -172,10 +198,15 @@ class LiveTuner:
     """Trials on ``live`` with ``settings``; ``start`` are the controller's values to restore."""
 
     def __init__(self, live: LiveController, settings: LiveSettings, start: Dict[str, Any],
-                 bag: Optional[TrialBag] = None, log: Log = print) -> None:
+                 bag: Optional[TrialBag] = None, log: Log = print,
+                 period: float = 0.05, kinds: Optional[Sequence[str]] = None) -> None:
         self.live = live
         self.settings = settings
         self.start = dict(start)
+        self.period = float(period)     # s, the force period a pi candidate's ki is meant at
+        #: the kinds a trial may be chosen of (None: any); the start trial of another kind is
+        #: the baseline only
+        self.kinds = None if kinds is None else tuple(kinds)
         self.bag = bag
         self.log = log
         self.trials: List[Trial] = []
@@ -192,7 +223,7 @@ class LiveTuner:
     def _event(self, trial: Trial, event: str, **extra: Any) -> None:
         if self.bag is not None:
             self.bag.event(dict({'trial': trial.number, 'event': event, 'origin': trial.origin,
-                                 'parameters': trial.candidate.parameters()}, **extra))
+                                 'parameters': trial.parameters}, **extra))
 
     def _next_rows(self):
         """Yield ``~/state`` rows as they come; LiveError when they stop."""
@@ -260,7 +291,8 @@ class LiveTuner:
         s, shape = self.settings, self.settings.shape
         trial = Trial(len(self.trials) + 1, candidate, origin, model_iae=model_iae)
         self.trials.append(trial)
-        refusal = self.live.set(candidate.parameters())
+        trial.parameters = self.trial_values(candidate)
+        refusal = self.live.set(trial.parameters)
         if refusal:
             trial.aborted = f'refused: {refusal}'
             self._event(trial, 'refused', reason=refusal)
@@ -333,6 +365,22 @@ class LiveTuner:
         self.log(describe(trial))
         return trial
 
+    def ranked(self) -> List[Trial]:
+        """Return the trials that ran and may be chosen (their kind in ``kinds``), best first."""
+        return [t for t in rank_trials(self.trials)
+                if self.kinds is None or kind_of_candidate(t.candidate, self.start) in self.kinds]
+
+    def trial_values(self, candidate: Candidate) -> Dict[str, Any]:
+        """
+        Return the whole set a trial of ``candidate`` sets: the start values, the candidate's over.
+
+        Every trial sets the same names (``start``'s: ``model.kind`` and the
+        entries any candidate changes) in one atomic call, so a pi trial after
+        a pole one, or the reverse, switches the kind whole and bumplessly,
+        and nothing of an earlier trial survives into the next.
+        """
+        return dict(self.start, **chosen_parameters(candidate, self.start, self.period))
+
     def restore(self) -> None:
         """Set the start parameters back (read back to be sure); LiveError if it cannot be."""
         refusal = self.live.set(self.start)
@@ -359,7 +407,7 @@ class LiveTuner:
             self.run(candidate, f'model rank {i}', iae)
         step = s.step
         while self.budget_left() and step >= MIN_STEP:
-            best = rank_trials(self.trials)
+            best = self.ranked()
             if not best:
                 break
             centre = best[0]
@@ -395,12 +443,6 @@ def model_ranking(outcomes: Sequence[Any], start: Candidate) -> List[Tuple[Candi
     ran = [o for o in outcomes if o.ran and o.candidate != start]
     ran.sort(key=lambda o: (not o.feasible, o.score.iae))
     return [(o.candidate, o.score.iae) for o in ran]
-
-
-def start_candidate(values: Mapping[str, Any]) -> Candidate:
-    """Return the controller's own values as a candidate (the start trial)."""
-    return Candidate(tuple(float(p) for p in values['poles']), float(values['error_deadband']),
-                     bool(values['feedforward']))
 
 
 __all__ = ['Interrupted', 'LiveController', 'LiveError', 'LiveSettings', 'LiveTuner',
