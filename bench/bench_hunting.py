@@ -44,11 +44,11 @@ from sma_control.core.hysteresis_control import peak_branch_slope
 from sma_control.core.parameters import load_params_file
 from sma_control.core.supervisor import STATE_FIELDS
 from sma_control.core.units import GRAM_FORCE
-from sma_control.ident.model_kinds import compare
+from sma_control.ident.model_fits import compare
 from sma_control.metrics import step_metrics
 from sma_control.trajectories import Waveform
 from sma_loop.engine import LoopController, ModelPlant, run_loop, WirePlant
-from sma_loop.wire_trial import controller_parameters, force_span, record, TrialWire
+from sma_loop.wire_trial import force_span, record, trial_parameters, TrialWire
 
 LEVELS = (4.0, 8.0, 5.0, 6.5)       # N
 HOLD = 60.0                         # s per level
@@ -251,7 +251,7 @@ def main() -> None:
             force, current = fit.main_part()
             comparison = compare(force, current, fit.period, 'auto',
                                  validation_bag=(*validation.main_part(), 'seed 1'))
-            params = {**controller_parameters(comparison, 'hysteresis', span), **overrides}
+            params = {**trial_parameters(comparison, 'hysteresis', span), **overrides}
             run(f'wire k={stiffness:g} N/m', params,
                 WirePlant('flexinol_ht', seed=7, overrides=wire.overrides))
 

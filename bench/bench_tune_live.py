@@ -12,6 +12,12 @@
 
     python bench/bench_tune_live.py --preset flexinol_ht --file config/flexinol_hysteresis.yaml \
         [--tune max_trials:=30 ...]
+    python bench/bench_tune_live.py --preset sublayer_ht      # no --file: identify one first
+
+Without ``--file`` the start file is the one identify writes for the preset:
+``excite -p design:=auto`` recorded twice in process (``sma_loop.wire_trial``,
+seeds 0 and 1), ``model:=auto`` fitted on the first and validated on the
+second, with the rig's limits (``wire_trial.trial_parameters``).
 """
 import argparse
 import os
@@ -27,11 +33,15 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 
+from sma_control.ident.model_fits import compare
+from sma_control.ident.param_file import params_text
 from sma_control.rosutil.node_process import executable_path, NodeProcess
+from sma_hw.plant.families import family_of
 from sma_loop.live_trial import TrialShape
 from sma_loop.live_wire import LiveController
 from sma_loop.tune_live import LiveSettings, LiveTuner, start_candidate
 from sma_loop.tune_live_cli import TRIAL_PARAMETERS
+from sma_loop.wire_trial import force_span, record, trial_parameters, TrialWire
 
 TARGETS = {'overshoot': 3.0, 'mean_abs_error': 0.1, 'ripple': 0.15, 'swing': 0.1}
 CHECK = TrialShape(4.0, (8.0, 5.0, 6.5), rest=60.0, hold=60.0, window=20.0)
@@ -72,20 +82,41 @@ def check(ns: str) -> None:
         rclpy.shutdown(context=context)
 
 
+def identified_file(preset: str, folder: str) -> str:
+    """Record and identify ``preset`` in process; write identify's file; return its path."""
+    wire = TrialWire.of_preset(preset)
+    fit, validation = record(wire, seed=0), record(wire, seed=1)
+    comparison = compare(*fit.main_part(), fit.period, 'auto',
+                         validation_bag=(*validation.main_part(), f'{preset} seed 1'))
+    rt2 = ', '.join(f'{k} {r.validation_rt2:.4f}' for k, r in comparison.results.items())
+    print(f'identify on {preset}: writes {comparison.chosen}; validation R_T^2 {rt2}')
+    path = os.path.join(folder, f'{preset}_identified.yaml')
+    with open(path, 'w') as f:
+        f.write(params_text(trial_parameters(comparison, comparison.chosen,
+                                             force_span(wire.params, wire.physics)),
+                            [f'identify model:=auto on {preset} (bench_tune_live.py)']))
+    return path
+
+
 def main() -> int:
     """Run tune live and the check; print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     parser.add_argument('--preset', default='flexinol_ht')
-    parser.add_argument('--file', required=True, help='start controller file')
+    parser.add_argument('--file', default='',
+                        help="start controller file (default: identify's for the preset)")
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--check-first', action='store_true',
+                        help='also run the check on the start file, before tune')
     parser.add_argument('--tune', nargs='*', default=[],
                         help='extra tune parameters, e.g. deadbands:=[0.0,0.05]')
     args = parser.parse_args()
     ns = f'/bench_live_{os.getpid()}'
     folder = tempfile.mkdtemp(prefix='bench_tune_live_')
+    args.file = args.file or identified_file(args.preset, folder)
     common = ['-r', f'__ns:={ns}', '-r', f'/diagnostics:={ns}/diagnostics',
               '-r', f'/clock:={ns}/clock']
-    plant = NodeProcess('sim_plant', {'preset': args.preset, 'seed': args.seed,
+    plant = NodeProcess('sim_plant', {'physics': family_of(args.preset),
+                                      'preset': args.preset, 'seed': args.seed,
                                       'lockstep': True, 'use_sim_time': True,
                                       'lockstep_timeout': 5.0}, ros_args=common)
     controller = NodeProcess('controller', {'use_sim_time': True},
@@ -99,6 +130,9 @@ def main() -> int:
             cmd += ['-p', p]
         cmd += ['-r', f'/diagnostics:={ns}/diagnostics']
         time.sleep(2.0)
+        if args.check_first:
+            print(f'the start file {os.path.basename(args.file)}, untuned:')
+            check(ns)
         started = time.monotonic()
         res = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
         wall = time.monotonic() - started
