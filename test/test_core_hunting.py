@@ -27,7 +27,9 @@ def _hunt(watch, seconds, period=1.9, level=5.0, low=0.0, high=0.4, start=0.05):
 
 def test_hunting_is_found_with_its_range_period_and_level():
     watch = HuntingWatch(HuntingConfig(fraction=0.25, window=10.0, max_current=0.4))
-    changes = _hunt(watch, 12.0)
+    # half a window of the stretch is the step's transient, then a full window
+    assert True not in _hunt(HuntingWatch(watch.config), 14.0)
+    changes = _hunt(watch, 16.0)
     assert changes.count(True) == 1 and False not in changes
     finding = watch.finding
     assert finding.low == 0.0 and finding.high == 0.4 and finding.level == 5.0
@@ -38,7 +40,7 @@ def test_hunting_is_found_with_its_range_period_and_level():
 
 def test_nothing_before_a_full_window():
     watch = HuntingWatch(HuntingConfig(window=10.0))
-    assert True not in _hunt(watch, 9.0)
+    assert True not in _hunt(watch, 14.0)
     assert watch.finding is None and watch.swing == 0.0
 
 
@@ -49,6 +51,23 @@ def test_a_quiet_hold_with_noise_crossings_is_not_hunting():
         error = rng.normal(0.0, 0.02)                         # crosses the reference often
         watch.update(0.05 + k * TS, 6.0, 6.0 - error, 0.33 + 0.5 * error)   # ~60 mA p-p
     assert watch.finding is None
+
+
+def test_a_step_transient_then_a_noisy_settled_hold_is_not_hunting():
+    # the demo's steps: the current saturates after the step and settles within a few
+    # seconds, then the load cell's noise crosses the reference on most samples
+    watch = HuntingWatch(HuntingConfig(fraction=0.25, window=10.0, max_current=0.4))
+    rng = np.random.default_rng(1)
+    changes = []
+    for k in range(400):
+        t = 0.05 + k * TS
+        transient = 0.4 * math.exp(-t / 1.5) * math.cos(2.0 * math.pi * t / 2.0)
+        error = rng.normal(0.0, 0.02) + 0.3 * math.exp(-t / 1.5)
+        changes.append(watch.update(t, 6.0, 6.0 - error, min(max(0.3 + transient, 0.0), 0.4)))
+    assert True not in changes and watch.finding is None
+    # the same hold hunting from the start is found
+    hunting = HuntingWatch(HuntingConfig(fraction=0.25, window=10.0, max_current=0.4))
+    assert True in _hunt(hunting, 20.0)
 
 
 def test_a_large_swing_without_crossings_is_not_hunting():

@@ -5,22 +5,34 @@ A loop that hunts swings its current across much of its range while the
 reference stands still, and the force crosses the reference back and forth:
 the wire is thermally cycled (it ages) while the force only looks noisy.
 The watch keeps the last ``window`` seconds of a still reference; when the
-command there swings by more than ``fraction`` of ``max_current`` peak to
-peak and the force has crossed the reference at least ``MIN_CROSSINGS``
-times, it reports a :class:`Hunting` finding: the current's range, the
-period (two crossings a cycle) and the reference level.  The input
+command swings by more than ``fraction`` of ``max_current`` peak to peak
+in *each half* of that window and the force crosses the reference at least
+``MIN_CROSSINGS / 2`` times in each half, it reports a :class:`Hunting`
+finding: the current's range, the period (two crossings a cycle) and the
+reference level.  Both halves, because hunting is sustained: a step's
+transient (the current saturating, then settling) is one large swing that
+decays, and the load cell's noise makes the force cross a settled reference
+many times; together they filled one window after every step of the demo
+(45 WARNs a run) when the whole window was judged at once.  For the same
+reason the first half window after a change of the reference (the
+transient) is not kept: a finding needs 1.5 windows of a still reference,
+and its range is the hold's, not the step's.  The window is
+judged every ``window / JUDGE_STEPS`` of stamps, not every sample, so a
+sample costs an append (the finding is at most that late).  The input
 supervisor turns a finding into WARN (``hunting: 0.00–0.40 A every 1.9 s at
 5.0 N``) and a field of ``~/state`` (the swing, 0 while none).
 """
 from collections import deque
 from dataclasses import dataclass
 import math
-from typing import Deque, Optional, Tuple
+from typing import Deque, List, Optional, Tuple
 
 #: least number of times the force must cross the reference inside the window
 MIN_CROSSINGS = 4
 #: a reference moving by more than this [N] between samples is not still
 STILL_TOLERANCE = 1e-9
+#: the window is judged this many times per window length of stamps
+JUDGE_STEPS = 20
 
 
 @dataclass(frozen=True)
@@ -73,12 +85,15 @@ class HuntingWatch:
         self.config = config
         self._samples: Deque[Tuple[float, float, float]] = deque()   # stamp, command, sign
         self._reference: Optional[float] = None
+        self._judged = -math.inf          # s, stamp of the last judgement
+        self._since = -math.inf           # s, stamp at which the reference last changed
         self.finding: Optional[Hunting] = None
 
     def reset(self) -> bool:
         """Forget the stretch (reference moved, control stopped); True if a finding ended."""
         self._samples.clear()
         self._reference = None
+        self._judged = -math.inf
         ended = self.finding is not None
         self.finding = None
         return ended
@@ -100,11 +115,17 @@ class HuntingWatch:
             if self.reset():
                 changed = False
             self._reference = reference
+            self._since = stamp
+        if stamp < self._since + self.config.window / 2.0:
+            return changed                  # the step's transient
         samples = self._samples
         error = reference - force
         samples.append((stamp, command, 1.0 if error > 0.0 else (-1.0 if error < 0.0 else 0.0)))
         while samples and samples[0][0] < stamp - self.config.window:
             samples.popleft()
+        if stamp - self._judged < self.config.window / JUDGE_STEPS:
+            return changed
+        self._judged = stamp
         finding = self._judge(stamp, reference)
         was = self.finding is not None
         self.finding = finding
@@ -116,30 +137,43 @@ class HuntingWatch:
 
     def _judge(self, stamp: float, reference: float) -> Optional[Hunting]:
         samples = self._samples
+        window = self.config.window
         # a full window of a still reference, else nothing can be said yet
-        if not samples or stamp - samples[0][0] < 0.95 * self.config.window:
+        if not samples or stamp - samples[0][0] < 0.95 * window:
             return None
+        middle = stamp - window / 2.0
+        halves = ([s for s in samples if s[0] < middle], [s for s in samples if s[0] >= middle])
+        threshold = self.config.fraction * self.config.max_current
+        crossings: List[float] = []
+        for half in halves:
+            commands = [c for _, c, _ in half]
+            if not commands or max(commands) - min(commands) <= threshold:
+                return None
+            found = _crossings(half)
+            if 2 * len(found) < MIN_CROSSINGS:
+                return None
+            crossings.extend(found)
         commands = [c for _, c, _ in samples]
-        low, high = min(commands), max(commands)
-        if high - low <= self.config.fraction * self.config.max_current:
-            return None
-        crossings = []
-        last = 0.0
-        for t, _, sign in samples:
-            if sign == 0.0:
-                continue
-            if last and sign != last:
-                crossings.append(t)
-            last = sign
-        if len(crossings) < MIN_CROSSINGS:
-            return None
         period = 2.0 * (crossings[-1] - crossings[0]) / (len(crossings) - 1)
-        return Hunting(low, high, period, reference)
+        return Hunting(min(commands), max(commands), period, reference)
 
     @property
     def swing(self) -> float:
         """Return the finding's swing [A], 0 while there is none (the ~/state field)."""
         return self.finding.swing if self.finding is not None else 0.0
+
+
+def _crossings(samples) -> List[float]:
+    """Return the stamps [s] at which the error's sign changes (zero errors skipped)."""
+    found = []
+    last = 0.0
+    for t, _, sign in samples:
+        if sign == 0.0:
+            continue
+        if last and sign != last:
+            found.append(t)
+        last = sign
+    return found
 
 
 def _finite(value) -> bool:

@@ -54,10 +54,11 @@ NODE_ROWS: Tuple[ParamRow, ...] = option_rows(SupervisorConfig, {
         value_range=(0.0, 100.0)),
     'hunting_fraction': dict(
         meaning='hunting: while the reference is still, a current_command swinging more than '
-        'this fraction of current_limits max p-p over hunting_window, the force crossing the '
-        'reference back and forth -> WARN', value_range=(0.01, 1.0)),
+        'this fraction of current_limits max p-p in each half of hunting_window, the force '
+        'crossing the reference back and forth -> WARN', value_range=(0.01, 1.0)),
     'hunting_window': dict(
-        meaning='hunting: the window of a still reference the swing is measured over',
+        meaning='hunting: the window of a still reference the swing is measured over (after '
+        'half a window of the step\'s transient)',
         value_range=(0.1, 3600.0), unit='s'),
 }) + (ParamRow('max_current', 0.4, 'rated current of the wire; caps current_limits',
                value_range=(0.0, 10.0), unit='A'),)
