@@ -14,6 +14,7 @@ import time
 from ament_index_python.packages import get_package_share_directory
 import pytest
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
 from sma_control.rosutil.node_process import NodeProcess, RosTestNode
 from rig_support import RigClient
@@ -221,9 +222,18 @@ def test_overload_saturation_tare_and_driver_failure():
         ros.spin_for(0.2)
         assert rig.trigger('reset_fault').success
 
-        # tare: refused with current flowing, then zeroes the reading
+        # tare: refused with current flowing, then zeroes the reading.  The client is
+        # found before the current flows and 0.1 A is published while the call runs: a
+        # service lookup blocks without spinning, and a lookup longer than
+        # command_timeout would let the watchdog zero the current (CI: tare accepted)
+        tare = ros.node.create_client(Trigger, '/hardware/tare')
+        assert tare.wait_for_service(timeout_sec=20.0)
         assert rig.command_until(0.1, lambda: emu.current > 0.09, 2.0)
-        refused = rig.trigger('tare')
+        feed = ros.node.create_timer(0.05, lambda: rig.command(0.1))
+        future = tare.call_async(Trigger.Request())
+        assert ros.spin_until(future.done, 20.0)
+        ros.node.destroy_timer(feed)
+        refused = future.result()
         assert not refused.success and 'tare needs 0 A' in refused.message
         assert rig.command_until(0.0, lambda: emu.current == 0.0, 2.0)
         tared = rig.trigger('tare')

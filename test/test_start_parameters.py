@@ -107,10 +107,14 @@ def test_broken_ros_arguments_are_one_error_line(tmp_path):
 
 def test_the_executor_is_the_nodes_own_unless_the_environment_names_one(monkeypatch):
     monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
-    assert runner.executor_name(runner.PER_SAMPLE_EXECUTOR) == 'events'
-    assert runner.executor_name() == 'single'
-    monkeypatch.setenv(runner.EXECUTOR_ENV, 'single')
+    # the per-sample nodes' own is the single-threaded one (docs/reliability.md, the soak)
     assert runner.executor_name(runner.PER_SAMPLE_EXECUTOR) == 'single'
+    assert runner.executor_name('events') == 'events'
+    assert runner.executor_name() == 'single'
+    monkeypatch.setenv(runner.EXECUTOR_ENV, 'events')
+    assert runner.executor_name(runner.PER_SAMPLE_EXECUTOR) == 'events'
+    monkeypatch.setenv(runner.EXECUTOR_ENV, 'single')
+    assert runner.executor_name('events') == 'single'
     monkeypatch.setenv(runner.EXECUTOR_ENV, '')
     assert runner.executor_name('events') == 'events'
 

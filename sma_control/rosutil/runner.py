@@ -14,12 +14,13 @@ cannot be read to its end).
 
 The executor: rclpy's ``SingleThreadedExecutor`` rebuilds its wait set in
 Python on every wake-up, a few hundred microseconds a sample on this
-project's machine; the nodes on the per-sample path (``controller``,
-``sim_plant``, ``hardware``) spin rclpy's C++ ``EventsExecutor`` instead
-(``main_for(..., executor=PER_SAMPLE_EXECUTOR)``; figures in
-docs/benchmarks.md).
-The environment variable ``SMA_EXECUTOR`` (``single`` or ``events``)
-overrides the choice for any node, to compare the two or to step back.
+project's machine; rclpy's C++ ``EventsExecutor`` does not (figures in
+docs/benchmarks.md).  The nodes on the per-sample path (``controller``,
+``sim_plant``, ``hardware``: ``main_for(..., executor=PER_SAMPLE_EXECUTOR)``)
+still spin the SingleThreadedExecutor: with the events executor the 1 kHz
+soak lost 6 % of its force samples in a CI run here (docs/reliability.md),
+and an executor is kept only if it holds every test.  The environment
+variable ``SMA_EXECUTOR`` (``single`` or ``events``) chooses for any node.
 
 The one-shot tools (``identify``, ``tune``) run once and exit with a status
 that says who refused: ``main_once_for(SomeNode, errors)`` builds the node
@@ -58,7 +59,7 @@ EXECUTORS = {'single': SingleThreadedExecutor, 'events': EventsExecutor}
 #: environment variable that overrides every node's executor (``EXECUTORS``)
 EXECUTOR_ENV = 'SMA_EXECUTOR'
 #: the executor of the nodes that answer every sample (controller, sim_plant, hardware)
-PER_SAMPLE_EXECUTOR = 'events'
+PER_SAMPLE_EXECUTOR = 'single'
 
 
 #: rcl's logger: on bad arguments it logs 'Failed to parse global arguments' itself
