@@ -99,6 +99,11 @@ class LevelScore:
     swing: float           # A peak to peak of the command, over the window
 
 
+def _worst(name: str, doc: str) -> property:
+    """Return a property: the largest ``name`` over the score's levels."""
+    return property(lambda self: max(getattr(level, name) for level in self.levels), doc=doc)
+
+
 @dataclass(frozen=True)
 class TrialScore:
     """A whole trial: the objective and the worst of its levels."""
@@ -106,25 +111,11 @@ class TrialScore:
     iae: float                    # N s over the holds
     levels: Tuple[LevelScore, ...]
 
-    @property
-    def overshoot(self) -> float:
-        """Return the worst step overshoot [%]."""
-        return max(s.overshoot for s in self.levels)
-
-    @property
-    def mean_abs_error(self) -> float:
-        """Return the worst window's mean |error| [N]."""
-        return max(s.mean_abs_error for s in self.levels)
-
-    @property
-    def ripple(self) -> float:
-        """Return the worst window's force ripple [N p-p]."""
-        return max(s.ripple for s in self.levels)
-
-    @property
-    def swing(self) -> float:
-        """Return the worst window's current swing [A p-p]."""
-        return max(s.swing for s in self.levels)
+    #: the worst level's figure of each kind (what the constraints are held to)
+    overshoot = _worst('overshoot', 'the worst step overshoot [%]')
+    mean_abs_error = _worst('mean_abs_error', "the worst window's mean |error| [N]")
+    ripple = _worst('ripple', "the worst window's force ripple [N p-p]")
+    swing = _worst('swing', "the worst window's current swing [A p-p]")
 
 
 def current_swing(command: Sequence[float]) -> float:

@@ -113,15 +113,11 @@ class SweepSetup:
     max_current_swing: float = 0.0
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """One candidate's result: its score, or why it was skipped."""
+class ScoredRun:
+    """What a scored run tells (a mixin): whether it ran, and whether it met the constraints."""
 
-    candidate: Candidate
-    score: Optional[Score] = None
-    failure: str = ''
-    violations: Tuple[str, ...] = ()
-    samples: int = 0
+    score: Optional[object]
+    violations: Tuple[str, ...]
 
     @property
     def ran(self) -> bool:
@@ -132,6 +128,17 @@ class Outcome:
     def feasible(self) -> bool:
         """Return True if it ran and meets every constraint."""
         return self.ran and not self.violations
+
+
+@dataclass(frozen=True)
+class Outcome(ScoredRun):
+    """One candidate's result: its score, or why it was skipped."""
+
+    candidate: Candidate
+    score: Optional[Score] = None
+    failure: str = ''
+    violations: Tuple[str, ...] = ()
+    samples: int = 0
 
 
 def pole_grid(points: int) -> List[float]:

@@ -34,7 +34,7 @@ from sma_control.ident.rosbag_writer import BagWriter, BagWriterError
 from sma_loop.live_trial import (limit_breach, no_force, score_trial, TrialScore, TrialShape,
                                  violations)
 from sma_loop.live_wire import Interrupted, LiveController, LiveError, same
-from sma_loop.sweep import Candidate, gain_span
+from sma_loop.sweep import Candidate, gain_span, ScoredRun
 from sma_loop.tune_candidates import chosen_parameters, kind_of_candidate, start_candidate
 
 #: the trial events' topic in the bag
@@ -76,7 +76,7 @@ class LiveSettings:
 
 
 @dataclass
-class Trial:
+class Trial(ScoredRun):
     """One live trial: the candidate, where it came from, its score or why it stopped."""
 
     number: int
@@ -93,16 +93,6 @@ class Trial:
     reference: List[float] = field(default_factory=list)  # N, as the controller used it
     force: List[float] = field(default_factory=list)      # N
     command: List[float] = field(default_factory=list)    # A
-
-    @property
-    def ran(self) -> bool:
-        """Return True if the trial ran to its end and was scored."""
-        return self.score is not None
-
-    @property
-    def feasible(self) -> bool:
-        """Return True if it ran and met every constraint."""
-        return self.ran and not self.violations
 
     def key(self) -> Tuple[bool, float]:
         """Return the ranking key: those meeting the constraints first, each by IAE."""

@@ -19,7 +19,7 @@ from sma_control.core.kind_schema import KindSchema, ParamRow
 from sma_control.core.model import MODEL_ROWS, polyval, TvpModel
 from sma_control.core.operating_range import (gain_range, kp_warning_over,
                                               validate_operating_range)
-from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
+from sma_control.core.pi_law import CurrentSaturation, IncrementalPI, PILawState
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ def validate_common_options(config) -> Optional[str]:
     return None
 
 
-class GainScheduledPI:
+class GainScheduledPI(PILawState):
     """
     The controller: ``step(force, reference)`` once per force sample.
 
@@ -107,11 +107,6 @@ class GainScheduledPI:
     def config(self) -> ControllerConfig:
         """Return the configuration in force."""
         return self._config
-
-    @property
-    def command(self) -> float:
-        """Return the last command [A] (the current the next step continues from)."""
-        return self._saturation.apply(self._pi.u)[1]
 
     def _install(self, config: ControllerConfig) -> None:
         # Cache everything the per-sample path needs as plain floats.
@@ -187,11 +182,6 @@ class GainScheduledPI:
         """Return the last error [N], None right after a reset."""
         e_prev = self._pi.e_prev
         return None if e_prev is None else e_prev * self._force_scale
-
-    @property
-    def last_reference(self) -> Optional[float]:
-        """Return the last reference [N] stepped on, None after a reset."""
-        return self._last_reference
 
     def resume(self, command: float, last_error: Optional[float],
                last_reference: Optional[float]) -> None:

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import math
 from typing import Deque, List, Optional, Tuple
 
+from sma_control.core.model import finite_number as _finite
+
 #: least number of times the force must cross the reference inside the window
 MIN_CROSSINGS = 4
 #: a reference moving by more than this [N] between samples is not still
@@ -174,10 +176,3 @@ def _crossings(samples) -> List[float]:
             found.append(t)
         last = sign
     return found
-
-
-def _finite(value) -> bool:
-    try:
-        return math.isfinite(value)
-    except TypeError:
-        return False

@@ -51,7 +51,7 @@ from sma_control.core.hysteresis import HysteresisModel, HysteresisState, KIND
 from sma_control.core.hysteresis import MODEL_ROWS
 from sma_control.core.kind_schema import KindSchema, option_rows, ParamRow
 from sma_control.core.model import INPUT_CURRENT_SQUARED, ModelUnits
-from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
+from sma_control.core.pi_law import CurrentSaturation, IncrementalPI, PILawState
 
 #: s: the reference slope for the lead is a secant over this window (robust to
 #: a reference sample that arrives twice or late)
@@ -170,7 +170,7 @@ def gain_range(config: HysteresisControllerConfig, reference_limits=None) -> str
             f'{list(config.poles)} (gains follow the branch slope)')
 
 
-class HysteresisPI:
+class HysteresisPI(PILawState):
     """
     The law of the module docstring: ``step(force, reference)`` once per force sample.
 
@@ -225,24 +225,9 @@ class HysteresisPI:
         return self._state.copy()
 
     @property
-    def command(self) -> float:
-        """Return the last command [A] (the current the next step continues from)."""
-        return self._saturation.apply(self._pi.u)[1]
-
-    @property
     def sample_time(self) -> float:
         """Return the model's sampling time [s] (one step of its memory per force sample)."""
         return self._ts
-
-    @property
-    def last_error(self) -> Optional[float]:
-        """Return the last error [N], None right after a reset."""
-        return self._pi.e_prev
-
-    @property
-    def last_reference(self) -> Optional[float]:
-        """Return the last reference [N] stepped on, None after a reset."""
-        return self._last_reference
 
     # -- what the model says at the present memory ---------------------------------
     def model_force(self) -> float:

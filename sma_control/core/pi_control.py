@@ -26,7 +26,7 @@ from typing import Optional, Tuple
 from sma_control.core.controller import ControlStep, validate_common_options
 from sma_control.core.kind_schema import KindSchema, option_rows, ParamRow
 from sma_control.core.model import INPUT_CURRENT, ModelUnits
-from sma_control.core.pi_law import CurrentSaturation, IncrementalPI
+from sma_control.core.pi_law import CurrentSaturation, IncrementalPI, PILawState
 
 KIND = 'pi'
 #: largest kp [A/N] and ki [A/(N·s)] accepted: 10 A for one newton of error is no wire's
@@ -97,7 +97,7 @@ def gain_range(config: FixedPIConfig, reference_limits=None) -> str:
     return f'pi: kp {config.kp:g} A/N, ki {config.ki:g} A/(N s) at {config.sample_time:g} s'
 
 
-class FixedPI:
+class FixedPI(PILawState):
     """The law of the module docstring: a ``ControlLaw`` and ``SampleTimed``, no memory."""
 
     def __init__(self, config: FixedPIConfig) -> None:
@@ -118,21 +118,6 @@ class FixedPI:
     def config(self) -> FixedPIConfig:
         """Return the configuration in force."""
         return self._config
-
-    @property
-    def command(self) -> float:
-        """Return the last command [A]."""
-        return self._saturation.apply(self._pi.u)[1]
-
-    @property
-    def last_error(self) -> Optional[float]:
-        """Return the last error [N], None right after a reset."""
-        return self._pi.e_prev
-
-    @property
-    def last_reference(self) -> Optional[float]:
-        """Return the last reference [N] stepped on, None after a reset."""
-        return self._last_reference
 
     @property
     def sample_time(self) -> float:

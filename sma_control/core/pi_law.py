@@ -96,3 +96,32 @@ class IncrementalPI:
         self.u = u
         self.e_prev = e
         return u, current, saturated
+
+
+class PILawState:
+    """
+    What every law built on :class:`IncrementalPI` tells of its last step (a mixin).
+
+    The law holds ``_saturation`` (a :class:`CurrentSaturation`), ``_pi`` (its
+    :class:`IncrementalPI`, whose error is in N unless the law says otherwise
+    by overriding ``last_error``) and ``_last_reference``.
+    """
+
+    _saturation: CurrentSaturation
+    _pi: IncrementalPI
+    _last_reference: Optional[float]
+
+    @property
+    def command(self) -> float:
+        """Return the last command [A] (the current the next step continues from)."""
+        return self._saturation.apply(self._pi.u)[1]
+
+    @property
+    def last_error(self) -> Optional[float]:
+        """Return the last error [N], None right after a reset."""
+        return self._pi.e_prev
+
+    @property
+    def last_reference(self) -> Optional[float]:
+        """Return the last reference [N] stepped on, None after a reset."""
+        return self._last_reference
