@@ -451,10 +451,18 @@ def test_design_auto_on_sim_plant_in_lockstep(tmp_path, preset, hold, band, sett
     assert after.min() >= 0, answers_per_sample(str(out))     # none before the first sample
     per_sample = np.bincount(after, minlength=len(f))
     extra = int(per_sample[0]) - 1
-    assert per_sample[0] >= 1 and set(per_sample[1:]) == {1}, answers_per_sample(str(out))
+    assert per_sample[0] >= 1, answers_per_sample(str(out))
     assert list(series.current.value[:extra]) == [0.0] * extra, answers_per_sample(str(out))
-    # a current that reaches excite after the next force sample is filed a sample late
-    # (align holds the previous value there): seen once in 8300 samples on a busy machine
+    # every answer is in the bag: one current per sample after the first ...
+    assert int(per_sample[1:].sum()) == len(f) - 1, answers_per_sample(str(out))
+    # ... but force and current are two topics, delivered in no common order
+    # (docs/reliability.md): a current that reaches excite after a later force sample
+    # is filed late, leaving its own sample without one (align holds the previous
+    # value there).  Seen in CI: the current of sample 5892 filed after sample 5898
+    # (a reliable resend), 1 in 8300; the 3 allowed are the held samples below.
+    late = np.flatnonzero(per_sample[1:] == 0)
+    assert len(late) <= 3 and per_sample[1:].max() <= 1 + len(late), \
+        answers_per_sample(str(out))
     assert aligned.held <= 3, aligned.notes
     main = main_part(aligned, record)
     assert len(main.t) == 1500
