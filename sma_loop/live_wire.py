@@ -207,6 +207,22 @@ class LiveController:
         """Process callbacks once (at most ``seconds`` of wall time waiting)."""
         self.executor.spin_once(timeout_sec=seconds)
 
+    def newest_stamp(self, limit: int = 5000) -> Optional[float]:
+        """
+        Take every ``~/state`` row already delivered; return the newest one's stamp [s].
+
+        None if no row is waiting.  A loop that runs ahead of tune (lockstep)
+        leaves rows in the reader; they were made before anything tune sends now.
+        """
+        idle = 0
+        for _ in range(limit):              # until a few spins take no row (other topics)
+            before = len(self.rows)
+            self.executor.spin_once(timeout_sec=0.0)
+            idle = idle + 1 if len(self.rows) == before else 0
+            if idle >= 3:
+                break
+        return self.rows[-1].stamp if self.rows else None
+
     def wait_for_rows(self, timeout: float) -> bool:
         """Spin until a ``~/state`` row is waiting; False after ``timeout`` wall s."""
         end = time.monotonic() + timeout

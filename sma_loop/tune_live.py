@@ -328,7 +328,12 @@ class LiveTuner:
             if since is not None and t - since >= lengths[phase]:
                 if phase > 0:
                     spans.append((since, t, targets[phase - 1], targets[phase]))
-                phase, since, began, began_wall = phase + 1, None, t, time.monotonic()
+                # the wait for the new level counts from the newest row already received:
+                # a tune that fell behind a lockstep loop holds rows the controller made
+                # before the new level was sent, and they must not count against it
+                newest = self.live.newest_stamp()
+                newest = t if newest is None else newest - t0
+                phase, since, began, began_wall = phase + 1, None, newest, time.monotonic()
                 if phase == len(targets):
                     break
             self._send(targets[phase])
