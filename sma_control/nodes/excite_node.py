@@ -34,6 +34,7 @@ from typing import Optional
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
@@ -51,6 +52,8 @@ from sma_control.rosutil.qos import SENSOR_QOS
 from sma_control.rosutil.runner import ConfigurationError, main_for
 
 MODES = ('event', 'timer')
+#: s, the longest wait for the readers to acknowledge the last 0 A before the node goes
+ZERO_ACK_WAIT = 0.5
 
 #: excite's experiment when no parameter says otherwise
 DEFAULT_DESIGN = PrsDesign()
@@ -306,7 +309,7 @@ class ExciteNode(Node):
         if self.finished:
             return
         self.finished = True
-        self.pub.publish(Float64(data=0.0))
+        self._send_zero()
         if self._recording():
             self.bag.write_command(0.0, self._now_ns())
             self._close_bag()
@@ -316,6 +319,17 @@ class ExciteNode(Node):
             f'{why}: {e.sent} commands{e.parts()}, {e.forces} force and '
             f'{e.currents} current samples recorded in {self.path}')
         self.context.try_shutdown()
+
+    def _send_zero(self) -> None:
+        """
+        Publish 0 A and wait (at most ZERO_ACK_WAIT) until every reader has it.
+
+        The node is destroyed right after: a reliable message still in the
+        writer's history then never reaches the rig (CI: the responder's last
+        command was 0.4 A after a SIGTERM), and only its watchdog would stop it.
+        """
+        self.pub.publish(Float64(data=0.0))
+        self.pub.wait_for_all_acked(Duration(seconds=ZERO_ACK_WAIT))
 
     def _abandon(self, reason: str) -> None:
         """Nothing was recorded: remove the empty bag and exit with an error."""
@@ -331,7 +345,7 @@ class ExciteNode(Node):
             return
         self.finished = True
         try:
-            self.pub.publish(Float64(data=0.0))
+            self._send_zero()
         except Exception:   # noqa: BLE001  (context may be gone; the bag matters more)
             pass
         if self._recording():
