@@ -207,31 +207,29 @@ def test_wall_time_default_lifecycle_limits_and_plant_overrides():
         assert sim.proc.returncode == 0
 
 
+def replay(rig: SimulatedRig, commands: List[float], samples: int) -> List[float]:
+    """Return the forces ``rig`` reads when driven, sample by sample, with ``commands``."""
+    rig.open()
+    rig.apply(0.0, 0.0)
+    forces = []
+    for k in range(samples):
+        t = k * 50_000_000 * 1e-9
+        forces.append(rig.sample(t).force)
+        if k < len(commands):
+            rig.apply(commands[k], t)
+    return forces
+
+
 def test_physics_selects_the_family_and_its_first_preset():
     # physics:=sublayer with no preset is the sublayer family's sublayer_ht wire, sample
     # for sample what the in-process backend of that family gives for the same commands
     samples = 200
     trace, commands, _, _, _ = lockstep_run(seed=7, samples=samples, physics='sublayer')
-    rig = SimulatedRig(preset('sublayer_ht'), seed=7, physics='sublayer')
-    rig.open()
-    rig.apply(0.0, 0.0)
-    expected = []
-    for k in range(samples):
-        t = k * 50_000_000 * 1e-9
-        expected.append(rig.sample(t).force)
-        if k < len(commands):
-            rig.apply(commands[k], t)
+    expected = replay(SimulatedRig(preset('sublayer_ht'), seed=7, physics='sublayer'),
+                      commands, samples)
     assert [f for _, f in trace] == expected
-    cosine = SimulatedRig(preset('sublayer_ht'), seed=7)       # same constants, other law
-    cosine.open()
-    cosine.apply(0.0, 0.0)
-    other = []
-    for k in range(samples):
-        t = k * 50_000_000 * 1e-9
-        other.append(cosine.sample(t).force)
-        if k < len(commands):
-            cosine.apply(commands[k], t)
-    assert other != expected
+    # same constants, the other law
+    assert replay(SimulatedRig(preset('sublayer_ht'), seed=7), commands, samples) != expected
 
 
 @pytest.mark.parametrize('params, text', [

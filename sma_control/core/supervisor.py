@@ -426,17 +426,22 @@ class InputSupervisor:
         if self._heating.since is not None and self._heating.clear():
             self._heating_changed(False)
 
+    def _episode_changed(self, count: str, started: Optional[str], ended: str) -> None:
+        """Report the start (``started``: the warning, counted in ``count``) or the end."""
+        self.status_changed = True
+        if started is not None:
+            self.counts[count] += 1
+            self._note('warning', started)
+        else:
+            self._note('info', ended)
+
     def _heating_changed(self, started: bool) -> None:
         """Report the start or the end of heating without effect."""
-        self.status_changed = True
-        if started:
-            self.counts['heating'] += 1
-            self._note('warning', f'{self._heating.warning} (slack wire, detached load cell or '
-                       'a reference out of reach? the rig switches off after its own '
-                       'heating_timeout)')
-        else:
-            self._note('info', 'heating has effect again: the force rises, or the command '
-                       'left the top of current_limits')
+        warning = (f'{self._heating.warning} (slack wire, detached load cell or a reference '
+                   'out of reach? the rig switches off after its own heating_timeout)')
+        self._episode_changed('heating', warning if started else None,
+                              'heating has effect again: the force rises, or the command '
+                              'left the top of current_limits')
 
     # -- hunting in a hold (sma_control.core.hunting): all of its wiring is here --------
     def _configure_hunting(self, law_config: AnyConfig, config: SupervisorConfig) -> None:
@@ -462,14 +467,11 @@ class InputSupervisor:
 
     def _hunting_changed(self, started: bool) -> None:
         """Report the start or the end of hunting."""
-        self.status_changed = True
-        if started:
-            self.counts['hunting'] += 1
-            self._note('warning', f'{self._hunting.finding.describe()} (the loop gain is too '
-                       'high for this wire: lower it, e.g. slower poles, or tune on the wire)')
-        else:
-            self._note('info', 'hunting has stopped: the command no longer swings '
-                       'across hunting_fraction of its range')
+        warning = (f'{self._hunting.finding.describe()} (the loop gain is too high for this '
+                   'wire: lower it, e.g. slower poles, or tune on the wire)' if started else None)
+        self._episode_changed('hunting', warning,
+                              'hunting has stopped: the command no longer swings across '
+                              'hunting_fraction of its range')
 
     def _fault_changed(self, fault: Optional[str]) -> None:
         """Count and report a sample the law could not compute, or the first one after."""
