@@ -210,19 +210,25 @@ def test_tune_live_applies_the_best_trial_and_records_every_trial(loop, tmp_path
     assert f'applied {len(TRIAL_PARAMETERS)} tuned parameters' in out
 
 
+def tune_in_a_later_trial(ros, loop, tmp_path):
+    """Start tune live; return (parameter client, start parameters, tune) once trial 2 runs."""
+    params = ParamClient(ros, f'{loop.ns}/controller')
+    assert params.ready(), loop.output()
+    start = params.get(list(TRIAL_PARAMETERS))
+    tune = tune_process(loop, tmp_path, 'trial_hold:=20.0')
+    deadline = time.monotonic() + 60.0
+    while params.get_one('poles') == start['poles']:
+        assert tune.alive() and time.monotonic() < deadline, tune.output()
+        ros.spin_for(0.2)
+    return params, start, tune
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_mid_trial_restores_the_start_parameters(loop, tmp_path, sig):
     with RosTestNode('probe') as ros:
-        params = ParamClient(ros, f'{loop.ns}/controller')
-        assert params.ready(), loop.output()
-        start = params.get(list(TRIAL_PARAMETERS))
-        # the signal lands inside a trial after the first: on poles other than the start's
-        tune = tune_process(loop, tmp_path, 'trial_hold:=20.0')
-        deadline = time.monotonic() + 60.0
-        while params.get_one('poles') == start['poles']:
-            assert tune.alive() and time.monotonic() < deadline, tune.output()
-            ros.spin_for(0.2)
+        # inside a trial after the first: on poles other than the start's
+        params, start, tune = tune_in_a_later_trial(ros, loop, tmp_path)
         tune.signal(sig)
         code = wait_exit(tune, 30.0)
         out = tune.output()
@@ -235,14 +241,8 @@ def test_a_signal_mid_trial_restores_the_start_parameters(loop, tmp_path, sig):
 @pytest.mark.ros
 def test_a_wire_that_stops_answering_mid_trial_restores_the_start_parameters(loop, tmp_path):
     with RosTestNode('probe') as ros:
-        params = ParamClient(ros, f'{loop.ns}/controller')
-        assert params.ready(), loop.output()
-        start = params.get(list(TRIAL_PARAMETERS))
-        tune = tune_process(loop, tmp_path, 'trial_hold:=20.0')
-        deadline = time.monotonic() + 60.0
-        while params.get_one('poles') == start['poles']:
-            assert tune.alive() and time.monotonic() < deadline, tune.output()
-            ros.spin_for(0.2)
+        # inside a trial after the first: on poles other than the start's
+        params, start, tune = tune_in_a_later_trial(ros, loop, tmp_path)
         loop.plant.stop()                  # the force samples stop: no ~/state rows
         code = wait_exit(tune, 40.0)
         out = tune.output()
